@@ -1,0 +1,37 @@
+# planrl — every target bootstraps .venv itself (see `make setup`).
+SHELL := /bin/bash
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+SEEDS ?= 0 1 2
+FORCE ?= 0
+
+.PHONY: setup test lint table1 bench clean-runs help
+
+help:
+	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[dev]')"
+	@echo "make test    - run the test suite"
+	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
+	@echo "make lint    - ruff"
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check planrl tests sweeps reports
+
+table1: $(STAMP)
+	SEEDS="$(SEEDS)" FORCE=$(FORCE) $(BIN)/python -m reports.table1
+
+bench: $(STAMP)
+	$(BIN)/python -m reports.bench

@@ -1,0 +1,90 @@
+"""The DynamicThresholding callback: Algorithm 1 of the paper, run on every rollout batch."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import lightning as L
+import torch
+
+from planrl.rewards import dynamic_threshold_info, make_schedule
+
+
+class DynamicThresholding(L.Callback):
+    """Moves each thresholded reward's ε so that about half of the batch is rewarded.
+
+    The DDPO module calls :meth:`thresholds_for` between its rollout and its reward computation,
+    on the *global* batch, so every DDP rank gets the same thresholds.
+
+    Args:
+        eps_init: initial threshold per reward name (CrowdNav collision 0.6, success 0.2; ETH-UCY
+            collision 0.2, success 0.5). Rewards not named here keep their fixed threshold.
+        max_iter: J, the most adjustment iterations per batch and reward.
+        delta: δ, the tolerance on |Σr − B/2|.
+        schedule: name of the α schedule (``constant``, ``linear``, ``exponential``, ``inverse``).
+        schedule_kwargs: the schedule's arguments, e.g. ``{"alpha0": 0.2}``.
+        warm_start: start each batch from the last batch's ε instead of ``eps_init`` (Algorithm 1 restarts).
+        target_fraction: the rewarded fraction aimed at (the paper: 1/2).
+    """
+
+    def __init__(
+        self,
+        eps_init: dict[str, float],
+        max_iter: int = 10,
+        delta: float = 2.0,
+        schedule: str = "inverse",
+        schedule_kwargs: dict[str, float] | None = None,
+        warm_start: bool = False,
+        target_fraction: float = 0.5,
+    ) -> None:
+        super().__init__()
+        if max_iter < 1:
+            raise ValueError(f"DynamicThresholding: max_iter must be >= 1, got {max_iter}")
+        if delta < 0:
+            raise ValueError(f"DynamicThresholding: delta must be >= 0, got {delta}")
+        if not 0.0 < target_fraction < 1.0:
+            raise ValueError(f"DynamicThresholding: target_fraction must be in (0, 1), got {target_fraction}")
+        self.eps_init = {k: float(v) for k, v in eps_init.items()}
+        self.max_iter = int(max_iter)
+        self.delta = float(delta)
+        self.alpha = make_schedule(schedule, **(schedule_kwargs or {}))
+        self.warm_start = warm_start
+        self.target_fraction = float(target_fraction)
+        self.current: dict[str, float] = dict(self.eps_init)
+        self.last_iterations: dict[str, int] = {}
+        self.batches_seen = 0
+
+    def thresholds_for(self, reward_at: dict[str, Callable[[float], torch.Tensor]]) -> dict[str, float]:
+        """Run Algorithm 1 for each reward in ``reward_at`` (name -> r(ε) on the global batch)."""
+        out: dict[str, float] = {}
+        for name, fn in reward_at.items():
+            if name not in self.eps_init:
+                continue
+            start = self.current[name] if self.warm_start else self.eps_init[name]
+            probe = fn(start)
+            target = self.target_fraction * probe.numel()
+            eps, _, n_iter = dynamic_threshold_info(
+                fn, start, max_iter=self.max_iter, delta=self.delta, alpha=self.alpha, target=target
+            )
+            out[name] = float(eps)
+            self.current[name] = float(eps)
+            self.last_iterations[name] = int(n_iter)
+        self.batches_seen += 1
+        return out
+
+    def log_to(self, module: L.LightningModule) -> None:
+        """Log ``thresholds/<reward>`` and ``thresholds/<reward>_iters`` for the last batch."""
+        for name, eps in self.current.items():
+            module.log(f"thresholds/{name}", eps, on_step=False, on_epoch=True)
+        for name, n in self.last_iterations.items():
+            module.log(f"thresholds/{name}_iters", float(n), on_step=False, on_epoch=True)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"current": dict(self.current), "last_iterations": dict(self.last_iterations),
+                "batches_seen": self.batches_seen}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.current.update(state_dict.get("current", {}))
+        self.last_iterations = dict(state_dict.get("last_iterations", {}))
+        self.batches_seen = int(state_dict.get("batches_seen", 0))

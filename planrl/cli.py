@@ -1,0 +1,47 @@
+"""The ``planrl`` command: LightningCLI (``fit``/``validate``/``test``/``predict``) plus ``planrl data ...``.
+
+Examples:
+    planrl fit -c conf/pretrain/crowdnav.yaml
+    planrl test -c conf/pretrain/crowdnav.yaml --ckpt_path runs/pretrain_crowdnav/.../best.ckpt
+    planrl data crowdnav --episodes 10000 --seed 2000 --out data_cache/crowdnav
+    planrl data stats --dataset eth_ucy --split eth
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+from lightning.pytorch.cli import LightningCLI
+
+from planrl.data.datamodule import PlanningDataModule
+
+
+class PlanRLCLI(LightningCLI):
+    """LightningCLI with planrl's defaults: modules chosen by ``class_path`` in ``conf/`` YAML."""
+
+    def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
+        parser.add_argument("--run_name", type=str, default=None, help="Name shown in logs (informational).")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the ``planrl`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if argv and argv[0] == "data":
+        from planrl.data.cli import data_main
+
+        raise SystemExit(data_main(argv[1:]))
+    PlanRLCLI(
+        model_class=None,
+        datamodule_class=PlanningDataModule,
+        subclass_mode_model=True,
+        save_config_kwargs={"overwrite": True},
+        seed_everything_default=0,
+        args=argv,
+        description=__doc__,
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,252 @@
+"""One CrowdNav ``circle_crossing`` episode: ORCA humans, an ORCA expert robot they cannot see.
+
+This reproduces the simulator behind CrowdNav (Chen et al. 2019) as used for Social-NCE's and
+GameTheoretic's (Kedia et al. 2023) demonstrations, on top of the RVO2 bindings ``pyrvo``.
+
+* Spawning (CrowdNav's ``generate_circle_crossing_human``): a human starts at
+  ``r (cos a, sin a) + U(-0.5, 0.5) v_pref`` per axis and walks to the opposite point; a start is
+  resampled while it is closer than ``radius_i + radius_j + discomfort_dist`` to the start or goal of the
+  robot or of an already placed human.
+* Humans: one persistent ORCA simulation without the robot (the robot is invisible to them). Because an
+  ORCA agent's new velocity depends only on its own preferred velocity and the others' positions and
+  current velocities, this equals CrowdNav's one-ORCA-policy-per-human setup.
+* Expert robot: CrowdNav's ORCA policy with ``safety_space`` 0.2. Each step a second RVO simulation holds
+  the robot and the humans at their current positions and velocities (humans with zero preferred
+  velocity, as their goals are unknown to the robot); only the robot's new velocity is read. Social-NCE's
+  exploration noise ``U(-0.2, 0.2)`` m/s is then added per component. The robot is holonomic and, as in
+  CrowdNav / Social-NCE, its noisy velocity is *not* clipped to ``v_pref`` (``clip_robot_speed``).
+* Preferred velocity (CrowdNav's ORCA policy): toward the goal at ``v_pref``, slowed to
+  ``distance / arrival_time`` within ``v_pref * arrival_time`` of it (CrowdNav: 1 s), so agents settle on
+  their goal; ``arrival_time = dt`` would make them stop there in one step instead.
+* Termination, checked in this order after every step: *collision* when the closest approach of the
+  robot's and a human's linear motions within the step is below the sum of radii (CrowdNav's
+  ``point_to_segment_dist``; here with the humans' actual displacement of this step, where CrowdNav
+  used their previous velocity); *success* when the robot ends the step within ``radius`` of its goal;
+  *timeout* when the next step would pass ``time_limit`` (CrowdNav checks the timeout first and at
+  ``time_limit - 1``; the stricter reading loses no successful episode).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pyrvo
+
+OUTCOMES = ("success", "collision", "timeout")
+
+
+@dataclass(frozen=True)
+class CrowdNavParams:
+    """Simulation parameters; the defaults are CrowdNav's ``circle_crossing`` with 5 humans."""
+
+    dt: float = 0.4
+    n_humans: int = 5
+    circle_radius: float = 4.0
+    radius: float = 0.3
+    v_pref: float = 1.0
+    discomfort_dist: float = 0.2
+    robot_start: tuple[float, float] = (0.0, -4.0)
+    robot_goal: tuple[float, float] = (0.0, 4.0)
+    time_limit: float = 25.0
+    neighbor_dist: float = 10.0
+    max_neighbors: int = 10
+    time_horizon: float = 5.0
+    time_horizon_obst: float = 5.0
+    human_safety_space: float = 0.0
+    robot_safety_space: float = 0.2
+    arrival_time: float = 1.0
+    noise_explore: float = 0.2
+    clip_robot_speed: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("dt", "circle_radius", "radius", "v_pref", "time_limit", "arrival_time"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"CrowdNavParams.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.n_humans < 1:
+            raise ValueError(f"CrowdNavParams.n_humans must be >= 1, got {self.n_humans}")
+        if self.noise_explore < 0:
+            raise ValueError(f"CrowdNavParams.noise_explore must be >= 0, got {self.noise_explore}")
+
+    @property
+    def max_steps(self) -> int:
+        """Steps that fit into the time limit (62 at dt=0.4, 100 at dt=0.25)."""
+        return int(math.floor(self.time_limit / self.dt + 1e-9))
+
+
+@dataclass
+class EpisodeResult:
+    """A simulated episode; index 0 is the start, index ``n_steps`` the state after the last step.
+
+    Attributes:
+        robot: (T+1, 2) robot positions.
+        robot_vel: (T+1, 2) robot velocities (the noisy action of the step leading to each state).
+        humans: (T+1, N, 2) human positions.
+        human_goals: (N, 2) human goals.
+        outcome: one of :data:`OUTCOMES`.
+        min_human_distance: smallest centre distance between two humans over the recorded states.
+        min_robot_distance: smallest swept centre distance between the robot and a human.
+    """
+
+    robot: np.ndarray
+    robot_vel: np.ndarray
+    humans: np.ndarray
+    human_goals: np.ndarray
+    outcome: str
+    min_human_distance: float
+    min_robot_distance: float
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.robot) - 1
+
+
+def swept_min_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Closest distance between points moving linearly from ``a0`` to ``a1`` and ``b0`` to ``b1``.
+
+    Both move over the same time interval, so the relative position moves along the segment from
+    ``b0 - a0`` to ``b1 - a1``; this is its distance to the origin (CrowdNav's ``point_to_segment_dist``).
+    Arrays broadcast over leading axes; the last axis has size 2.
+    """
+    start = np.asarray(b0, dtype=np.float64) - np.asarray(a0, dtype=np.float64)
+    end = np.asarray(b1, dtype=np.float64) - np.asarray(a1, dtype=np.float64)
+    seg = end - start
+    seg_len2 = np.sum(seg * seg, axis=-1)
+    # Parameter of the closest point, clipped to the segment; a zero-length segment uses its start.
+    s = np.where(seg_len2 > 0, -np.sum(start * seg, axis=-1) / np.where(seg_len2 > 0, seg_len2, 1.0), 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    closest = start + s[..., None] * seg
+    return np.sqrt(np.sum(closest * closest, axis=-1))
+
+
+def spawn_humans(rng: np.random.Generator, params: CrowdNavParams) -> np.ndarray:
+    """CrowdNav's circle-crossing starts with rejection sampling; returns (N, 2) starts (goals = -starts)."""
+    robot_start, robot_goal = np.array(params.robot_start), np.array(params.robot_goal)
+    min_dist = 2 * params.radius + params.discomfort_dist  # humans and robot share the radius
+    blocked: list[np.ndarray] = [robot_start, robot_goal]
+    starts = []
+    for _ in range(params.n_humans):
+        for _attempt in range(100_000):
+            angle = rng.random() * 2 * np.pi
+            noise = (rng.random(2) - 0.5) * params.v_pref
+            start = params.circle_radius * np.array([np.cos(angle), np.sin(angle)]) + noise
+            if all(np.linalg.norm(start - p) >= min_dist for p in blocked):
+                break
+        else:
+            raise RuntimeError(f"could not place human {len(starts)} apart: {params} is too crowded")
+        starts.append(start)
+        blocked += [start, -start]
+    return np.array(starts)
+
+
+def preferred_velocity(position: np.ndarray, goal: np.ndarray, params: CrowdNavParams) -> tuple[float, float]:
+    """Toward ``goal`` at ``v_pref``, slowing to ``distance / arrival_time`` near it (CrowdNav)."""
+    to_goal = goal - position
+    dist = float(np.hypot(to_goal[0], to_goal[1]))
+    if dist == 0.0:
+        return 0.0, 0.0
+    speed = min(params.v_pref, dist / params.arrival_time)
+    return float(to_goal[0] / dist * speed), float(to_goal[1] / dist * speed)
+
+
+def _orca_sim(params: CrowdNavParams) -> pyrvo.RVOSimulator:
+    return pyrvo.RVOSimulator(params.dt, params.neighbor_dist, params.max_neighbors, params.time_horizon,
+                              params.time_horizon_obst, params.radius, params.v_pref)
+
+
+def _add_agent(sim: pyrvo.RVOSimulator, params: CrowdNavParams, position: np.ndarray, safety: float) -> int:
+    # CrowdNav's ORCA policy inflates every agent by 0.01 m plus the policy's safety space.
+    return sim.add_agent((float(position[0]), float(position[1])), params.neighbor_dist, params.max_neighbors,
+                         params.time_horizon, params.time_horizon_obst, params.radius + 0.01 + safety,
+                         params.v_pref, (0.0, 0.0))
+
+
+class _ExpertRobot:
+    """CrowdNav's ORCA policy for the robot: one RVO sim whose agents are reset to the observed state."""
+
+    def __init__(self, params: CrowdNavParams) -> None:
+        self.params = params
+        self.sim = _orca_sim(params)
+        zero = np.zeros(2)
+        for _ in range(params.n_humans + 1):  # agent 0 is the robot
+            _add_agent(self.sim, params, zero, params.robot_safety_space)
+
+    def act(self, robot_pos: np.ndarray, robot_vel: np.ndarray, human_pos: np.ndarray,
+            human_vel: np.ndarray) -> np.ndarray:
+        sim = self.sim
+        sim.set_agent_position(0, (float(robot_pos[0]), float(robot_pos[1])))
+        sim.set_agent_velocity(0, (float(robot_vel[0]), float(robot_vel[1])))
+        goal = np.array(self.params.robot_goal)
+        sim.set_agent_pref_velocity(0, preferred_velocity(robot_pos, goal, self.params))
+        for i, (pos, vel) in enumerate(zip(human_pos, human_vel, strict=True), start=1):
+            sim.set_agent_position(i, (float(pos[0]), float(pos[1])))
+            sim.set_agent_velocity(i, (float(vel[0]), float(vel[1])))
+            sim.set_agent_pref_velocity(i, (0.0, 0.0))  # the robot does not know the humans' goals
+        sim.do_step()
+        return np.array(sim.get_agent_velocity(0).to_tuple())
+
+
+def simulate_episode(rng: np.random.Generator, params: CrowdNavParams | None = None) -> EpisodeResult:
+    """Simulate one episode, drawing spawns and exploration noise from ``rng``."""
+    params = params or CrowdNavParams()
+    starts = spawn_humans(rng, params)
+    goals = -starts
+    human_sim = _orca_sim(params)
+    for start in starts:
+        _add_agent(human_sim, params, start, params.human_safety_space)
+    expert = _ExpertRobot(params)
+    robot_goal = np.array(params.robot_goal)
+
+    robot_pos, robot_vel = np.array(params.robot_start, dtype=np.float64), np.zeros(2)
+    human_pos, human_vel = starts.copy(), np.zeros_like(starts)
+    robots, robot_vels, humans = [robot_pos], [robot_vel], [human_pos]
+    min_robot_distance = math.inf
+    outcome = "timeout"
+    for _step in range(params.max_steps):
+        action = expert.act(robot_pos, robot_vel, human_pos, human_vel)
+        if params.noise_explore > 0:
+            action = action + rng.uniform(-params.noise_explore, params.noise_explore, size=2)
+        if params.clip_robot_speed:
+            speed = float(np.hypot(*action))
+            action = action * min(1.0, params.v_pref / speed) if speed > 0 else action
+        for i, goal in enumerate(goals):
+            human_sim.set_agent_pref_velocity(i, preferred_velocity(human_pos[i], goal, params))
+        human_sim.do_step()
+        new_human_pos = np.array([human_sim.get_agent_position(i).to_tuple() for i in range(params.n_humans)])
+        human_vel = np.array([human_sim.get_agent_velocity(i).to_tuple() for i in range(params.n_humans)])
+        new_robot_pos = robot_pos + action * params.dt
+
+        swept = swept_min_distance(robot_pos, new_robot_pos, human_pos, new_human_pos)
+        min_robot_distance = min(min_robot_distance, float(swept.min()))
+        robot_pos, robot_vel, human_pos = new_robot_pos, action, new_human_pos
+        robots.append(robot_pos)
+        robot_vels.append(robot_vel)
+        humans.append(human_pos)
+        if swept.min() < 2 * params.radius:
+            outcome = "collision"
+            break
+        if np.linalg.norm(robot_pos - robot_goal) < params.radius:
+            outcome = "success"
+            break
+
+    humans_arr = np.array(humans)
+    return EpisodeResult(
+        robot=np.array(robots),
+        robot_vel=np.array(robot_vels),
+        humans=humans_arr,
+        human_goals=goals,
+        outcome=outcome,
+        min_human_distance=_min_pairwise_distance(humans_arr),
+        min_robot_distance=min_robot_distance,
+    )
+
+
+def _min_pairwise_distance(humans: np.ndarray) -> float:
+    """Smallest centre distance between two different humans over (T, N, 2) positions."""
+    if humans.shape[1] < 2:
+        return math.inf
+    diff = humans[:, :, None, :] - humans[:, None, :, :]
+    dist = np.linalg.norm(diff, axis=-1)
+    upper = np.triu_indices(humans.shape[1], k=1)
+    return float(dist[:, upper[0], upper[1]].min())

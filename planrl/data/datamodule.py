@@ -1,0 +1,163 @@
+"""One LightningDataModule for both datasets (CrowdNav generated with ORCA, ETH-UCY real)."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+from torch.utils.data import DataLoader
+
+from planrl.data.sampler import EpochShuffleSampler
+from planrl.data.windows import TrajectoryWindows, WindowDataset
+from planrl.paths import cache_root, resolve_data_root
+
+log = logging.getLogger(__name__)
+
+PHASES = ("train", "val", "test")
+
+
+class PlanningDataModule(L.LightningDataModule):
+    """Serves planning windows of CrowdNav or ETH-UCY.
+
+    Args:
+        dataset: ``crowdnav`` or ``eth_ucy``.
+        data_root: data root; None resolves ``$PLANRL_DATA_DIR`` then ``../shared/data``.
+        split: ETH-UCY leave-one-out split (``eth``, ``hotel``, ``univ``, ``zara1``, ``zara2``).
+        batch_size: training batch size (evaluation uses ``eval_batch_size``).
+        eval_batch_size: batch size of validation and test loaders.
+        num_workers: DataLoader workers.
+        max_neighbors: ETH-UCY neighbours kept per window, nearest first.
+        rotate: random rotation augmentation on the training split.
+        seed: seed of the augmentation and of cached forecasts.
+        episodes: CrowdNav episodes to simulate.
+        crowdnav_seed: first CrowdNav scene seed (episode i uses ``crowdnav_seed + i``).
+        dt: CrowdNav step in seconds (0.4 as in the paper; 0.25 is GameTheoretic's clock).
+        gen_workers: processes used to generate CrowdNav.
+        forecast_ckpt: frozen forecaster checkpoint; when set, every item carries ``forecast`` (F̂).
+        limit_windows: keep only the first N windows of each split (tests and quick looks).
+    """
+
+    def __init__(
+        self,
+        dataset: str = "crowdnav",
+        data_root: str | None = None,
+        split: str = "eth",
+        batch_size: int = 256,
+        eval_batch_size: int = 1024,
+        num_workers: int = 0,
+        max_neighbors: int = 8,
+        rotate: bool = False,
+        seed: int = 0,
+        episodes: int = 10000,
+        crowdnav_seed: int = 2000,
+        dt: float = 0.4,
+        gen_workers: int = 2,
+        forecast_ckpt: str | None = None,
+        limit_windows: int | None = None,
+    ) -> None:
+        super().__init__()
+        if dataset not in ("crowdnav", "eth_ucy"):
+            raise ValueError(f"dataset must be 'crowdnav' or 'eth_ucy', got {dataset!r}")
+        self.save_hyperparameters()
+        self.windows: dict[str, TrajectoryWindows] = {}
+        self.datasets: dict[str, WindowDataset] = {}
+
+    # ------------------------------------------------------------------ locations
+    @property
+    def data_root(self) -> Path:
+        return resolve_data_root(self.hparams.data_root, must_exist=self.hparams.dataset == "eth_ucy")
+
+    def crowdnav_params(self) -> dict:
+        hp = self.hparams
+        return {"episodes": hp.episodes, "seed": hp.crowdnav_seed, "dt": float(hp.dt), "t_obs": 8, "t_fut": 8}
+
+    def crowdnav_dir(self) -> Path:
+        p = self.crowdnav_params()
+        return cache_root() / f"crowdnav_ep{p['episodes']}_seed{p['seed']}_dt{p['dt']:g}"
+
+    # ------------------------------------------------------------------ lightning hooks
+    def prepare_data(self) -> None:
+        """Generate CrowdNav if its cache is missing or stale; check that the ETH-UCY split exists."""
+        if self.hparams.dataset == "crowdnav":
+            from planrl.data.crowdnav import generate, manifest_matches
+
+            out = self.crowdnav_dir()
+            if manifest_matches(out, self.crowdnav_params()):
+                log.info("reusing CrowdNav dataset at %s", out)
+                return
+            log.info("generating CrowdNav dataset at %s", out)
+            params = self.crowdnav_params()
+            generate(
+                out, episodes=params["episodes"], seed=params["seed"], dt=params["dt"],
+                workers=self.hparams.gen_workers, progress=True,
+            )
+        else:
+            split_dir = self.data_root / "eth_ucy" / self.hparams.split
+            if not split_dir.is_dir():
+                raise FileNotFoundError(
+                    f"ETH-UCY split {self.hparams.split!r} not found at {split_dir}; expected "
+                    f"{self.data_root / 'eth_ucy'}/<split>/{{train,val,test}}/*.txt with split one of "
+                    "eth, hotel, univ, zara1, zara2"
+                )
+
+    def load_phase(self, phase: str) -> TrajectoryWindows:
+        """Windows of one phase (``train``, ``val`` or ``test``), before ``limit_windows``."""
+        if self.hparams.dataset == "crowdnav":
+            from planrl.data.crowdnav import load_generated
+
+            return load_generated(self.crowdnav_dir(), phase)
+        from planrl.data.eth_ucy import load_split
+
+        windows, _ = load_split(
+            self.data_root, self.hparams.split, phase, max_neighbors=self.hparams.max_neighbors
+        )
+        return windows
+
+    def setup(self, stage: str | None = None) -> None:
+        """Build the three splits (once) and attach cached forecasts when a forecaster is configured."""
+        if self.datasets:
+            return
+        limit = self.hparams.limit_windows
+        for phase in PHASES:
+            windows = self.load_phase(phase)
+            if limit is not None and len(windows) > limit:
+                windows = windows.subset(np.arange(limit))
+            self.windows[phase] = windows
+            extra = {}
+            if self.hparams.forecast_ckpt:
+                from planrl.data.forecast_cache import cached_forecasts
+
+                extra["forecast"] = cached_forecasts(
+                    self.hparams.forecast_ckpt, windows, cache_root(), seed=self.hparams.seed
+                )
+            self.datasets[phase] = WindowDataset(
+                windows, rotate=self.hparams.rotate and phase == "train", seed=self.hparams.seed, extra=extra
+            )
+        log.info("windows per split: %s", json.dumps({k: len(v) for k, v in self.windows.items()}))
+
+    @property
+    def dt(self) -> float:
+        if self.windows:
+            return next(iter(self.windows.values())).dt
+        return float(self.hparams.dt) if self.hparams.dataset == "crowdnav" else 0.4
+
+    def _loader(self, phase: str, shuffle: bool, batch_size: int) -> DataLoader:
+        dataset = self.datasets[phase]
+        sampler = EpochShuffleSampler(len(dataset), seed=self.hparams.seed) if shuffle else None
+        return DataLoader(
+            dataset, batch_size=batch_size, sampler=sampler,
+            num_workers=self.hparams.num_workers, drop_last=False,
+            persistent_workers=self.hparams.num_workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", True, self.hparams.batch_size)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", False, self.hparams.eval_batch_size)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", False, self.hparams.eval_batch_size)

@@ -1,0 +1,71 @@
+"""Frozen forecaster predictions F̂, computed once per (checkpoint, dataset split) and cached on disk.
+
+The forecaster Φ is frozen for every planner, so its predictions are data: computing them once keeps
+pretraining and DDPO from re-running a diffusion forecaster on every batch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from planrl.data.windows import TrajectoryWindows
+
+log = logging.getLogger(__name__)
+
+
+def file_digest(path: str | Path, length: int = 12) -> str:
+    """Short SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:length]
+
+
+def load_forecaster(ckpt_path: str | Path) -> torch.nn.Module:
+    """Load a forecaster LightningModule checkpoint and return its frozen network (eval mode)."""
+    from planrl.lit.forecaster import ForecasterModule
+
+    module = ForecasterModule.load_from_checkpoint(str(ckpt_path), map_location="cpu")
+    net = module.net.eval()
+    for p in net.parameters():
+        p.requires_grad_(False)
+    return net
+
+
+@torch.no_grad()
+def compute_forecasts(
+    forecaster: torch.nn.Module, windows: TrajectoryWindows, batch_size: int = 512, seed: int = 0
+) -> np.ndarray:
+    """Forecast every neighbour of every window: returns (W, N, T_fut, 2) float32, zero where masked."""
+    generator = torch.Generator().manual_seed(seed)
+    arrays = {k: torch.from_numpy(v) for k, v in windows.arrays.items()}
+    out = []
+    for start in range(0, len(windows), batch_size):
+        batch = {k: v[start : start + batch_size] for k, v in arrays.items()}
+        pred = forecaster.forecast(batch, generator=generator)
+        fut_mask = batch["nbr_mask"][..., windows.t_obs :]
+        out.append((pred * fut_mask.unsqueeze(-1)).float().numpy())
+    return np.concatenate(out) if out else np.zeros((0, windows.n_neighbors, windows.t_fut, 2), np.float32)
+
+
+def cached_forecasts(
+    ckpt_path: str | Path, windows: TrajectoryWindows, cache_dir: Path, seed: int = 0
+) -> np.ndarray:
+    """Forecasts for ``windows`` from the checkpoint, read from ``cache_dir`` when already computed."""
+    key = f"{file_digest(ckpt_path)}_{windows.content_hash()[:12]}_s{seed}"
+    path = Path(cache_dir) / "forecasts" / f"{key}.npy"
+    if path.exists():
+        return np.load(path)
+    log.info("computing forecasts for %d windows with %s", len(windows), ckpt_path)
+    forecasts = compute_forecasts(load_forecaster(ckpt_path), windows, seed=seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, forecasts)
+    tmp.replace(path)
+    return forecasts

@@ -1,0 +1,225 @@
+"""DDPO fine-tuning of the pretrained planner on (non-differentiable) rewards (the paper's "Ours")."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import torch
+
+from planrl.lit.ddpo_update import advantages, ppo_clip_loss
+from planrl.lit.planner_base import PlannerModule
+from planrl.rewards import get_reward
+
+log = logging.getLogger(__name__)
+
+
+class DDPOModule(PlannerModule):
+    """Rollout (K-step MDP per scene), reward, advantage, PPO-clip update; one iteration per epoch.
+
+    Args:
+        init_ckpt: the pretrained backbone checkpoint (a PretrainModule's); its weights seed the policy.
+        reward_weights: λ per reward name, e.g. ``{collision: 4, success: 5, comfort: 1}`` (CrowdNav).
+        reward_thresholds: fixed ε per thresholded reward; dynamic thresholding moves them when the
+            DynamicThresholding callback is configured. Defaults to the evaluation thresholds.
+        collision_target: ``forecast`` (the paper's R(ŷ, F̂)) or ``ground_truth`` futures of the others.
+        group_size: G plans per scene; with G > 1 advantages are standardised per scene group.
+        inner_epochs: PPO passes over one rollout.
+        timestep_fraction: fraction of the K denoising steps trained on per inner epoch.
+        timestep_chunk: denoising steps per backward pass (gradients accumulate over the chunks).
+        clip_range: PPO ratio clip ε (see conf/finetune for why this value).
+        adv_clip: advantages are clipped to ±adv_clip.
+        lr: AdamW learning rate.
+        weight_decay: AdamW weight decay.
+        max_grad_norm: gradient-norm clip.
+        train_seed: seed of the rollout noise; the noise of iteration i is a function of (seed, i, rank).
+        **kwargs: network and evaluation options of :class:`PlannerModule` (must match the backbone's).
+    """
+
+    def __init__(
+        self,
+        init_ckpt: str | None = None,
+        reward_weights: dict[str, float] | None = None,
+        reward_thresholds: dict[str, float] | None = None,
+        collision_target: str = "forecast",
+        group_size: int = 1,
+        inner_epochs: int = 1,
+        timestep_fraction: float = 1.0,
+        timestep_chunk: int = 25,
+        clip_range: float = 0.2,
+        adv_clip: float = 5.0,
+        lr: float = 1e-5,
+        weight_decay: float = 1e-4,
+        max_grad_norm: float = 1.0,
+        train_seed: int = 0,
+        **kwargs,
+    ) -> None:
+        super().__init__(**kwargs)
+        self.save_hyperparameters()
+        self.automatic_optimization = False
+        if collision_target not in ("forecast", "ground_truth"):
+            raise ValueError(f"collision_target must be 'forecast' or 'ground_truth', got {collision_target!r}")
+        if not 0.0 < timestep_fraction <= 1.0:
+            raise ValueError(f"timestep_fraction must be in (0, 1], got {timestep_fraction}")
+        if group_size < 1 or inner_epochs < 1 or timestep_chunk < 1:
+            raise ValueError("group_size, inner_epochs and timestep_chunk must be >= 1")
+        self.reward_weights = dict(reward_weights or {"collision": 4.0, "success": 5.0, "comfort": 1.0})
+        for name in self.reward_weights:
+            get_reward(name)  # fails early, listing the registered names
+        defaults = {
+            "collision": self.hparams.collision_threshold,
+            "collision_cost": self.hparams.collision_threshold,
+            "success": self.hparams.success_threshold,
+            "comfort": self.hparams.discomfort_threshold,
+        }
+        defaults.update(reward_thresholds or {})
+        self.fixed_thresholds = {k: float(v) for k, v in defaults.items() if k in self.reward_weights}
+        self.first_ratio_error = float("nan")
+        if init_ckpt:
+            self._load_backbone(init_ckpt)
+
+    # ------------------------------------------------------------------ setup
+    def _load_backbone(self, path: str) -> None:
+        if not Path(path).exists():
+            raise FileNotFoundError(
+                f"init_ckpt {path} does not exist: pretrain the backbone first "
+                "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its checkpoint"
+            )
+        state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+        keep = {k: v for k, v in state.items() if k.startswith("net.") or k == "normalizer_fitted"}
+        missing, unexpected = self.load_state_dict(keep, strict=False)
+        missing = [k for k in missing if k.startswith("net.")]
+        if missing or unexpected:
+            raise ValueError(
+                f"backbone checkpoint {path} does not match this planner (missing {missing[:5]}, unexpected "
+                f"{unexpected[:5]}): use the same network options as its pretraining config"
+            )
+        log.info("initialised the policy from %s", path)
+
+    def on_fit_start(self) -> None:
+        self.fit_normalizer_from_datamodule()
+
+    def _dt_callback(self):
+        from planrl.callbacks import DynamicThresholding
+
+        for cb in self.trainer.callbacks if self._trainer is not None else []:
+            if isinstance(cb, DynamicThresholding):
+                return cb
+        return None
+
+    # ------------------------------------------------------------------ rollout and reward
+    def _rollout_generator(self) -> torch.Generator:
+        rank = self.global_rank if self._trainer is not None else 0
+        seed = (int(self.hparams.train_seed) * 1_000_003 + int(self.current_epoch)) * 101 + rank
+        return torch.Generator(device=self.device).manual_seed(seed)
+
+    def rollout(self, batch: dict[str, torch.Tensor], generator: torch.Generator):
+        """Sample plans with the current policy (eval mode, no grad), keeping the whole chain."""
+        self.net.eval()
+        with torch.no_grad():
+            context = self.net.encode(batch, self.forecast_of(batch))
+            return self.net.sample(context, generator=generator, return_chain=True)
+
+    def reward_inputs(self, plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """What the reward functions see: forecasts F̂ (or GT) for collision, the GT endpoint for success."""
+        t_obs = batch["ego_hist"].shape[1]
+        use_forecast = self.hparams.collision_target == "forecast" and "forecast" in batch
+        others = batch["forecast"] if use_forecast else batch["nbr_fut"]
+        if use_forecast:
+            # A forecast exists for every neighbour present now; future presence would leak the future.
+            present = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(batch["nbr_mask"][..., t_obs:])
+        else:
+            present = batch["nbr_mask"][..., t_obs:]
+        return {"plan": plan, "target": batch["ego_fut"], "others": others, "others_mask": present,
+                "origin": batch["ego_hist"][:, -3:]}
+
+    def _gather(self, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        if self.trainer.world_size == 1:
+            return tensors
+        gathered = self.all_gather(tensors)
+        return {k: v.flatten(0, 1) for k, v in gathered.items()}
+
+    def compute_rewards(self, inputs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """R = Σ λ_m r_m(ε_m) with ε from the DT callback (when configured) or the fixed thresholds."""
+        dt = float(self.hparams.dt)
+
+        def reward_at(name: str):
+            fn = get_reward(name)
+            return lambda eps: fn(**inputs, dt=dt, threshold=float(eps))
+
+        thresholds = dict(self.fixed_thresholds)
+        callback = self._dt_callback()
+        if callback is not None:
+            thresholds.update(callback.thresholds_for({n: reward_at(n) for n in thresholds}))
+            callback.log_to(self)
+        self.current_thresholds = thresholds
+        parts = {}
+        with torch.no_grad():
+            for name in self.reward_weights:
+                fn = get_reward(name)
+                kw = {"threshold": thresholds[name]} if name in thresholds else {}
+                parts[name] = fn(**inputs, dt=dt, **kw).float()
+        total = sum(self.reward_weights[n] * parts[n] for n in parts)
+        return total, parts
+
+    # ------------------------------------------------------------------ one iteration
+    def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        g = int(self.hparams.group_size)
+        if g > 1:
+            batch = {k: v.repeat_interleave(g, dim=0) for k, v in batch.items()}
+        chain = self.rollout(batch, self._rollout_generator())
+        local_b = chain.plan.shape[0]
+        global_inputs = self._gather(self.reward_inputs(chain.plan, batch))
+        total, parts = self.compute_rewards(global_inputs)
+        adv_all, degenerate = advantages(total, group_size=g, clip=float(self.hparams.adv_clip))
+        if degenerate:
+            log.warning("iteration %d: all rewards are equal (std = 0); advantages set to 0", self.current_epoch)
+        start = self.global_rank * local_b if self.trainer.world_size > 1 else 0
+        adv = adv_all[start : start + local_b]
+        stats = self.update(batch, chain, adv)
+        bsz = float(total.numel())
+        log_kw = dict(on_step=False, on_epoch=True, batch_size=int(bsz))
+        self.log("train/reward_mean", total.mean(), prog_bar=True, **log_kw)
+        for name, value in parts.items():
+            self.log(f"train/reward_{name}", value.mean(), **log_kw)
+        for key, value in stats.items():
+            self.log(f"train/{key}", value, **log_kw)
+
+    def update(self, batch, chain, adv: torch.Tensor) -> dict[str, float]:
+        """PPO-clip over the stored denoising steps, gradients accumulated over timestep chunks."""
+        opt = self.optimizers()
+        hp = self.hparams
+        k = chain.log_probs.shape[0]
+        n_train = max(1, int(round(k * hp.timestep_fraction)))
+        gen = self._rollout_generator()
+        kl_sum = clip_sum = loss_sum = 0.0
+        count = 0
+        for inner in range(int(hp.inner_epochs)):
+            steps = torch.randperm(k, generator=gen, device=self.device)[:n_train] if n_train < k else torch.arange(k)
+            opt.zero_grad()
+            for chunk in steps.split(int(hp.timestep_chunk)):
+                c = len(chunk)
+                context = self.net.encode(batch, self.forecast_of(batch))
+                ctx = context.unsqueeze(0).expand(c, *context.shape).flatten(0, 1)
+                x_t = chain.latents[chunk].flatten(0, 1)
+                x_prev = chain.latents[chunk + 1].flatten(0, 1)
+                t = chain.timesteps[chunk].repeat_interleave(context.shape[0])
+                logp_new = self.net.step_log_prob(ctx, x_t, t, x_prev)
+                logp_old = chain.log_probs[chunk].flatten(0, 1)
+                a = adv.repeat(c)
+                loss, ratio = ppo_clip_loss(logp_new, logp_old, a, float(hp.clip_range))
+                if inner == 0 and count == 0:
+                    self.first_ratio_error = float((ratio.detach() - 1).abs().max())
+                self.manual_backward(loss * (c / n_train))
+                diff = (logp_new - logp_old).detach()
+                kl_sum += float(0.5 * (diff**2).mean()) * c
+                clip_sum += float(((ratio.detach() - 1).abs() > hp.clip_range).float().mean()) * c
+                loss_sum += float(loss.detach()) * c
+                count += c
+            self.clip_gradients(opt, gradient_clip_val=float(hp.max_grad_norm), gradient_clip_algorithm="norm")
+            opt.step()
+        return {"approx_kl": kl_sum / count, "clipfrac": clip_sum / count, "loss": loss_sum / count,
+                "first_ratio_error": self.first_ratio_error}
+
+    def configure_optimizers(self):
+        return torch.optim.AdamW(self.net.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

@@ -1,0 +1,67 @@
+"""Evaluation shared by every planner: the paper's metrics at fixed thresholds, on ground truth."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import torch
+from torchmetrics import MetricCollection
+
+from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
+
+
+def planning_metrics(
+    prefix: str, *, dt: float, collision_threshold: float, success_threshold: float, discomfort_threshold: float
+) -> MetricCollection:
+    """The metrics logged as ``<prefix>collision_rate`` etc. (keys use slashes: ``val/ade``)."""
+    return MetricCollection(
+        {
+            "collision_rate": CollisionRate(threshold=collision_threshold),
+            "success_rate": SuccessRate(threshold=success_threshold),
+            "discomfort_rate": DiscomfortRate(threshold=discomfort_threshold, dt=dt),
+            "ade": ADE(),
+            "fde": FDE(),
+            "jerk": Jerk(dt=dt),
+        },
+        prefix=prefix,
+        compute_groups=False,
+    )
+
+
+def metric_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Keyword inputs of the metrics: collisions are judged against the others' *ground-truth* futures."""
+    t_obs = batch["ego_hist"].shape[1]
+    return {
+        "plan": plan,
+        "target": batch["ego_fut"],
+        "others": batch["nbr_fut"],
+        "others_mask": batch["nbr_mask"][..., t_obs:],
+        "origin": batch["ego_hist"][:, -3:],
+    }
+
+
+def git_commit() -> str:
+    """The current commit (with ``-dirty`` when the tree has changes), or ``unknown``."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True
+        ).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def write_results(path: Path, metrics: dict[str, float], **info) -> Path:
+    """Write ``results.json`` with the metrics and the provenance the reports need."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {"metrics": metrics, "git_commit": git_commit(), "written_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    payload.update(info)
+    path.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n")
+    return path

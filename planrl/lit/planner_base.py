@@ -1,0 +1,155 @@
+"""What every diffusion-planner LightningModule shares: the network, sampling, and evaluation."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import lightning as L
+import torch
+
+from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
+from planrl.models.planner import DiffusionPlanner, fit_displacement_stats
+
+log = logging.getLogger(__name__)
+
+
+class PlannerModule(L.LightningModule):
+    """Holds a :class:`DiffusionPlanner` and evaluates one committed plan per scene.
+
+    Args:
+        t_obs: observed steps (current included).
+        t_fut: planned steps.
+        dt: seconds per step.
+        hidden: encoder width.
+        d_model: denoiser transformer width (MID: 512).
+        nhead: attention heads (MID: 4).
+        dim_feedforward: transformer feed-forward width (MID: 1024).
+        num_layers: transformer layers (MID: 3).
+        dropout: dropout in the denoiser (off while sampling: the module samples in eval mode).
+        num_steps: diffusion steps K.
+        beta_start: first β of the linear schedule.
+        beta_end: last β of the linear schedule.
+        logprob_reduction: ``mean`` or ``sum`` over the action's dimensions.
+        use_goal: condition on the navigation goal (CrowdNav: fixed (0, 4); ETH-UCY: the GT endpoint).
+        use_forecast: encode the neighbours' forecasts F̂ (``forecast`` batch key, else their GT futures).
+        collision_threshold: evaluation collision threshold in m (CrowdNav 0.6, ETH-UCY 0.2).
+        success_threshold: evaluation success threshold in m (CrowdNav 0.2, ETH-UCY 0.5).
+        discomfort_threshold: evaluation mean-jerk threshold in m/s³ (90th pct of GT jerk on train).
+        eval_seed: seed of the sampling noise at evaluation, so that evaluations are repeatable.
+        results_path: where ``test`` writes results.json (default: the logger's directory).
+    """
+
+    def __init__(
+        self,
+        t_obs: int = 8,
+        t_fut: int = 8,
+        dt: float = 0.4,
+        hidden: int = 64,
+        d_model: int = 128,
+        nhead: int = 4,
+        dim_feedforward: int = 256,
+        num_layers: int = 2,
+        dropout: float = 0.1,
+        num_steps: int = 100,
+        beta_start: float = 1e-4,
+        beta_end: float = 0.05,
+        logprob_reduction: str = "mean",
+        use_goal: bool = True,
+        use_forecast: bool = True,
+        collision_threshold: float = 0.6,
+        success_threshold: float = 0.2,
+        discomfort_threshold: float = 1.0,
+        eval_seed: int = 1234,
+        results_path: str | None = None,
+    ) -> None:
+        super().__init__()
+        self.net = DiffusionPlanner(
+            t_obs=t_obs, t_fut=t_fut, dt=dt, hidden=hidden, d_model=d_model, nhead=nhead,
+            dim_feedforward=dim_feedforward, num_layers=num_layers, dropout=dropout, num_steps=num_steps,
+            beta_start=beta_start, beta_end=beta_end, logprob_reduction=logprob_reduction,
+            use_goal=use_goal, use_forecast=use_forecast,
+        )
+        self.register_buffer("normalizer_fitted", torch.tensor(False))
+        kw = dict(
+            dt=dt, collision_threshold=collision_threshold, success_threshold=success_threshold,
+            discomfort_threshold=discomfort_threshold,
+        )
+        self.val_metrics = planning_metrics("val/", **kw)
+        self.test_metrics = planning_metrics("test/", **kw)
+
+    # ------------------------------------------------------------------ helpers
+    def fit_normalizer_from_datamodule(self) -> None:
+        """Standardise displacements with statistics of the training split (once, saved in checkpoints)."""
+        if bool(self.normalizer_fitted):
+            return
+        dm = getattr(self.trainer, "datamodule", None)
+        if dm is None or "train" not in getattr(dm, "windows", {}):
+            raise RuntimeError("the planner needs a PlanningDataModule with a train split to fit its normaliser")
+        mean, std = fit_displacement_stats(torch.from_numpy(dm.windows["train"].arrays["ego_fut"]))
+        self.net.set_normalizer(mean.to(self.device), std.to(self.device))
+        self.normalizer_fitted.fill_(True)
+        log.info("displacement normaliser: mean=%s std=%s", mean.tolist(), std.tolist())
+
+    def forecast_of(self, batch: dict[str, torch.Tensor]) -> torch.Tensor | None:
+        """F̂ for the batch: the cached frozen-forecaster output when present."""
+        return batch.get("forecast")
+
+    def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
+        """One plan per scene (no best-of-N), sampled in eval mode so dropout is off."""
+        was_training = self.net.training
+        self.net.eval()
+        try:
+            with torch.no_grad():
+                context = self.net.encode(batch, self.forecast_of(batch))
+                return self.net.sample(context, generator=generator).plan
+        finally:
+            self.net.train(was_training)
+
+    def _eval_generator(self, batch_idx: int) -> torch.Generator:
+        return torch.Generator(device=self.device).manual_seed(int(self.hparams.eval_seed) + batch_idx)
+
+    # ------------------------------------------------------------------ evaluation
+    def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        plan = self.plan(batch, self._eval_generator(batch_idx))
+        self.val_metrics.update(**metric_inputs(plan, batch))
+
+    def on_validation_epoch_end(self) -> None:
+        self.log_dict(self.val_metrics.compute(), prog_bar=False, sync_dist=False)
+        self.val_metrics.reset()
+
+    def on_test_epoch_start(self) -> None:
+        self._test_scenes = 0
+
+    def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        plan = self.plan(batch, self._eval_generator(batch_idx))
+        self.test_metrics.update(**metric_inputs(plan, batch))
+        self._test_scenes += len(plan)
+
+    def on_test_epoch_end(self) -> None:
+        values = {k: float(v) for k, v in self.test_metrics.compute().items()}
+        self.log_dict(values)
+        self.test_metrics.reset()
+        scenes = int(self.all_gather(torch.tensor(self._test_scenes, device=self.device)).sum())
+        if self.trainer.is_global_zero:
+            path = self._results_path()
+            dm = getattr(self.trainer, "datamodule", None)
+            write_results(
+                path, values, n_test_scenes=scenes, seed=_seed_of(self.trainer),
+                model_config=dict(self.hparams), data_config=dict(dm.hparams) if dm is not None else None,
+                ckpt_path=getattr(self.trainer, "ckpt_path", None),
+            )
+            log.info("wrote %s", path)
+
+    def _results_path(self) -> Path:
+        if self.hparams.results_path:
+            return Path(self.hparams.results_path)
+        base = self.trainer.log_dir or self.trainer.default_root_dir
+        return Path(base) / "results.json"
+
+
+def _seed_of(trainer: L.Trainer) -> int | None:
+    import os
+
+    value = os.environ.get("PL_GLOBAL_SEED")
+    return int(value) if value is not None else None

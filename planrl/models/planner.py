@@ -1,0 +1,206 @@
+"""The diffusion motion planner: scene encoder + MID denoiser + DDPM scheduler over standardised steps.
+
+The planner diffuses in a *latent* space: the ego's per-step displacements (the first from the current
+position, the origin), standardised by dataset statistics. ``to_positions`` maps back to ego-frame
+positions by unstandardising and a cumulative sum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from planrl.models.context import PlanningContextEncoder
+from planrl.models.denoiser import TransformerConcatLinear
+from planrl.models.scheduler import DDPMScheduler
+
+#: Standard deviations below this are treated as this (a coordinate that never moves).
+_MIN_DISP_STD = 1e-4
+
+
+def _displacements(positions: Tensor) -> Tensor:
+    """Per-step displacements of (..., T, 2) positions, the first measured from the origin 0."""
+    return torch.diff(positions, dim=-2, prepend=torch.zeros_like(positions[..., :1, :]))
+
+
+def fit_displacement_stats(ego_fut: Tensor) -> tuple[Tensor, Tensor]:
+    """Per-coordinate mean and std of the ego's per-step displacements (first one from the origin).
+
+    Args:
+        ego_fut: (W, T, 2) future positions in the ego frame (numpy arrays are accepted).
+
+    Returns:
+        ``(mean (2,), std (2,))`` float32, std floored at 1e-4.
+    """
+    ego_fut = torch.as_tensor(ego_fut, dtype=torch.float32)
+    if ego_fut.dim() != 3 or ego_fut.shape[-1] != 2 or ego_fut.shape[0] == 0:
+        raise ValueError(f"fit_displacement_stats: ego_fut must be (W>0, T, 2), got {tuple(ego_fut.shape)}")
+    if not torch.isfinite(ego_fut).all():
+        raise ValueError("fit_displacement_stats: ego_fut contains NaN or inf")
+    disp = _displacements(ego_fut).reshape(-1, 2).double()
+    return disp.mean(0).float(), disp.std(0, unbiased=False).clamp_min(_MIN_DISP_STD).float()
+
+
+@dataclass
+class SampleOutput:
+    """A batch of plans and, optionally, the whole denoising chain (for DDPO).
+
+    Attributes:
+        plan: (B, T, 2) ego-frame positions decoded from the final latent.
+        latents: (K+1, B, T, 2) or None; ``latents[i]`` is the input of the step at ``timesteps[i]`` and
+            ``latents[i + 1]`` its output, so ``latents[0]`` is the initial noise and ``latents[-1]`` the
+            final latent (the paper's y^K ... y^0).
+        log_probs: (K, B) or None; ``log_probs[i] = log p(latents[i+1] | latents[i])`` at ``timesteps[i]``.
+        timesteps: (K,) long, ``K-1 ... 0``.
+    """
+
+    plan: Tensor
+    latents: Tensor | None
+    log_probs: Tensor | None
+    timesteps: Tensor
+
+
+class DiffusionPlanner(nn.Module):
+    """MID-style conditional DDPM over the ego's future displacements.
+
+    Args:
+        t_obs: history length (current step included).
+        t_fut: planning horizon in steps.
+        dt: seconds per step (kept for the LightningModules and rewards; the network is step-based).
+        hidden: encoder width.
+        d_model, nhead, dim_feedforward, num_layers, dropout: denoiser sizes (see TransformerConcatLinear).
+        num_steps, beta_start, beta_end, logprob_reduction: DDPM schedule (see DDPMScheduler).
+        use_goal: condition on the navigation goal.
+        use_forecast: condition on the neighbours' forecasts.
+    """
+
+    def __init__(
+        self,
+        t_obs: int,
+        t_fut: int,
+        dt: float,
+        hidden: int = 64,
+        d_model: int = 128,
+        nhead: int = 4,
+        dim_feedforward: int = 256,
+        num_layers: int = 2,
+        dropout: float = 0.1,
+        num_steps: int = 100,
+        beta_start: float = 1e-4,
+        beta_end: float = 0.05,
+        logprob_reduction: str = "mean",
+        use_goal: bool = True,
+        use_forecast: bool = True,
+    ) -> None:
+        super().__init__()
+        self.t_obs, self.t_fut, self.dt = t_obs, t_fut, float(dt)
+        self.encoder = PlanningContextEncoder(
+            t_obs, t_fut, hidden=hidden, use_goal=use_goal, use_forecast=use_forecast, nhead=nhead
+        )
+        self.denoiser = TransformerConcatLinear(
+            self.encoder.out_dim,
+            t_fut,
+            point_dim=2,
+            d_model=d_model,
+            nhead=nhead,
+            dim_feedforward=dim_feedforward,
+            num_layers=num_layers,
+            dropout=dropout,
+        )
+        self.scheduler = DDPMScheduler(num_steps, beta_start, beta_end, logprob_reduction=logprob_reduction)
+        # Persistent so a checkpoint carries the normaliser it was trained with.
+        self.register_buffer("disp_mean", torch.zeros(2))
+        self.register_buffer("disp_std", torch.ones(2))
+
+    # ----------------------------------------------------------------- latent space
+    def set_normalizer(self, mean: Tensor, std: Tensor) -> None:
+        """Set the displacement standardisation (e.g. from :func:`fit_displacement_stats`)."""
+        mean = torch.as_tensor(mean, dtype=torch.float32).reshape(-1)
+        std = torch.as_tensor(std, dtype=torch.float32).reshape(-1)
+        if mean.shape != (2,) or std.shape != (2,):
+            raise ValueError(
+                f"set_normalizer: mean and std must have 2 entries, got {mean.shape}, {std.shape}"
+            )
+        if not (torch.isfinite(mean).all() and torch.isfinite(std).all() and (std > 0).all()):
+            raise ValueError(f"set_normalizer: need finite mean and positive std, got {mean}, {std}")
+        self.disp_mean.copy_(mean)
+        self.disp_std.copy_(std)
+
+    def to_latent(self, fut_positions: Tensor) -> Tensor:
+        """(B, T, 2) ego-frame future positions -> standardised displacements (B, T, 2)."""
+        return (_displacements(fut_positions) - self.disp_mean) / self.disp_std
+
+    def to_positions(self, latent: Tensor) -> Tensor:
+        """Standardised displacements (B, T, 2) -> ego-frame positions (B, T, 2) from the origin."""
+        return torch.cumsum(latent * self.disp_std + self.disp_mean, dim=-2)
+
+    # ----------------------------------------------------------------- conditioning
+    def encode(self, batch: dict[str, Tensor], forecast: Tensor | None = None) -> Tensor:
+        """Context (B, C) from ``batch`` (ego_hist, nbr_hist, nbr_mask, nav_goal, nbr_fut).
+
+        ``forecast`` (B, N, T_fut, 2) replaces ``batch["nbr_fut"]`` when given. The neighbours' future
+        presence is always read from ``batch["nbr_mask"]`` (forecast caches zero the same slots).
+        """
+        for key in ("ego_hist", "nbr_hist", "nbr_mask"):
+            if key not in batch:
+                raise KeyError(f"DiffusionPlanner.encode: batch has no {key!r} (keys: {sorted(batch)})")
+        nbr_fut = forecast
+        if nbr_fut is None and self.encoder.use_forecast:
+            if "nbr_fut" not in batch:
+                raise KeyError("DiffusionPlanner.encode: use_forecast needs a forecast or batch['nbr_fut']")
+            nbr_fut = batch["nbr_fut"]
+        nav_goal = batch.get("nav_goal") if self.encoder.use_goal else None
+        return self.encoder(batch["ego_hist"], batch["nbr_hist"], nbr_fut, batch["nbr_mask"], nav_goal)
+
+    def eps(self, x_t: Tensor, t: int | Tensor, context: Tensor) -> Tensor:
+        """Denoiser epsilon prediction at step ``t`` (int or (B,) long)."""
+        idx = self.scheduler.as_index(t, x_t.shape[0])
+        return self.denoiser(x_t, self.scheduler.betas[idx], context)
+
+    # ----------------------------------------------------------------- training
+    def ddpm_loss(
+        self,
+        batch: dict[str, Tensor],
+        forecast: Tensor | None = None,
+        generator: torch.Generator | None = None,
+    ) -> Tensor:
+        """The paper's L_DDPM in its epsilon form (as MID): MSE between the true and predicted noise."""
+        context = self.encode(batch, forecast)
+        x0 = self.to_latent(batch["ego_fut"])
+        b = x0.shape[0]
+        t = torch.randint(0, self.scheduler.num_steps, (b,), generator=generator, device=x0.device)
+        noise = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
+        x_t = self.scheduler.add_noise(x0, noise, t)
+        return torch.mean((self.eps(x_t, t, context) - noise) ** 2)
+
+    # ----------------------------------------------------------------- policy
+    def sample(
+        self, context: Tensor, generator: torch.Generator | None = None, return_chain: bool = False
+    ) -> SampleOutput:
+        """Ancestral sampling ``x_{K-1} ~ N(0, I) -> ... -> x_{-1}``; one plan per context row.
+
+        Deterministic for a given ``generator`` (on the context's device) in eval mode. Not wrapped in
+        ``no_grad``: callers that do not need gradients should wrap it.
+        """
+        b = context.shape[0]
+        timesteps = self.scheduler.timesteps()
+        x = torch.randn((b, self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype)
+        latents, log_probs = [x], []
+        for t in timesteps.tolist():
+            out = self.scheduler.step(self.eps(x, t, context), t, x, generator=generator)
+            x = out.prev_sample
+            if return_chain:
+                latents.append(x)
+                log_probs.append(out.log_prob)
+        return SampleOutput(
+            plan=self.to_positions(x),
+            latents=torch.stack(latents) if return_chain else None,
+            log_probs=torch.stack(log_probs) if return_chain else None,
+            timesteps=timesteps,
+        )
+
+    def step_log_prob(self, context: Tensor, x_t: Tensor, t: int | Tensor, x_prev: Tensor) -> Tensor:
+        """log p_theta(x_prev | x_t, context) at step ``t`` (B,), differentiable in theta (DDPO)."""
+        return self.scheduler.step(self.eps(x_t, t, context), t, x_t, prev_sample=x_prev).log_prob

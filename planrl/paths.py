@@ -1,0 +1,53 @@
+"""Where data lives: CLI flag, then ``PLANRL_DATA_DIR``, then ``../shared/data``."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+ENV_VAR = "PLANRL_DATA_DIR"
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_DATA_ROOT = REPO_ROOT.parent / "shared" / "data"
+
+HOW_TO_GET_DATA = (
+    "planrl needs a data root holding eth_ucy/<split>/{train,val,test}/*.txt (the Social-GAN/Trajectron++ "
+    "leave-one-out layout). Pass --data_root DIR, or set PLANRL_DATA_DIR=DIR, or place the data at "
+    f"{DEFAULT_DATA_ROOT}. CrowdNav data is generated, not downloaded: `planrl data crowdnav --out DIR`."
+)
+
+
+class DataRootError(FileNotFoundError):
+    """The data root could not be found; the message says how to get the data."""
+
+
+def resolve_data_root(cli_value: str | os.PathLike | None = None, *, must_exist: bool = True) -> Path:
+    """Return the data root: ``cli_value``, else ``$PLANRL_DATA_DIR``, else ``../shared/data``.
+
+    Raises:
+        DataRootError: when the chosen directory does not exist and ``must_exist`` is True.
+    """
+    if cli_value:
+        root, source = Path(cli_value), "the --data_root flag"
+    elif os.environ.get(ENV_VAR):
+        root, source = Path(os.environ[ENV_VAR]), f"${ENV_VAR}"
+    else:
+        root, source = DEFAULT_DATA_ROOT, "the default location"
+    root = root.expanduser().resolve()
+    if must_exist and not root.is_dir():
+        raise DataRootError(f"data root {root} (from {source}) does not exist. {HOW_TO_GET_DATA}")
+    return root
+
+
+CACHE_ENV_VAR = "PLANRL_CACHE_DIR"
+
+
+def cache_root(data_root: Path | None = None) -> Path:
+    """Where generated artefacts (CrowdNav datasets, cached forecasts) live.
+
+    ``$PLANRL_CACHE_DIR`` if set, else ``<repo>/data_cache`` (git-ignored). The raw data root is never
+    written to: it may be shared and read-only (it is in CI).
+    """
+    del data_root  # kept in the signature so callers can move the cache next to their data later
+    root = Path(os.environ.get(CACHE_ENV_VAR) or REPO_ROOT / "data_cache").expanduser().resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    return root
