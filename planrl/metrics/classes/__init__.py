@@ -1,0 +1,1 @@
+"""One torchmetrics ``Metric`` class per module (kept apart from the same-named functional twins)."""
