@@ -21,11 +21,21 @@ class PlanRLCLI(LightningCLI):
     """LightningCLI with planrl's defaults: modules chosen by ``class_path`` in ``conf/`` YAML."""
 
     def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
-        parser.add_argument("--run_name", type=str, default=None, help="Name shown in logs (informational).")
+        parser.add_argument(
+            "--results_path", type=str, default=None,
+            help="test: where to write results.json (default: the logger's folder). A CLI argument rather "
+            "than a model option, because `--ckpt_path` restores the model's options from the checkpoint.",
+        )
+
+    def before_test(self) -> None:  # noqa: D102
+        path = self.config[self.subcommand].get("results_path")
+        if path and hasattr(self.model, "results_path_override"):
+            self.model.results_path_override = path
 
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``planrl`` console script."""
+    given = argv is not None
     argv = list(sys.argv[1:] if argv is None else argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if argv and argv[0] == "data":
@@ -38,8 +48,8 @@ def main(argv: list[str] | None = None) -> None:
         subclass_mode_model=True,
         save_config_kwargs={"overwrite": True},
         seed_everything_default=0,
-        args=argv,
-        description=__doc__,
+        args=argv if given else None,
+        parser_kwargs={"description": __doc__},
     )
 
 

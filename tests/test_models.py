@@ -177,16 +177,27 @@ def test_encoder_shapes_masking_and_empty_scenes() -> None:
 
 
 # ------------------------------------------------------------------------------------------------ planner
-def test_latent_round_trip_and_stats() -> None:
-    planner = small_planner()
-    fut = make_batch(b=64)["ego_fut"]
-    mean, std = fit_displacement_stats(fut)
-    planner.set_normalizer(mean, std)
-    latent = planner.to_latent(fut)
+@pytest.mark.parametrize(("heading", "residual"), [(False, False), (True, False), (True, True)])
+def test_latent_round_trip_and_stats(heading: bool, residual: bool) -> None:
+    planner = small_planner(heading_frame=heading, residual=residual)
+    batch = make_batch(b=64)
+    fut = batch["ego_fut"]
+    mean, std = planner.fit_normalizer(batch["ego_hist"], fut)
+    if not (heading or residual):
+        plain_mean, plain_std = fit_displacement_stats(fut)
+        torch.testing.assert_close(mean, plain_mean) and torch.testing.assert_close(std, plain_std)
+    context = planner.encode(batch)
+    latent = planner.to_latent(fut, context)
     flat = latent.reshape(-1, 2)
     torch.testing.assert_close(flat.mean(0), torch.zeros(2), atol=1e-5, rtol=0)
     torch.testing.assert_close(flat.std(0, unbiased=False), torch.ones(2), atol=1e-4, rtol=0)
-    torch.testing.assert_close(planner.to_positions(latent), fut, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(planner.to_positions(latent, context), fut, atol=1e-5, rtol=1e-5)
+    if heading:
+        # In the heading frame the last observed step points along +x with zero lateral component.
+        frame = context[:, -4:]
+        speed = (batch["ego_hist"][:, -1] - batch["ego_hist"][:, -2]).norm(dim=-1)
+        torch.testing.assert_close(frame[:, 2], speed, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(frame[:, 3], torch.zeros(64), atol=1e-5, rtol=0)
     torch.testing.assert_close(_displacements(fut)[:, 0], fut[:, 0])  # first step from the origin
     assert "disp_mean" in planner.state_dict()
     with pytest.raises(ValueError, match="positive std"):
@@ -209,7 +220,7 @@ def test_sampling_is_deterministic_and_chain_log_probs_match() -> None:
     )
     assert b.latents is None and b.log_probs is None and a.timesteps.tolist() == list(range(19, -1, -1))
     assert torch.equal(a.plan, b.plan) and not torch.allclose(a.plan, c.plan)
-    torch.testing.assert_close(a.plan, planner.to_positions(a.latents[-1]))
+    torch.testing.assert_close(a.plan, planner.to_positions(a.latents[-1], context))
     assert torch.isfinite(a.log_probs).all()
     for i, t in enumerate(a.timesteps.tolist()):
         lp = planner.step_log_prob(context, a.latents[i], t, a.latents[i + 1])

@@ -23,7 +23,7 @@ class DynamicThresholding(L.Callback):
         max_iter: J, the most adjustment iterations per batch and reward.
         delta: δ, the tolerance on |Σr − B/2|.
         schedule: name of the α schedule (``constant``, ``linear``, ``exponential``, ``inverse``).
-        schedule_kwargs: the schedule's arguments, e.g. ``{"alpha0": 0.2}``.
+        schedule_kwargs: the schedule's arguments (default ``{"alpha0": 0.5}``).
         warm_start: start each batch from the last batch's ε instead of ``eps_init`` (Algorithm 1 restarts).
         target_fraction: the rewarded fraction aimed at (the paper: 1/2).
     """
@@ -48,28 +48,29 @@ class DynamicThresholding(L.Callback):
         self.eps_init = {k: float(v) for k, v in eps_init.items()}
         self.max_iter = int(max_iter)
         self.delta = float(delta)
-        self.alpha = make_schedule(schedule, **(schedule_kwargs or {}))
+        self.alpha = make_schedule(schedule, **(schedule_kwargs if schedule_kwargs is not None else {"alpha0": 0.5}))
         self.warm_start = warm_start
         self.target_fraction = float(target_fraction)
         self.current: dict[str, float] = dict(self.eps_init)
         self.last_iterations: dict[str, int] = {}
         self.batches_seen = 0
 
-    def thresholds_for(self, reward_at: dict[str, Callable[[float], torch.Tensor]]) -> dict[str, float]:
-        """Run Algorithm 1 for each reward in ``reward_at`` (name -> r(ε) on the global batch)."""
+    def thresholds_for(
+        self, reward_at: dict[str, Callable[[float], torch.Tensor]], batch_size: int
+    ) -> dict[str, float]:
+        """Run Algorithm 1 for each reward in ``reward_at`` (name -> r(ε) on the global batch of B)."""
         out: dict[str, float] = {}
         for name, fn in reward_at.items():
             if name not in self.eps_init:
                 continue
             start = self.current[name] if self.warm_start else self.eps_init[name]
-            probe = fn(start)
-            target = self.target_fraction * probe.numel()
-            eps, _, n_iter = dynamic_threshold_info(
-                fn, start, max_iter=self.max_iter, delta=self.delta, alpha=self.alpha, target=target
+            result = dynamic_threshold_info(
+                fn, start, max_iter=self.max_iter, delta=self.delta, alpha=self.alpha,
+                target=self.target_fraction * batch_size,
             )
-            out[name] = float(eps)
-            self.current[name] = float(eps)
-            self.last_iterations[name] = int(n_iter)
+            out[name] = float(result.threshold)
+            self.current[name] = float(result.threshold)
+            self.last_iterations[name] = int(result.n_iter)
         self.batches_seen += 1
         return out
 

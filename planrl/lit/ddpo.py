@@ -55,7 +55,6 @@ class DDPOModule(PlannerModule):
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
-        self.save_hyperparameters()
         self.automatic_optimization = False
         if collision_target not in ("forecast", "ground_truth"):
             raise ValueError(f"collision_target must be 'forecast' or 'ground_truth', got {collision_target!r}")
@@ -150,7 +149,7 @@ class DDPOModule(PlannerModule):
         thresholds = dict(self.fixed_thresholds)
         callback = self._dt_callback()
         if callback is not None:
-            thresholds.update(callback.thresholds_for({n: reward_at(n) for n in thresholds}))
+            thresholds.update(callback.thresholds_for({n: reward_at(n) for n in thresholds}, len(inputs["plan"])))
             callback.log_to(self)
         self.current_thresholds = thresholds
         parts = {}
@@ -171,6 +170,8 @@ class DDPOModule(PlannerModule):
         local_b = chain.plan.shape[0]
         global_inputs = self._gather(self.reward_inputs(chain.plan, batch))
         total, parts = self.compute_rewards(global_inputs)
+        self.last_rewards = total.detach()
+        self.last_reward_inputs = global_inputs
         adv_all, degenerate = advantages(total, group_size=g, clip=float(self.hparams.adv_clip))
         if degenerate:
             log.warning("iteration %d: all rewards are equal (std = 0); advantages set to 0", self.current_epoch)

@@ -25,6 +25,9 @@ class ForecasterModule(L.LightningModule):
         num_layers: denoiser layers (diffusion only).
         dim_feedforward: denoiser feed-forward width (diffusion only).
         num_steps: diffusion steps (diffusion only).
+        heading_frame: diffusion forecaster in each subject's heading frame (planrl/models/frame.py).
+        residual: diffusion forecaster diffuses deviations from constant velocity.
+        sample_steps: forecast with this many deterministic DDIM steps (diffusion only; None = full DDPM).
         lr: Adam learning rate.
         eval_seed: seed of the sampling noise at validation (diffusion only).
     """
@@ -40,6 +43,9 @@ class ForecasterModule(L.LightningModule):
         num_layers: int = 2,
         dim_feedforward: int = 256,
         num_steps: int = 100,
+        sample_steps: int | None = 10,
+        heading_frame: bool = True,
+        residual: bool = True,
         lr: float = 1e-3,
         eval_seed: int = 1234,
     ) -> None:
@@ -52,7 +58,8 @@ class ForecasterModule(L.LightningModule):
         elif kind == "diffusion":
             self.net = DiffusionForecaster(
                 t_obs=t_obs, t_fut=t_fut, dt=dt, hidden=hidden, d_model=d_model, num_layers=num_layers,
-                dim_feedforward=dim_feedforward, num_steps=num_steps,
+                dim_feedforward=dim_feedforward, num_steps=num_steps, sample_steps=sample_steps,
+                heading_frame=heading_frame, residual=residual,
             )
         else:
             raise ValueError(f"kind must be 'gametheoretic' or 'diffusion', got {kind!r}")
@@ -63,11 +70,8 @@ class ForecasterModule(L.LightningModule):
     def on_fit_start(self) -> None:
         if self.hparams.kind != "diffusion" or bool(self.normalizer_fitted):
             return
-        from planrl.models.planner import fit_displacement_stats
-
-        ego_fut = torch.from_numpy(self.trainer.datamodule.windows["train"].arrays["ego_fut"])
-        mean, std = fit_displacement_stats(ego_fut)
-        self.net.set_normalizer(mean.to(self.device), std.to(self.device))
+        train = self.trainer.datamodule.windows["train"].arrays
+        self.net.planner.fit_normalizer(torch.from_numpy(train["ego_hist"]), torch.from_numpy(train["ego_fut"]))
         self.normalizer_fitted.fill_(True)
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
@@ -87,8 +91,6 @@ class ForecasterModule(L.LightningModule):
             self.val_fde.update(plan=pred[full], target=batch["nbr_fut"][full])
 
     def on_validation_epoch_end(self) -> None:
-        if int(self.val_ade.ade_count if hasattr(self.val_ade, "ade_count") else 1) == 0:
-            return
         self.log_dict({"val/ade": self.val_ade.compute(), "val/fde": self.val_fde.compute()}, prog_bar=True)
         self.val_ade.reset()
         self.val_fde.reset()

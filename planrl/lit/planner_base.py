@@ -9,7 +9,7 @@ import lightning as L
 import torch
 
 from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
-from planrl.models.planner import DiffusionPlanner, fit_displacement_stats
+from planrl.models.planner import DiffusionPlanner
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +33,8 @@ class PlannerModule(L.LightningModule):
         logprob_reduction: ``mean`` or ``sum`` over the action's dimensions.
         use_goal: condition on the navigation goal (CrowdNav: fixed (0, 4); ETH-UCY: the GT endpoint).
         use_forecast: encode the neighbours' forecasts F̂ (``forecast`` batch key, else their GT futures).
+        heading_frame: encode and diffuse in the ego's heading frame (planrl/models/frame.py).
+        residual: diffuse deviations from the constant-velocity step.
         collision_threshold: evaluation collision threshold in m (CrowdNav 0.6, ETH-UCY 0.2).
         success_threshold: evaluation success threshold in m (CrowdNav 0.2, ETH-UCY 0.5).
         discomfort_threshold: evaluation mean-jerk threshold in m/s³ (90th pct of GT jerk on train).
@@ -57,6 +59,8 @@ class PlannerModule(L.LightningModule):
         logprob_reduction: str = "mean",
         use_goal: bool = True,
         use_forecast: bool = True,
+        heading_frame: bool = True,
+        residual: bool = True,
         collision_threshold: float = 0.6,
         success_threshold: float = 0.2,
         discomfort_threshold: float = 1.0,
@@ -64,11 +68,15 @@ class PlannerModule(L.LightningModule):
         results_path: str | None = None,
     ) -> None:
         super().__init__()
+        # Called here, not in the subclasses: Lightning then collects the arguments of every __init__ on
+        # the stack, defaults included, so hparams are complete however the module is constructed.
+        self.save_hyperparameters()
+        self.results_path_override: str | None = None
         self.net = DiffusionPlanner(
             t_obs=t_obs, t_fut=t_fut, dt=dt, hidden=hidden, d_model=d_model, nhead=nhead,
             dim_feedforward=dim_feedforward, num_layers=num_layers, dropout=dropout, num_steps=num_steps,
             beta_start=beta_start, beta_end=beta_end, logprob_reduction=logprob_reduction,
-            use_goal=use_goal, use_forecast=use_forecast,
+            use_goal=use_goal, use_forecast=use_forecast, heading_frame=heading_frame, residual=residual,
         )
         self.register_buffer("normalizer_fitted", torch.tensor(False))
         kw = dict(
@@ -86,8 +94,8 @@ class PlannerModule(L.LightningModule):
         dm = getattr(self.trainer, "datamodule", None)
         if dm is None or "train" not in getattr(dm, "windows", {}):
             raise RuntimeError("the planner needs a PlanningDataModule with a train split to fit its normaliser")
-        mean, std = fit_displacement_stats(torch.from_numpy(dm.windows["train"].arrays["ego_fut"]))
-        self.net.set_normalizer(mean.to(self.device), std.to(self.device))
+        train = dm.windows["train"].arrays
+        mean, std = self.net.fit_normalizer(torch.from_numpy(train["ego_hist"]), torch.from_numpy(train["ego_fut"]))
         self.normalizer_fitted.fill_(True)
         log.info("displacement normaliser: mean=%s std=%s", mean.tolist(), std.tolist())
 
@@ -142,6 +150,8 @@ class PlannerModule(L.LightningModule):
             log.info("wrote %s", path)
 
     def _results_path(self) -> Path:
+        if self.results_path_override:
+            return Path(self.results_path_override)
         if self.hparams.results_path:
             return Path(self.hparams.results_path)
         base = self.trainer.log_dir or self.trainer.default_root_dir

@@ -19,7 +19,6 @@ class PretrainModule(PlannerModule):
 
     def __init__(self, lr: float = 1e-3, weight_decay: float = 0.0, lr_min_ratio: float = 0.05, **kwargs) -> None:
         super().__init__(**kwargs)
-        self.save_hyperparameters()
 
     def on_fit_start(self) -> None:
         self.fit_normalizer_from_datamodule()

@@ -124,16 +124,26 @@ class DiffusionForecaster(nn.Module):
     Args:
         t_obs, t_fut, dt: window geometry.
         max_subjects: neighbours denoised per chunk in ``forecast`` (bounds memory).
+        sample_steps: forecast with deterministic DDIM over this many strided steps (None: full DDPM).
         **planner_kwargs: sizes and schedule forwarded to :class:`DiffusionPlanner`.
     """
 
-    def __init__(self, t_obs: int, t_fut: int, dt: float, max_subjects: int = 4096, **planner_kwargs) -> None:
+    def __init__(
+        self,
+        t_obs: int,
+        t_fut: int,
+        dt: float,
+        max_subjects: int = 4096,
+        sample_steps: int | None = None,
+        **planner_kwargs,
+    ) -> None:
         super().__init__()
         for fixed in ("use_goal", "use_forecast"):
             if fixed in planner_kwargs:
                 raise ValueError(f"DiffusionForecaster: {fixed} is fixed to False, do not pass it")
         self.t_obs, self.t_fut = t_obs, t_fut
         self.max_subjects = max_subjects
+        self.sample_steps = sample_steps
         self.planner = DiffusionPlanner(
             t_obs, t_fut, dt, use_goal=False, use_forecast=False, **planner_kwargs
         )
@@ -189,6 +199,9 @@ class DiffusionForecaster(nn.Module):
         for start in range(0, b_idx.numel(), self.max_subjects):
             chunk = slice(start, start + self.max_subjects)
             context = self.planner.encode({k: v[chunk] for k, v in sub_batch.items()})
-            plan = self.planner.sample(context, generator=generator).plan
+            if self.sample_steps:
+                plan = self.planner.sample_ddim(context, self.sample_steps, generator=generator)
+            else:
+                plan = self.planner.sample(context, generator=generator).plan
             out[b_idx[chunk], n_idx[chunk]] = plan + current[chunk, None]
         return out

@@ -1,8 +1,10 @@
 """The diffusion motion planner: scene encoder + MID denoiser + DDPM scheduler over standardised steps.
 
 The planner diffuses in a *latent* space: the ego's per-step displacements (the first from the current
-position, the origin), standardised by dataset statistics. ``to_positions`` maps back to ego-frame
-positions by unstandardising and a cumulative sum.
+position, the origin), standardised by dataset statistics. With ``heading_frame`` they are expressed in
+the ego's heading frame and with ``residual`` as deviations from the last observed displacement (see
+``planrl/models/frame.py``). ``to_positions`` maps back to ego-frame positions. The context returned by
+``encode`` ends with the (B, 4) frame, so everything that carries the context carries the frame.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from torch import Tensor, nn
 
 from planrl.models.context import PlanningContextEncoder
 from planrl.models.denoiser import TransformerConcatLinear
+from planrl.models.frame import FRAME_DIM, frame_of, rotate, to_canonical
 from planrl.models.scheduler import DDPMScheduler
 
 #: Standard deviations below this are treated as this (a coordinate that never moves).
@@ -74,6 +77,8 @@ class DiffusionPlanner(nn.Module):
         num_steps, beta_start, beta_end, logprob_reduction: DDPM schedule (see DDPMScheduler).
         use_goal: condition on the navigation goal.
         use_forecast: condition on the neighbours' forecasts.
+        heading_frame: encode and diffuse in the ego's heading frame.
+        residual: diffuse deviations from the constant-velocity step.
     """
 
     def __init__(
@@ -93,14 +98,18 @@ class DiffusionPlanner(nn.Module):
         logprob_reduction: str = "mean",
         use_goal: bool = True,
         use_forecast: bool = True,
+        heading_frame: bool = True,
+        residual: bool = True,
     ) -> None:
         super().__init__()
         self.t_obs, self.t_fut, self.dt = t_obs, t_fut, float(dt)
+        self.heading_frame, self.residual = heading_frame, residual
         self.encoder = PlanningContextEncoder(
             t_obs, t_fut, hidden=hidden, use_goal=use_goal, use_forecast=use_forecast, nhead=nhead
         )
+        self.context_dim = self.encoder.out_dim + FRAME_DIM
         self.denoiser = TransformerConcatLinear(
-            self.encoder.out_dim,
+            self.context_dim,
             t_fut,
             point_dim=2,
             d_model=d_model,
@@ -128,13 +137,36 @@ class DiffusionPlanner(nn.Module):
         self.disp_mean.copy_(mean)
         self.disp_std.copy_(std)
 
-    def to_latent(self, fut_positions: Tensor) -> Tensor:
-        """(B, T, 2) ego-frame future positions -> standardised displacements (B, T, 2)."""
-        return (_displacements(fut_positions) - self.disp_mean) / self.disp_std
+    def _canonical_steps(self, fut_positions: Tensor, frame: Tensor) -> Tensor:
+        steps = rotate(_displacements(fut_positions), frame, inverse=True)
+        return steps - frame[:, None, 2:] if self.residual else steps
 
-    def to_positions(self, latent: Tensor) -> Tensor:
-        """Standardised displacements (B, T, 2) -> ego-frame positions (B, T, 2) from the origin."""
-        return torch.cumsum(latent * self.disp_std + self.disp_mean, dim=-2)
+    def to_latent(self, fut_positions: Tensor, context: Tensor) -> Tensor:
+        """(B, T, 2) ego-frame future positions -> standardised latent (B, T, 2), in ``context``'s frame."""
+        frame = context[:, -FRAME_DIM:]
+        return (self._canonical_steps(fut_positions, frame) - self.disp_mean) / self.disp_std
+
+    def to_positions(self, latent: Tensor, context: Tensor) -> Tensor:
+        """Standardised latent (B, T, 2) -> ego-frame positions (B, T, 2) from the origin."""
+        frame = context[:, -FRAME_DIM:]
+        steps = latent * self.disp_std + self.disp_mean
+        if self.residual:
+            steps = steps + frame[:, None, 2:]
+        return torch.cumsum(rotate(steps, frame), dim=-2)
+
+    def latent_stats(self, ego_hist: Tensor, ego_fut: Tensor) -> tuple[Tensor, Tensor]:
+        """Per-coordinate mean and std of the canonical steps of a training split (for set_normalizer)."""
+        ego_hist = torch.as_tensor(ego_hist, dtype=torch.float32)
+        ego_fut = torch.as_tensor(ego_fut, dtype=torch.float32)
+        steps = self._canonical_steps(ego_fut, frame_of(ego_hist, self.heading_frame))
+        canonical = torch.cumsum(steps, dim=-2)  # positions whose displacements are the canonical steps
+        return fit_displacement_stats(canonical)
+
+    def fit_normalizer(self, ego_hist: Tensor, ego_fut: Tensor) -> tuple[Tensor, Tensor]:
+        """Fit and set the latent standardisation on a training split; returns ``(mean, std)``."""
+        mean, std = self.latent_stats(ego_hist, ego_fut)
+        self.set_normalizer(mean.to(self.disp_mean.device), std.to(self.disp_std.device))
+        return mean, std
 
     # ----------------------------------------------------------------- conditioning
     def encode(self, batch: dict[str, Tensor], forecast: Tensor | None = None) -> Tensor:
@@ -151,8 +183,16 @@ class DiffusionPlanner(nn.Module):
             if "nbr_fut" not in batch:
                 raise KeyError("DiffusionPlanner.encode: use_forecast needs a forecast or batch['nbr_fut']")
             nbr_fut = batch["nbr_fut"]
-        nav_goal = batch.get("nav_goal") if self.encoder.use_goal else None
-        return self.encoder(batch["ego_hist"], batch["nbr_hist"], nbr_fut, batch["nbr_mask"], nav_goal)
+        frame = frame_of(batch["ego_hist"], self.heading_frame)
+        inputs = {k: batch[k] for k in ("ego_hist", "nbr_hist", "nav_goal") if k in batch}
+        if nbr_fut is not None:
+            inputs["nbr_fut"] = nbr_fut
+        if self.heading_frame:
+            inputs, _ = to_canonical(inputs, frame, None)
+        nav_goal = inputs.get("nav_goal") if self.encoder.use_goal else None
+        context = self.encoder(inputs["ego_hist"], inputs["nbr_hist"], inputs.get("nbr_fut"), batch["nbr_mask"],
+                               nav_goal)
+        return torch.cat([context, frame.to(context.dtype)], dim=-1)
 
     def eps(self, x_t: Tensor, t: int | Tensor, context: Tensor) -> Tensor:
         """Denoiser epsilon prediction at step ``t`` (int or (B,) long)."""
@@ -168,7 +208,7 @@ class DiffusionPlanner(nn.Module):
     ) -> Tensor:
         """The paper's L_DDPM in its epsilon form (as MID): MSE between the true and predicted noise."""
         context = self.encode(batch, forecast)
-        x0 = self.to_latent(batch["ego_fut"])
+        x0 = self.to_latent(batch["ego_fut"], context)
         b = x0.shape[0]
         t = torch.randint(0, self.scheduler.num_steps, (b,), generator=generator, device=x0.device)
         noise = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
@@ -195,11 +235,31 @@ class DiffusionPlanner(nn.Module):
                 latents.append(x)
                 log_probs.append(out.log_prob)
         return SampleOutput(
-            plan=self.to_positions(x),
+            plan=self.to_positions(x, context),
             latents=torch.stack(latents) if return_chain else None,
             log_probs=torch.stack(log_probs) if return_chain else None,
             timesteps=timesteps,
         )
+
+    def sample_ddim(self, context: Tensor, steps: int, generator: torch.Generator | None = None) -> Tensor:
+        """Deterministic DDIM (eta = 0) over ``steps`` strided timesteps; returns plans (B, T, 2).
+
+        Only for the frozen forecaster, whose predictions are data: it makes forecasting a whole split
+        ~K/steps times cheaper. The planner's policy always uses the full DDPM chain (DDPO needs it).
+        """
+        k = self.scheduler.num_steps
+        if not 1 <= steps <= k:
+            raise ValueError(f"sample_ddim: steps must be in [1, {k}], got {steps}")
+        taus = torch.linspace(k - 1, 0, steps, dtype=torch.float64).round().long().unique_consecutive()
+        abar = self.scheduler.alpha_bars.to(context.dtype)
+        x = torch.randn((context.shape[0], self.t_fut, 2), generator=generator, device=context.device,
+                        dtype=context.dtype)
+        for i, t in enumerate(taus.tolist()):
+            eps = self.eps(x, t, context)
+            x0 = (x - torch.sqrt(1 - abar[t]) * eps) / torch.sqrt(abar[t])
+            abar_prev = abar[taus[i + 1]] if i + 1 < len(taus) else abar.new_tensor(1.0)
+            x = torch.sqrt(abar_prev) * x0 + torch.sqrt(1 - abar_prev) * eps
+        return self.to_positions(x, context)
 
     def step_log_prob(self, context: Tensor, x_t: Tensor, t: int | Tensor, x_prev: Tensor) -> Tensor:
         """log p_theta(x_prev | x_t, context) at step ``t`` (B,), differentiable in theta (DDPO)."""

@@ -1,0 +1,122 @@
+"""Run planrl stages (forecaster, pretrain, finetune, test) as reproducible, resumable subprocesses.
+
+Each run gets its own folder ``runs/<stage>/<dataset>/seed<k>/`` holding the exact config it ran with,
+its logs, checkpoints and ``results_test.json``. A finished run is reused unless ``force`` is set.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RUNS = REPO / "runs"
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+@dataclass
+class Run:
+    """One training run of a config under a seed."""
+
+    stage: str  # forecaster | pretrain | finetune
+    dataset: str  # crowdnav | eth_ucy
+    seed: int = 0
+    extra_args: tuple[str, ...] = ()
+    variant: str = ""  # a name for config variants (ablations), "" for the default
+
+    @property
+    def name(self) -> str:
+        return f"{self.stage}/{self.dataset}{'_' + self.variant if self.variant else ''}/seed{self.seed}"
+
+    @property
+    def base_config(self) -> Path:
+        return REPO / "conf" / self.stage / f"{self.dataset}.yaml"
+
+    @property
+    def folder(self) -> Path:
+        if self.stage == "forecaster":
+            return RUNS / "forecaster" / self.dataset
+        return RUNS / self.stage / (self.dataset + (f"_{self.variant}" if self.variant else "")) / f"seed{self.seed}"
+
+    @property
+    def config(self) -> Path:
+        return self.folder / "config.yaml"
+
+    @property
+    def results(self) -> Path:
+        return self.folder / "results_test.json"
+
+    def checkpoint(self) -> Path:
+        ckpt_dir = self.folder / "checkpoints"
+        best = ckpt_dir / "best.ckpt"
+        return best if best.exists() else ckpt_dir / "last.ckpt"
+
+    def write_config(self, substitutions: dict[str, str] | None = None) -> Path:
+        """The base config with this run's seed and folder substituted in (kept next to the run)."""
+        text = self.base_config.read_text()
+        if self.stage != "forecaster":
+            rel_folder = self.folder.relative_to(REPO).as_posix()
+            default = f"runs/{self.stage}/{self.dataset}/seed0"
+            text = text.replace(default, rel_folder)
+            text = text.replace(f"runs/pretrain/{self.dataset}/seed0", f"runs/pretrain/{self.dataset}/seed{self.seed}")
+            text = text.replace("seed_everything: 0", f"seed_everything: {self.seed}")
+            text = text.replace("train_seed: 0", f"train_seed: {self.seed}")
+        for old, new in (substitutions or {}).items():
+            text = text.replace(old, new)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.config.write_text(text)
+        return self.config
+
+
+def run_cli(args: list[str], log_file: Path) -> float:
+    """Run ``planrl <args>`` with output to ``log_file``; returns wall seconds; raises on failure."""
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with open(log_file, "w") as fh:
+        proc = subprocess.run([sys.executable, "-m", "planrl.cli", *args], cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        tail = log_file.read_text()[-3000:]
+        raise RuntimeError(f"planrl {' '.join(args)} failed (exit {proc.returncode}); see {log_file}:\n{tail}")
+    return wall
+
+
+def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = None) -> dict:
+    """Fit ``run`` unless its checkpoint exists; returns timing info."""
+    done = run.folder / "fit_done.json"
+    if done.exists() and not force and run.checkpoint().exists():
+        log(f"{run.name}: reusing trained run ({run.checkpoint().relative_to(REPO)})")
+        return json.loads(done.read_text())
+    config = run.write_config(substitutions)
+    log(f"{run.name}: training ({config.relative_to(REPO)}) ...")
+    wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
+    info = {"wall_s": round(wall, 1), "config": config.relative_to(REPO).as_posix()}
+    done.write_text(json.dumps(info, indent=2) + "\n")
+    log(f"{run.name}: trained in {wall:.0f} s")
+    return info
+
+
+def test(run: Run, force: bool = False) -> dict:
+    """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
+    if run.results.exists() and not force:
+        log(f"{run.name}: reusing test results")
+        return json.loads(run.results.read_text())
+    ckpt = run.checkpoint()
+    log(f"{run.name}: testing {ckpt.relative_to(REPO)} ...")
+    wall = run_cli(
+        ["test", "-c", str(run.config), "--ckpt_path", str(ckpt), "--results_path", str(run.results),
+         "--trainer.logger", "false"],
+        run.folder / "test.log",
+    )
+    results = json.loads(run.results.read_text())
+    results["test_wall_s"] = round(wall, 1)
+    run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
+    log(f"{run.name}: tested in {wall:.0f} s: " + ", ".join(f"{k}={v:.4f}" for k, v in results["metrics"].items()))
+    return results

@@ -1,0 +1,71 @@
+"""``make table1``: train what is missing and write ``reports/out/table1.{csv,md}`` plus provenance.
+
+Stages per dataset: the frozen forecaster (once), the DDPM backbone and the DDPO fine-tune ("Ours") for
+every seed in ``$SEEDS`` (default ``0 1 2``), each evaluated on the test split. ``FORCE=1`` retrains.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+from reports.pipeline import REPO, Run, log, test, train
+from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
+
+DATASETS = ("crowdnav", "eth_ucy")
+OUT = REPO / "reports" / "out"
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", default=os.environ.get("SEEDS", "0 1 2"), help="space-separated seeds")
+    parser.add_argument("--force", action="store_true", default=os.environ.get("FORCE", "0") == "1",
+                        help="retrain and re-evaluate everything")
+    parser.add_argument("--datasets", default=" ".join(DATASETS), help="space-separated datasets")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split()]
+    datasets = args.datasets.split()
+    start = time.perf_counter()
+    results: dict[tuple[str, str], list[dict]] = {}
+    timings: dict[str, dict] = {}
+    for ds in datasets:
+        fc = Run("forecaster", ds)
+        timings[fc.name] = train(fc, force=args.force)
+    # Seed-major, so that every dataset has a complete seed early in a long run.
+    for seed in seeds:
+        for ds in datasets:
+            backbone = Run("pretrain", ds, seed)
+            timings[backbone.name] = train(backbone, force=args.force)
+            results.setdefault(("Backbone", ds), []).append(test(backbone, force=args.force))
+            ours = Run("finetune", ds, seed)
+            timings[ours.name] = train(ours, force=args.force)
+            results.setdefault(("Backbone + Ours", ds), []).append(test(ours, force=args.force))
+    rows = collect_rows(results)
+    OUT.mkdir(parents=True, exist_ok=True)
+    write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets)
+    provenance = {
+        "command": "make table1",
+        "seeds": seeds,
+        "datasets": datasets,
+        "git_commits": sorted({r.get("git_commit", "unknown") for rs in results.values() for r in rs}),
+        "configs": {name: info.get("config") for name, info in timings.items()},
+        "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
+        "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
+        "total_wall_s_this_call": round(time.perf_counter() - start, 1),
+        "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                    "cpus": os.cpu_count(), "python": platform.python_version()},
+        "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    (OUT / "table1_provenance.json").write_text(json.dumps(provenance, indent=2, default=str) + "\n")
+    log(f"wrote {OUT / 'table1.md'} and table1.csv in {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
