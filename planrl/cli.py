@@ -22,7 +22,9 @@ class PlanRLCLI(LightningCLI):
 
     def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
         parser.add_argument(
-            "--results_path", type=str, default=None,
+            "--results_path",
+            type=str,
+            default=None,
             help="test: where to write results.json (default: the logger's folder). A CLI argument rather "
             "than a model option, because `--ckpt_path` restores the model's options from the checkpoint.",
         )

@@ -43,7 +43,12 @@ class Run:
     def folder(self) -> Path:
         if self.stage == "forecaster":
             return RUNS / "forecaster" / self.dataset
-        return RUNS / self.stage / (self.dataset + (f"_{self.variant}" if self.variant else "")) / f"seed{self.seed}"
+        return (
+            RUNS
+            / self.stage
+            / (self.dataset + (f"_{self.variant}" if self.variant else ""))
+            / f"seed{self.seed}"
+        )
 
     @property
     def config(self) -> Path:
@@ -65,7 +70,9 @@ class Run:
             rel_folder = self.folder.relative_to(REPO).as_posix()
             default = f"runs/{self.stage}/{self.dataset}/seed0"
             text = text.replace(default, rel_folder)
-            text = text.replace(f"runs/pretrain/{self.dataset}/seed0", f"runs/pretrain/{self.dataset}/seed{self.seed}")
+            text = text.replace(
+                f"runs/pretrain/{self.dataset}/seed0", f"runs/pretrain/{self.dataset}/seed{self.seed}"
+            )
             text = text.replace("seed_everything: 0", f"seed_everything: {self.seed}")
             text = text.replace("train_seed: 0", f"train_seed: {self.seed}")
         for old, new in (substitutions or {}).items():
@@ -80,11 +87,15 @@ def run_cli(args: list[str], log_file: Path) -> float:
     log_file.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with open(log_file, "w") as fh:
-        proc = subprocess.run([sys.executable, "-m", "planrl.cli", *args], cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)
+        proc = subprocess.run(
+            [sys.executable, "-m", "planrl.cli", *args], cwd=REPO, stdout=fh, stderr=subprocess.STDOUT
+        )
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         tail = log_file.read_text()[-3000:]
-        raise RuntimeError(f"planrl {' '.join(args)} failed (exit {proc.returncode}); see {log_file}:\n{tail}")
+        raise RuntimeError(
+            f"planrl {' '.join(args)} failed (exit {proc.returncode}); see {log_file}:\n{tail}"
+        )
     return wall
 
 
@@ -111,12 +122,24 @@ def test(run: Run, force: bool = False) -> dict:
     ckpt = run.checkpoint()
     log(f"{run.name}: testing {ckpt.relative_to(REPO)} ...")
     wall = run_cli(
-        ["test", "-c", str(run.config), "--ckpt_path", str(ckpt), "--results_path", str(run.results),
-         "--trainer.logger", "false"],
+        [
+            "test",
+            "-c",
+            str(run.config),
+            "--ckpt_path",
+            str(ckpt),
+            "--results_path",
+            str(run.results),
+            "--trainer.logger",
+            "false",
+        ],
         run.folder / "test.log",
     )
     results = json.loads(run.results.read_text())
     results["test_wall_s"] = round(wall, 1)
     run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
-    log(f"{run.name}: tested in {wall:.0f} s: " + ", ".join(f"{k}={v:.4f}" for k, v in results["metrics"].items()))
+    log(
+        f"{run.name}: tested in {wall:.0f} s: "
+        + ", ".join(f"{k}={v:.4f}" for k, v in results["metrics"].items())
+    )
     return results

@@ -30,13 +30,19 @@ def collect_rows(results: dict[tuple[str, str], list[dict]]) -> pd.DataFrame:
         for key in keys:
             values = [float(r["metrics"][key]) for r in runs if key in r["metrics"]]
             metric = key.split("/", 1)[-1]
-            rows.append({
-                "method": method, "dataset": dataset, "metric": metric, "mean": float(np.mean(values)),
-                "std": float(np.std(values)), "n_seeds": len(values),
-                "values": " ".join(f"{v:.4f}" for v in values),
-                "seeds": " ".join(str(r.get("seed")) for r in runs),
-                "n_test_scenes": runs[0].get("n_test_scenes"),
-            })
+            rows.append(
+                {
+                    "method": method,
+                    "dataset": dataset,
+                    "metric": metric,
+                    "mean": float(np.mean(values)),
+                    "std": float(np.std(values)),
+                    "n_seeds": len(values),
+                    "values": " ".join(f"{v:.4f}" for v in values),
+                    "seeds": " ".join(str(r.get("seed")) for r in runs),
+                    "n_test_scenes": runs[0].get("n_test_scenes"),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -63,27 +69,50 @@ def _paper_cell(paper: pd.DataFrame, method: str, dataset: str, metric: str) -> 
 
 
 def write_table(
-    rows: pd.DataFrame, paper: pd.DataFrame, stem: Path, *, order=METHOD_ORDER, datasets=("crowdnav", "eth_ucy"),
-    metrics=METRICS, title: str = "Table 1",
+    rows: pd.DataFrame,
+    paper: pd.DataFrame,
+    stem: Path,
+    *,
+    order=METHOD_ORDER,
+    datasets=("crowdnav", "eth_ucy"),
+    metrics=METRICS,
+    title: str = "Table 1",
 ) -> None:
     """Write ``stem.csv`` (long form), ``stem.md`` and ``stem.tex`` (ours, then the paper's numbers)."""
     stem.parent.mkdir(parents=True, exist_ok=True)
     rows.to_csv(stem.with_suffix(".csv"), index=False)
     methods = [m for m in order if m in set(rows.method)] + sorted(set(rows.method) - set(order))
     header = ["Method"] + [f"{DATASET_NAMES.get(d, d)} {label}" for d in datasets for _, label in metrics]
-    lines = [f"## {title} (ours: mean ± std over seeds)", "", "| " + " | ".join(header) + " |",
-             "|" + "---|" * len(header)]
+    lines = [
+        f"## {title} (ours: mean ± std over seeds)",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
     for m in methods:
-        lines.append("| " + " | ".join([m] + [_cell(rows, m, d, k) for d in datasets for k, _ in metrics]) + " |")
-    lines += ["", "## The paper's numbers, for reference", "", "| " + " | ".join(header) + " |",
-              "|" + "---|" * len(header)]
+        lines.append(
+            "| " + " | ".join([m] + [_cell(rows, m, d, k) for d in datasets for k, _ in metrics]) + " |"
+        )
+    lines += [
+        "",
+        "## The paper's numbers, for reference",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
     for m in [m for m in order if m in set(paper.method)]:
-        lines.append("| " + " | ".join([m] + [_paper_cell(paper, m, d, k) for d in datasets for k, _ in metrics])
-                     + " |")
+        lines.append(
+            "| "
+            + " | ".join([m] + [_paper_cell(paper, m, d, k) for d in datasets for k, _ in metrics])
+            + " |"
+        )
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    tex = ["\\begin{tabular}{l" + "c" * (len(header) - 1) + "}", "\\toprule",
-           " & ".join(h.replace("↓", "$\\downarrow$").replace("↑", "$\\uparrow$") for h in header) + " \\\\",
-           "\\midrule"]
+    tex = [
+        "\\begin{tabular}{l" + "c" * (len(header) - 1) + "}",
+        "\\toprule",
+        " & ".join(h.replace("↓", "$\\downarrow$").replace("↑", "$\\uparrow$") for h in header) + " \\\\",
+        "\\midrule",
+    ]
     for m in methods:
         cells = [_cell(rows, m, d, k).replace("±", "$\\pm$") for d in datasets for k, _ in metrics]
         tex.append(" & ".join([m] + cells) + " \\\\")

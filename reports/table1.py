@@ -20,10 +20,16 @@ OUT = REPO / "reports" / "out"
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--seeds", default=os.environ.get("SEEDS", "0 1 2"), help="space-separated seeds")
-    parser.add_argument("--force", action="store_true", default=os.environ.get("FORCE", "0") == "1",
-                        help="retrain and re-evaluate everything")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        default=os.environ.get("FORCE", "0") == "1",
+        help="retrain and re-evaluate everything",
+    )
     parser.add_argument("--datasets", default=" ".join(DATASETS), help="space-separated datasets")
     return parser.parse_args(argv)
 
@@ -59,8 +65,12 @@ def main(argv: list[str] | None = None) -> None:
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
         "total_wall_s_this_call": round(time.perf_counter() - start, 1),
-        "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count(), "python": platform.python_version()},
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+        },
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
     (OUT / "table1_provenance.json").write_text(json.dumps(provenance, indent=2, default=str) + "\n")

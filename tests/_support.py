@@ -10,20 +10,49 @@ from pathlib import Path
 import lightning as L
 
 TINY_MODEL = [
-    "--model.init_args.hidden", "16", "--model.init_args.d_model", "16", "--model.init_args.dim_feedforward", "32",
-    "--model.init_args.num_layers", "1", "--model.init_args.num_steps", "8",
+    "--model.init_args.hidden",
+    "16",
+    "--model.init_args.d_model",
+    "16",
+    "--model.init_args.dim_feedforward",
+    "32",
+    "--model.init_args.num_layers",
+    "1",
+    "--model.init_args.num_steps",
+    "8",
 ]
-TINY_CROWDNAV = ["--data.episodes", "8", "--data.gen_workers", "1", "--data.batch_size", "16",
-                 "--data.eval_batch_size", "32", "--data.limit_windows", "96"]
+TINY_CROWDNAV = [
+    "--data.episodes",
+    "8",
+    "--data.gen_workers",
+    "1",
+    "--data.batch_size",
+    "16",
+    "--data.eval_batch_size",
+    "32",
+    "--data.limit_windows",
+    "96",
+]
 TINY_ETH = ["--data.batch_size", "16", "--data.eval_batch_size", "32", "--data.limit_windows", "96"]
 
 
 def tiny_trainer(root: Path, epochs: int) -> list[str]:
     """Trainer overrides that keep every artefact of a run under ``root``."""
     return [
-        "--trainer.max_epochs", str(epochs), "--trainer.default_root_dir", str(root),
-        "--trainer.logger.init_args.save_dir", str(root), "--trainer.enable_progress_bar", "false",
-        "--trainer.limit_train_batches", "2", "--trainer.limit_val_batches", "1", "--trainer.log_every_n_steps", "1",
+        "--trainer.max_epochs",
+        str(epochs),
+        "--trainer.default_root_dir",
+        str(root),
+        "--trainer.logger.init_args.save_dir",
+        str(root),
+        "--trainer.enable_progress_bar",
+        "false",
+        "--trainer.limit_train_batches",
+        "2",
+        "--trainer.limit_val_batches",
+        "1",
+        "--trainer.log_every_n_steps",
+        "1",
     ]
 
 
@@ -46,7 +75,11 @@ class DumpThresholds(L.Callback):
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
-        record = {"epoch": trainer.current_epoch, "thresholds": pl_module.current_thresholds,
-                  "reward_sum": float(pl_module.last_rewards.sum()), "n_rewards": int(pl_module.last_rewards.numel())}
+        record = {
+            "epoch": trainer.current_epoch,
+            "thresholds": pl_module.current_thresholds,
+            "reward_sum": float(pl_module.last_rewards.sum()),
+            "n_rewards": int(pl_module.last_rewards.numel()),
+        }
         with open(self.folder / f"rank{trainer.global_rank}.jsonl", "a") as fh:
             fh.write(json.dumps(record) + "\n")

@@ -7,6 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from planrl.cli import main as cli_main
+from tests._support import TINY_CROWDNAV, TINY_MODEL, tiny_trainer
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -20,3 +23,42 @@ def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
         os.environ.pop("PLANRL_CACHE_DIR", None)
     else:
         os.environ["PLANRL_CACHE_DIR"] = old
+
+
+def cfg(name: str) -> str:
+    return str(REPO / "conf" / name)
+
+
+@pytest.fixture(scope="session")
+def crowdnav_backbone(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """A tiny forecaster and a tiny backbone trained through the CLI, as `make table1` does."""
+    root = tmp_path_factory.mktemp("pipeline")
+    fc_dir = root / "fc"
+    cli_main(
+        [
+            "fit",
+            "-c",
+            cfg("forecaster/crowdnav.yaml"),
+            *TINY_CROWDNAV,
+            *tiny_trainer(fc_dir, 1),
+            "--trainer.callbacks.init_args.dirpath",
+            str(fc_dir / "ckpt"),
+        ]
+    )
+    fc_ckpt = fc_dir / "ckpt" / "best.ckpt"
+    pt_dir = root / "pt"
+    cli_main(
+        [
+            "fit",
+            "-c",
+            cfg("pretrain/crowdnav.yaml"),
+            *TINY_CROWDNAV,
+            *TINY_MODEL,
+            *tiny_trainer(pt_dir, 2),
+            "--data.forecast_ckpt",
+            str(fc_ckpt),
+            "--trainer.callbacks.init_args.dirpath",
+            str(pt_dir / "ckpt"),
+        ]
+    )
+    return {"root": root, "forecaster": fc_ckpt, "backbone": pt_dir / "ckpt" / "best.ckpt", "pt_dir": pt_dir}

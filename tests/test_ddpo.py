@@ -12,8 +12,20 @@ from planrl.lit.ddpo import DDPOModule
 from planrl.lit.ddpo_update import advantages, ppo_clip_loss
 from planrl.rewards import REWARDS, dynamic_threshold, get_reward, make_schedule, register_reward
 
-TINY_NET = dict(t_obs=8, t_fut=8, dt=0.4, hidden=16, d_model=16, dim_feedforward=32, num_layers=1, num_steps=8,
-                dropout=0.0, collision_threshold=0.6, success_threshold=0.2, discomfort_threshold=3.1)
+TINY_NET = dict(
+    t_obs=8,
+    t_fut=8,
+    dt=0.4,
+    hidden=16,
+    d_model=16,
+    dim_feedforward=32,
+    num_layers=1,
+    num_steps=8,
+    dropout=0.0,
+    collision_threshold=0.6,
+    success_threshold=0.2,
+    discomfort_threshold=3.1,
+)
 
 
 def test_advantages_standardise_clip_and_handle_zero_std() -> None:
@@ -43,8 +55,9 @@ def test_ppo_clip_loss_matches_ddpo_formula() -> None:
 
 @pytest.fixture(scope="module")
 def tiny_crowdnav() -> PlanningDataModule:
-    dm = PlanningDataModule(dataset="crowdnav", episodes=12, gen_workers=1, batch_size=128, eval_batch_size=128,
-                            limit_windows=512)
+    dm = PlanningDataModule(
+        dataset="crowdnav", episodes=12, gen_workers=1, batch_size=128, eval_batch_size=128, limit_windows=512
+    )
     dm.prepare_data()
     dm.setup()
     return dm
@@ -70,9 +83,18 @@ def test_ddpo_moves_policy_toward_reward(tiny_crowdnav: PlanningDataModule, tmp_
     # every scene, which a 16-wide toy network learns far more slowly.
     net = dict(TINY_NET, heading_frame=False, residual=False, use_forecast=False)
     torch.manual_seed(0)
-    module = DDPOModule(reward_weights={"ends_right": 1.0}, lr=3e-3, clip_range=0.2, logprob_reduction="sum", **net)
-    trainer = L.Trainer(max_epochs=15, limit_train_batches=1, limit_val_batches=0, logger=False,
-                        enable_checkpointing=False, enable_progress_bar=False, default_root_dir=tmp_path)
+    module = DDPOModule(
+        reward_weights={"ends_right": 1.0}, lr=3e-3, clip_range=0.2, logprob_reduction="sum", **net
+    )
+    trainer = L.Trainer(
+        max_epochs=15,
+        limit_train_batches=1,
+        limit_val_batches=0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        default_root_dir=tmp_path,
+    )
     trainer.fit(module, datamodule=tiny_crowdnav)  # fits the normaliser on_fit_start, then trains
     after = _fraction_right(module, tiny_crowdnav)
     torch.manual_seed(0)
@@ -83,20 +105,40 @@ def test_ddpo_moves_policy_toward_reward(tiny_crowdnav: PlanningDataModule, tmp_
     assert after > before + 0.25, (before, after)
 
 
-def test_callback_thresholds_match_algorithm_on_recorded_batch(tiny_crowdnav: PlanningDataModule, tmp_path) -> None:
+def test_callback_thresholds_match_algorithm_on_recorded_batch(
+    tiny_crowdnav: PlanningDataModule, tmp_path
+) -> None:
     eps_init = {"collision": 0.6, "success": 0.2}
-    callback = DynamicThresholding(eps_init=eps_init, max_iter=6, delta=2.0, schedule="inverse",
-                                   schedule_kwargs={"alpha0": 0.5})
-    module = DDPOModule(reward_weights={"collision": 4.0, "success": 5.0}, collision_target="ground_truth",
-                        use_forecast=False, **TINY_NET)
-    trainer = L.Trainer(max_epochs=2, limit_train_batches=1, limit_val_batches=0, logger=False, callbacks=[callback],
-                        enable_checkpointing=False, enable_progress_bar=False, default_root_dir=tmp_path)
+    callback = DynamicThresholding(
+        eps_init=eps_init, max_iter=6, delta=2.0, schedule="inverse", schedule_kwargs={"alpha0": 0.5}
+    )
+    module = DDPOModule(
+        reward_weights={"collision": 4.0, "success": 5.0},
+        collision_target="ground_truth",
+        use_forecast=False,
+        **TINY_NET,
+    )
+    trainer = L.Trainer(
+        max_epochs=2,
+        limit_train_batches=1,
+        limit_val_batches=0,
+        logger=False,
+        callbacks=[callback],
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        default_root_dir=tmp_path,
+    )
     trainer.fit(module, datamodule=tiny_crowdnav)
     inputs = module.last_reward_inputs
     for name, eps0 in eps_init.items():
         fn = get_reward(name)
-        expected, rewards = dynamic_threshold(lambda e, fn=fn: fn(**inputs, dt=0.4, threshold=e), eps0, max_iter=6,
-                                              delta=2.0, alpha=make_schedule("inverse", alpha0=0.5))
+        expected, rewards = dynamic_threshold(
+            lambda e, fn=fn: fn(**inputs, dt=0.4, threshold=e),
+            eps0,
+            max_iter=6,
+            delta=2.0,
+            alpha=make_schedule("inverse", alpha0=0.5),
+        )
         assert module.current_thresholds[name] == pytest.approx(expected, abs=0, rel=0)
         assert callback.current[name] == pytest.approx(expected, abs=0, rel=0)
     state = callback.state_dict()

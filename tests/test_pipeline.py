@@ -22,30 +22,39 @@ def cfg(name: str) -> str:
 
 @pytest.mark.parametrize(
     ("config", "data"),
-    [("pretrain/crowdnav.yaml", TINY_CROWDNAV), ("pretrain/eth_ucy.yaml", TINY_ETH),
-     ("forecaster/crowdnav.yaml", TINY_CROWDNAV), ("forecaster/eth_ucy.yaml", TINY_ETH)],
+    [
+        ("pretrain/crowdnav.yaml", TINY_CROWDNAV),
+        ("pretrain/eth_ucy.yaml", TINY_ETH),
+        ("forecaster/crowdnav.yaml", TINY_CROWDNAV),
+        ("forecaster/eth_ucy.yaml", TINY_ETH),
+    ],
 )
 def test_fast_dev_run_of_each_config(config: str, data: list[str], tmp_path: Path) -> None:
     extra = [] if config.startswith("forecaster") else [*TINY_MODEL, "--data.forecast_ckpt", "null"]
     if config == "forecaster/eth_ucy.yaml":
-        extra = ["--model.init_args.d_model", "16", "--model.init_args.dim_feedforward", "32",
-                 "--model.init_args.num_steps", "8", "--model.init_args.sample_steps", "4"]
-    main(["fit", "-c", cfg(config), *data, *extra, "--trainer.fast_dev_run", "2",
-          "--trainer.default_root_dir", str(tmp_path)])
-
-
-@pytest.fixture(scope="module")
-def crowdnav_backbone(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """A tiny forecaster and a tiny backbone trained through the CLI, as `make table1` does."""
-    root = tmp_path_factory.mktemp("pipeline")
-    fc_dir = root / "fc"
-    main(["fit", "-c", cfg("forecaster/crowdnav.yaml"), *TINY_CROWDNAV, *tiny_trainer(fc_dir, 1),
-          "--trainer.callbacks.init_args.dirpath", str(fc_dir / "ckpt")])
-    fc_ckpt = fc_dir / "ckpt" / "best.ckpt"
-    pt_dir = root / "pt"
-    main(["fit", "-c", cfg("pretrain/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *tiny_trainer(pt_dir, 2),
-          "--data.forecast_ckpt", str(fc_ckpt), "--trainer.callbacks.init_args.dirpath", str(pt_dir / "ckpt")])
-    return {"root": root, "forecaster": fc_ckpt, "backbone": pt_dir / "ckpt" / "best.ckpt", "pt_dir": pt_dir}
+        extra = [
+            "--model.init_args.d_model",
+            "16",
+            "--model.init_args.dim_feedforward",
+            "32",
+            "--model.init_args.num_steps",
+            "8",
+            "--model.init_args.sample_steps",
+            "4",
+        ]
+    main(
+        [
+            "fit",
+            "-c",
+            cfg(config),
+            *data,
+            *extra,
+            "--trainer.fast_dev_run",
+            "2",
+            "--trainer.default_root_dir",
+            str(tmp_path),
+        ]
+    )
 
 
 def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path]) -> None:
@@ -54,13 +63,29 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     state = torch.load(crowdnav_backbone["backbone"], map_location="cpu", weights_only=True)
     assert bool(state["state_dict"]["normalizer_fitted"])
     results = pt_dir / "results.json"
-    main(["test", "-c", cfg("pretrain/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL,
-          "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]), "--ckpt_path", str(crowdnav_backbone["backbone"]),
-          "--results_path", str(results), "--trainer.logger", "false",
-          "--trainer.enable_progress_bar", "false"])
+    main(
+        [
+            "test",
+            "-c",
+            cfg("pretrain/crowdnav.yaml"),
+            *TINY_CROWDNAV,
+            *TINY_MODEL,
+            "--data.forecast_ckpt",
+            str(crowdnav_backbone["forecaster"]),
+            "--ckpt_path",
+            str(crowdnav_backbone["backbone"]),
+            "--results_path",
+            str(results),
+            "--trainer.logger",
+            "false",
+            "--trainer.enable_progress_bar",
+            "false",
+        ]
+    )
     payload = json.loads(results.read_text())
-    assert set(payload["metrics"]) == {f"test/{k}" for k in
-                                       ("collision_rate", "success_rate", "discomfort_rate", "ade", "fde", "jerk")}
+    assert set(payload["metrics"]) == {
+        f"test/{k}" for k in ("collision_rate", "success_rate", "discomfort_rate", "ade", "fde", "jerk")
+    }
     dm = PlanningDataModule(dataset="crowdnav", episodes=8, gen_workers=1, limit_windows=96)
     dm.setup()
     assert payload["n_test_scenes"] == len(dm.windows["test"]) > 0 and payload["seed"] == 0
@@ -71,27 +96,62 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
 def test_metrics_csv_has_validation_keys(crowdnav_backbone: dict[str, Path]) -> None:
     csv = next((crowdnav_backbone["pt_dir"]).rglob("metrics.csv"))
     df = pd.read_csv(csv)
-    for key in ("train/loss", "val/collision_rate", "val/success_rate", "val/discomfort_rate", "val/ade",
-                "val/fde", "val/jerk"):
+    for key in (
+        "train/loss",
+        "val/collision_rate",
+        "val/success_rate",
+        "val/discomfort_rate",
+        "val/ade",
+        "val/fde",
+        "val/jerk",
+    ):
         assert key in df.columns and df[key].notna().any(), key
 
 
 # ---------------------------------------------------------------------------------------------- DDPO
 def ddpo_args(backbone: dict[str, Path], root: Path, epochs: int) -> list[str]:
     return [
-        "-c", cfg("finetune/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *tiny_trainer(root, epochs),
-        "--data.forecast_ckpt", str(backbone["forecaster"]), "--model.init_args.init_ckpt", str(backbone["backbone"]),
-        "--trainer.limit_train_batches", "1", "--trainer.check_val_every_n_epoch", "1",
+        "-c",
+        cfg("finetune/crowdnav.yaml"),
+        *TINY_CROWDNAV,
+        *TINY_MODEL,
+        *tiny_trainer(root, epochs),
+        "--data.forecast_ckpt",
+        str(backbone["forecaster"]),
+        "--model.init_args.init_ckpt",
+        str(backbone["backbone"]),
+        "--trainer.limit_train_batches",
+        "1",
+        "--trainer.check_val_every_n_epoch",
+        "1",
     ]
 
 
-def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
-    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 3),
-          "--trainer.callbacks.init_args.dirpath", str(tmp_path / "ckpt")])
+def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    main(
+        [
+            "fit",
+            *ddpo_args(crowdnav_backbone, tmp_path, 3),
+            "--trainer.callbacks.init_args.dirpath",
+            str(tmp_path / "ckpt"),
+        ]
+    )
     df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
-    for key in ("train/reward_mean", "train/reward_collision", "train/reward_success", "train/reward_comfort",
-                "train/approx_kl", "train/clipfrac", "thresholds/collision", "thresholds/success",
-                "thresholds/comfort", "thresholds/collision_iters", "val/collision_rate"):
+    for key in (
+        "train/reward_mean",
+        "train/reward_collision",
+        "train/reward_success",
+        "train/reward_comfort",
+        "train/approx_kl",
+        "train/clipfrac",
+        "thresholds/collision",
+        "thresholds/success",
+        "thresholds/comfort",
+        "thresholds/collision_iters",
+        "val/collision_rate",
+    ):
         assert key in df.columns and df[key].notna().any(), key
     # Rollout and update share weights and mode, so the first PPO ratio is 1 up to float rounding.
     assert df["train/first_ratio_error"].dropna().max() < 1e-5

@@ -48,7 +48,9 @@ class DynamicThresholding(L.Callback):
         self.eps_init = {k: float(v) for k, v in eps_init.items()}
         self.max_iter = int(max_iter)
         self.delta = float(delta)
-        self.alpha = make_schedule(schedule, **(schedule_kwargs if schedule_kwargs is not None else {"alpha0": 0.5}))
+        self.alpha = make_schedule(
+            schedule, **(schedule_kwargs if schedule_kwargs is not None else {"alpha0": 0.5})
+        )
         self.warm_start = warm_start
         self.target_fraction = float(target_fraction)
         self.current: dict[str, float] = dict(self.eps_init)
@@ -65,7 +67,11 @@ class DynamicThresholding(L.Callback):
                 continue
             start = self.current[name] if self.warm_start else self.eps_init[name]
             result = dynamic_threshold_info(
-                fn, start, max_iter=self.max_iter, delta=self.delta, alpha=self.alpha,
+                fn,
+                start,
+                max_iter=self.max_iter,
+                delta=self.delta,
+                alpha=self.alpha,
                 target=self.target_fraction * batch_size,
             )
             out[name] = float(result.threshold)
@@ -82,8 +88,11 @@ class DynamicThresholding(L.Callback):
             module.log(f"thresholds/{name}_iters", float(n), on_step=False, on_epoch=True)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"current": dict(self.current), "last_iterations": dict(self.last_iterations),
-                "batches_seen": self.batches_seen}
+        return {
+            "current": dict(self.current),
+            "last_iterations": dict(self.last_iterations),
+            "batches_seen": self.batches_seen,
+        }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self.current.update(state_dict.get("current", {}))

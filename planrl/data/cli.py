@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -17,7 +18,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     gen = sub.add_parser(
-        "crowdnav", help="simulate CrowdNav circle-crossing demonstrations with ORCA (pyrvo)",
+        "crowdnav",
+        help="simulate CrowdNav circle-crossing demonstrations with ORCA (pyrvo)",
         description="Simulate CrowdNav circle_crossing (5 ORCA humans, ORCA expert robot with exploration "
         "noise), keep successful episodes, and write train/val/test windows plus manifest.json.",
     )
@@ -28,12 +30,17 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", type=Path, default=None, help="output folder (default: the data cache)")
 
     stats = sub.add_parser(
-        "stats", help="per-file counts of egos, windows and skipped candidates",
+        "stats",
+        help="per-file counts of egos, windows and skipped candidates",
         description="Load a dataset split and print what was kept and what was skipped, and why.",
     )
     stats.add_argument("--dataset", choices=["eth_ucy", "crowdnav"], default="eth_ucy")
-    stats.add_argument("--split", default="eth", help="ETH-UCY leave-one-out split (eth hotel univ zara1 zara2)")
-    stats.add_argument("--data_root", default=None, help="data root (else $PLANRL_DATA_DIR, else ../shared/data)")
+    stats.add_argument(
+        "--split", default="eth", help="ETH-UCY leave-one-out split (eth hotel univ zara1 zara2)"
+    )
+    stats.add_argument(
+        "--data_root", default=None, help="data root (else $PLANRL_DATA_DIR, else ../shared/data)"
+    )
     stats.add_argument("--max_neighbors", type=int, default=8)
     stats.add_argument("--dir", type=Path, default=None, help="CrowdNav: a generated dataset folder")
     stats.add_argument("--jerk", action="store_true", help="also print ground-truth jerk percentiles (train)")
@@ -41,7 +48,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def data_main(argv: list[str]) -> int:
+    """Run ``planrl data ...``; bad input prints one clear line and exits with status 2."""
     args = build_parser().parse_args(argv)
+    try:
+        return _run(args)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"planrl data: error: {err}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "crowdnav":
         from planrl.data.crowdnav import generate
 
@@ -83,4 +99,7 @@ def _print_jerk(windows) -> None:
         torch.from_numpy(arr["ego_fut"]), dt=windows.dt, origin=torch.from_numpy(arr["ego_hist"][:, -3:])
     ).numpy()
     qs = {q: float(np.percentile(jerk, q)) for q in (50, 75, 90, 95)}
-    print("ground-truth mean jerk (m/s^3) percentiles on train: " + ", ".join(f"p{q}={v:.3f}" for q, v in qs.items()))
+    print(
+        "ground-truth mean jerk (m/s^3) percentiles on train: "
+        + ", ".join(f"p{q}={v:.3f}" for q, v in qs.items())
+    )

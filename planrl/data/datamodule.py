@@ -91,8 +91,12 @@ class PlanningDataModule(L.LightningDataModule):
             log.info("generating CrowdNav dataset at %s", out)
             params = self.crowdnav_params()
             generate(
-                out, episodes=params["episodes"], seed=params["seed"], dt=params["dt"],
-                workers=self.hparams.gen_workers, progress=True,
+                out,
+                episodes=params["episodes"],
+                seed=params["seed"],
+                dt=params["dt"],
+                workers=self.hparams.gen_workers,
+                progress=True,
             )
         else:
             split_dir = self.data_root / "eth_ucy" / self.hparams.split
@@ -148,8 +152,11 @@ class PlanningDataModule(L.LightningDataModule):
         dataset = self.datasets[phase]
         sampler = EpochShuffleSampler(len(dataset), seed=self.hparams.seed) if shuffle else None
         return DataLoader(
-            dataset, batch_size=batch_size, sampler=sampler,
-            num_workers=self.hparams.num_workers, drop_last=False,
+            dataset,
+            batch_size=batch_size,
+            sampler=sampler,
+            num_workers=self.hparams.num_workers,
+            drop_last=False,
             persistent_workers=self.hparams.num_workers > 0,
         )
 

@@ -57,7 +57,9 @@ class DDPOModule(PlannerModule):
         super().__init__(**kwargs)
         self.automatic_optimization = False
         if collision_target not in ("forecast", "ground_truth"):
-            raise ValueError(f"collision_target must be 'forecast' or 'ground_truth', got {collision_target!r}")
+            raise ValueError(
+                f"collision_target must be 'forecast' or 'ground_truth', got {collision_target!r}"
+            )
         if not 0.0 < timestep_fraction <= 1.0:
             raise ValueError(f"timestep_fraction must be in (0, 1], got {timestep_fraction}")
         if group_size < 1 or inner_epochs < 1 or timestep_chunk < 1:
@@ -82,7 +84,8 @@ class DDPOModule(PlannerModule):
         if not Path(path).exists():
             raise FileNotFoundError(
                 f"init_ckpt {path} does not exist: pretrain the backbone first "
-                "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its checkpoint"
+                "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its "
+                "checkpoint"
             )
         state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
         keep = {k: v for k, v in state.items() if k.startswith("net.") or k == "normalizer_fitted"}
@@ -129,8 +132,13 @@ class DDPOModule(PlannerModule):
             present = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(batch["nbr_mask"][..., t_obs:])
         else:
             present = batch["nbr_mask"][..., t_obs:]
-        return {"plan": plan, "target": batch["ego_fut"], "others": others, "others_mask": present,
-                "origin": batch["ego_hist"][:, -3:]}
+        return {
+            "plan": plan,
+            "target": batch["ego_fut"],
+            "others": others,
+            "others_mask": present,
+            "origin": batch["ego_hist"][:, -3:],
+        }
 
     def _gather(self, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         if self.trainer.world_size == 1:
@@ -138,7 +146,9 @@ class DDPOModule(PlannerModule):
         gathered = self.all_gather(tensors)
         return {k: v.flatten(0, 1) for k, v in gathered.items()}
 
-    def compute_rewards(self, inputs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def compute_rewards(
+        self, inputs: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """R = Σ λ_m r_m(ε_m) with ε from the DT callback (when configured) or the fixed thresholds."""
         dt = float(self.hparams.dt)
 
@@ -149,7 +159,9 @@ class DDPOModule(PlannerModule):
         thresholds = dict(self.fixed_thresholds)
         callback = self._dt_callback()
         if callback is not None:
-            thresholds.update(callback.thresholds_for({n: reward_at(n) for n in thresholds}, len(inputs["plan"])))
+            thresholds.update(
+                callback.thresholds_for({n: reward_at(n) for n in thresholds}, len(inputs["plan"]))
+            )
             callback.log_to(self)
         self.current_thresholds = thresholds
         parts = {}
@@ -174,7 +186,9 @@ class DDPOModule(PlannerModule):
         self.last_reward_inputs = global_inputs
         adv_all, degenerate = advantages(total, group_size=g, clip=float(self.hparams.adv_clip))
         if degenerate:
-            log.warning("iteration %d: all rewards are equal (std = 0); advantages set to 0", self.current_epoch)
+            log.warning(
+                "iteration %d: all rewards are equal (std = 0); advantages set to 0", self.current_epoch
+            )
         start = self.global_rank * local_b if self.trainer.world_size > 1 else 0
         adv = adv_all[start : start + local_b]
         stats = self.update(batch, chain, adv)
@@ -196,7 +210,11 @@ class DDPOModule(PlannerModule):
         kl_sum = clip_sum = loss_sum = 0.0
         count = 0
         for inner in range(int(hp.inner_epochs)):
-            steps = torch.randperm(k, generator=gen, device=self.device)[:n_train] if n_train < k else torch.arange(k)
+            steps = (
+                torch.randperm(k, generator=gen, device=self.device)[:n_train]
+                if n_train < k
+                else torch.arange(k)
+            )
             opt.zero_grad()
             for chunk in steps.split(int(hp.timestep_chunk)):
                 c = len(chunk)
@@ -217,10 +235,18 @@ class DDPOModule(PlannerModule):
                 clip_sum += float(((ratio.detach() - 1).abs() > hp.clip_range).float().mean()) * c
                 loss_sum += float(loss.detach()) * c
                 count += c
-            self.clip_gradients(opt, gradient_clip_val=float(hp.max_grad_norm), gradient_clip_algorithm="norm")
+            self.clip_gradients(
+                opt, gradient_clip_val=float(hp.max_grad_norm), gradient_clip_algorithm="norm"
+            )
             opt.step()
-        return {"approx_kl": kl_sum / count, "clipfrac": clip_sum / count, "loss": loss_sum / count,
-                "first_ratio_error": self.first_ratio_error}
+        return {
+            "approx_kl": kl_sum / count,
+            "clipfrac": clip_sum / count,
+            "loss": loss_sum / count,
+            "first_ratio_error": self.first_ratio_error,
+        }
 
     def configure_optimizers(self):
-        return torch.optim.AdamW(self.net.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        return torch.optim.AdamW(
+            self.net.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay
+        )

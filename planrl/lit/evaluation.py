@@ -14,7 +14,12 @@ from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, Succes
 
 
 def planning_metrics(
-    prefix: str, *, dt: float, collision_threshold: float, success_threshold: float, discomfort_threshold: float
+    prefix: str,
+    *,
+    dt: float,
+    collision_threshold: float,
+    success_threshold: float,
+    discomfort_threshold: float,
 ) -> MetricCollection:
     """The metrics logged as ``<prefix>collision_rate`` etc. (keys use slashes: ``val/ade``)."""
     return MetricCollection(
@@ -61,7 +66,11 @@ def git_commit() -> str:
 def write_results(path: Path, metrics: dict[str, float], **info) -> Path:
     """Write ``results.json`` with the metrics and the provenance the reports need."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"metrics": metrics, "git_commit": git_commit(), "written_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    payload = {
+        "metrics": metrics,
+        "git_commit": git_commit(),
+        "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
     payload.update(info)
     path.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n")
     return path

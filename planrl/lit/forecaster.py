@@ -57,9 +57,17 @@ class ForecasterModule(L.LightningModule):
             self.net = GameTheoreticForecaster(t_obs=t_obs, t_fut=t_fut, hidden=hidden)
         elif kind == "diffusion":
             self.net = DiffusionForecaster(
-                t_obs=t_obs, t_fut=t_fut, dt=dt, hidden=hidden, d_model=d_model, num_layers=num_layers,
-                dim_feedforward=dim_feedforward, num_steps=num_steps, sample_steps=sample_steps,
-                heading_frame=heading_frame, residual=residual,
+                t_obs=t_obs,
+                t_fut=t_fut,
+                dt=dt,
+                hidden=hidden,
+                d_model=d_model,
+                num_layers=num_layers,
+                dim_feedforward=dim_feedforward,
+                num_steps=num_steps,
+                sample_steps=sample_steps,
+                heading_frame=heading_frame,
+                residual=residual,
             )
         else:
             raise ValueError(f"kind must be 'gametheoretic' or 'diffusion', got {kind!r}")
@@ -71,7 +79,9 @@ class ForecasterModule(L.LightningModule):
         if self.hparams.kind != "diffusion" or bool(self.normalizer_fitted):
             return
         train = self.trainer.datamodule.windows["train"].arrays
-        self.net.planner.fit_normalizer(torch.from_numpy(train["ego_hist"]), torch.from_numpy(train["ego_fut"]))
+        self.net.planner.fit_normalizer(
+            torch.from_numpy(train["ego_hist"]), torch.from_numpy(train["ego_fut"])
+        )
         self.normalizer_fitted.fill_(True)
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:

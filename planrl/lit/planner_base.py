@@ -73,14 +73,29 @@ class PlannerModule(L.LightningModule):
         self.save_hyperparameters()
         self.results_path_override: str | None = None
         self.net = DiffusionPlanner(
-            t_obs=t_obs, t_fut=t_fut, dt=dt, hidden=hidden, d_model=d_model, nhead=nhead,
-            dim_feedforward=dim_feedforward, num_layers=num_layers, dropout=dropout, num_steps=num_steps,
-            beta_start=beta_start, beta_end=beta_end, logprob_reduction=logprob_reduction,
-            use_goal=use_goal, use_forecast=use_forecast, heading_frame=heading_frame, residual=residual,
+            t_obs=t_obs,
+            t_fut=t_fut,
+            dt=dt,
+            hidden=hidden,
+            d_model=d_model,
+            nhead=nhead,
+            dim_feedforward=dim_feedforward,
+            num_layers=num_layers,
+            dropout=dropout,
+            num_steps=num_steps,
+            beta_start=beta_start,
+            beta_end=beta_end,
+            logprob_reduction=logprob_reduction,
+            use_goal=use_goal,
+            use_forecast=use_forecast,
+            heading_frame=heading_frame,
+            residual=residual,
         )
         self.register_buffer("normalizer_fitted", torch.tensor(False))
         kw = dict(
-            dt=dt, collision_threshold=collision_threshold, success_threshold=success_threshold,
+            dt=dt,
+            collision_threshold=collision_threshold,
+            success_threshold=success_threshold,
             discomfort_threshold=discomfort_threshold,
         )
         self.val_metrics = planning_metrics("val/", **kw)
@@ -93,9 +108,13 @@ class PlannerModule(L.LightningModule):
             return
         dm = getattr(self.trainer, "datamodule", None)
         if dm is None or "train" not in getattr(dm, "windows", {}):
-            raise RuntimeError("the planner needs a PlanningDataModule with a train split to fit its normaliser")
+            raise RuntimeError(
+                "the planner needs a PlanningDataModule with a train split to fit its normaliser"
+            )
         train = dm.windows["train"].arrays
-        mean, std = self.net.fit_normalizer(torch.from_numpy(train["ego_hist"]), torch.from_numpy(train["ego_fut"]))
+        mean, std = self.net.fit_normalizer(
+            torch.from_numpy(train["ego_hist"]), torch.from_numpy(train["ego_fut"])
+        )
         self.normalizer_fitted.fill_(True)
         log.info("displacement normaliser: mean=%s std=%s", mean.tolist(), std.tolist())
 
@@ -143,8 +162,12 @@ class PlannerModule(L.LightningModule):
             path = self._results_path()
             dm = getattr(self.trainer, "datamodule", None)
             write_results(
-                path, values, n_test_scenes=scenes, seed=_seed_of(self.trainer),
-                model_config=dict(self.hparams), data_config=dict(dm.hparams) if dm is not None else None,
+                path,
+                values,
+                n_test_scenes=scenes,
+                seed=_seed_of(self.trainer),
+                model_config=dict(self.hparams),
+                data_config=dict(dm.hparams) if dm is not None else None,
                 ckpt_path=getattr(self.trainer, "ckpt_path", None),
             )
             log.info("wrote %s", path)

@@ -17,7 +17,9 @@ class PretrainModule(PlannerModule):
         **kwargs: the network and evaluation options of :class:`PlannerModule`.
     """
 
-    def __init__(self, lr: float = 1e-3, weight_decay: float = 0.0, lr_min_ratio: float = 0.05, **kwargs) -> None:
+    def __init__(
+        self, lr: float = 1e-3, weight_decay: float = 0.0, lr_min_ratio: float = 0.05, **kwargs
+    ) -> None:
         super().__init__(**kwargs)
 
     def on_fit_start(self) -> None:

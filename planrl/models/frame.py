@@ -38,7 +38,7 @@ def frame_of(ego_hist: Tensor, heading: bool) -> Tensor:
 
 
 def rotate(x: Tensor, frame: Tensor, inverse: bool = False) -> Tensor:
-    """Rotate (B, ..., 2) points by +θ (``inverse=False``: canonical -> ego frame) or -θ (ego -> canonical)."""
+    """Rotate (B, ..., 2) points by +θ (canonical -> ego frame) or, with ``inverse``, by -θ."""
     cos, sin = frame[:, 0], frame[:, 1]
     if inverse:
         sin = -sin
@@ -47,7 +47,9 @@ def rotate(x: Tensor, frame: Tensor, inverse: bool = False) -> Tensor:
     return torch.stack([cos * x[..., 0] - sin * x[..., 1], sin * x[..., 0] + cos * x[..., 1]], dim=-1)
 
 
-def to_canonical(batch: dict[str, Tensor], frame: Tensor, forecast: Tensor | None) -> tuple[dict, Tensor | None]:
+def to_canonical(
+    batch: dict[str, Tensor], frame: Tensor, forecast: Tensor | None
+) -> tuple[dict, Tensor | None]:
     """Rotate every position-valued input into the heading frame (masked zeros stay zero)."""
     out = dict(batch)
     for key in ("ego_hist", "nbr_hist", "nbr_fut", "nav_goal", "ego_fut", "goal"):

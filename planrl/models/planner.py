@@ -190,8 +190,9 @@ class DiffusionPlanner(nn.Module):
         if self.heading_frame:
             inputs, _ = to_canonical(inputs, frame, None)
         nav_goal = inputs.get("nav_goal") if self.encoder.use_goal else None
-        context = self.encoder(inputs["ego_hist"], inputs["nbr_hist"], inputs.get("nbr_fut"), batch["nbr_mask"],
-                               nav_goal)
+        context = self.encoder(
+            inputs["ego_hist"], inputs["nbr_hist"], inputs.get("nbr_fut"), batch["nbr_mask"], nav_goal
+        )
         return torch.cat([context, frame.to(context.dtype)], dim=-1)
 
     def eps(self, x_t: Tensor, t: int | Tensor, context: Tensor) -> Tensor:
@@ -252,8 +253,9 @@ class DiffusionPlanner(nn.Module):
             raise ValueError(f"sample_ddim: steps must be in [1, {k}], got {steps}")
         taus = torch.linspace(k - 1, 0, steps, dtype=torch.float64).round().long().unique_consecutive()
         abar = self.scheduler.alpha_bars.to(context.dtype)
-        x = torch.randn((context.shape[0], self.t_fut, 2), generator=generator, device=context.device,
-                        dtype=context.dtype)
+        x = torch.randn(
+            (context.shape[0], self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype
+        )
         for i, t in enumerate(taus.tolist()):
             eps = self.eps(x, t, context)
             x0 = (x - torch.sqrt(1 - abar[t]) * eps) / torch.sqrt(abar[t])

@@ -1,0 +1,171 @@
+"""Subprocess runs: a SIGKILLed DDPO run resumes exactly, and 2-process gloo DDP for both stages."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+
+from tests._support import TINY_CROWDNAV, TINY_MODEL, tiny_trainer
+from tests.conftest import REPO, cfg
+
+
+def run_cli(args: list[str], timeout: int = 240) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
+    return subprocess.run(
+        [sys.executable, "-m", "planrl.cli", *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str]) -> Path:
+    """A config whose trainer.callbacks list replaces the finetune config's (lists are not merged)."""
+    lines = [
+        "trainer:",
+        "  callbacks:",
+        "    - class_path: planrl.callbacks.DynamicThresholding",
+        "      init_args: {eps_init: {collision: 0.6, success: 0.2, comfort: 3.1}, max_iter: 6, delta: 2.0}",
+        "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint",
+        f"      init_args: {{dirpath: {ckpt_dir}, filename: iter, every_n_epochs: 1, save_last: true, "
+        "enable_version_counter: false}",
+        *extra,
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def ddpo_cli(backbone: dict[str, Path], root: Path, epochs: int, callbacks: Path) -> list[str]:
+    return [
+        "fit",
+        "-c",
+        cfg("finetune/crowdnav.yaml"),
+        "-c",
+        str(callbacks),
+        *TINY_CROWDNAV,
+        *TINY_MODEL,
+        *tiny_trainer(root, epochs),
+        "--data.forecast_ckpt",
+        str(backbone["forecaster"]),
+        "--model.init_args.init_ckpt",
+        str(backbone["backbone"]),
+        "--trainer.limit_train_batches",
+        "1",
+        "--trainer.check_val_every_n_epoch",
+        "1",
+    ]
+
+
+def final_weights(ckpt: Path) -> dict[str, torch.Tensor]:
+    state = torch.load(ckpt, map_location="cpu", weights_only=False)
+    return {k: v for k, v in state["state_dict"].items() if k.startswith("net.")}
+
+
+def logged(root: Path) -> pd.DataFrame:
+    frames = [pd.read_csv(p) for p in sorted(root.rglob("metrics.csv"))]
+    df = pd.concat(frames)
+    return df.dropna(subset=["train/reward_mean"]).drop_duplicates("epoch", keep="last").set_index("epoch")
+
+
+def test_sigkilled_ddpo_run_resumes_exactly(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
+    total, killed_at = 5, 3
+    straight = tmp_path / "straight"
+    cb = callbacks_yaml(tmp_path / "cb_straight.yaml", straight / "ckpt", [])
+    done = run_cli(ddpo_cli(crowdnav_backbone, straight, total, cb))
+    assert done.returncode == 0, done.stderr[-3000:]
+
+    broken = tmp_path / "broken"
+    kill = ["    - class_path: tests._support.KillAfter", f"      init_args: {{epoch: {killed_at}}}"]
+    cb_kill = callbacks_yaml(tmp_path / "cb_kill.yaml", broken / "ckpt", kill)
+    died = run_cli(ddpo_cli(crowdnav_backbone, broken, total, cb_kill))
+    assert died.returncode == -signal.SIGKILL, died.stderr[-3000:]
+    last = broken / "ckpt" / "last.ckpt"
+    assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] == killed_at - 1
+
+    cb_resume = callbacks_yaml(tmp_path / "cb_resume.yaml", broken / "ckpt", [])
+    resumed = run_cli([*ddpo_cli(crowdnav_backbone, broken, total, cb_resume), "--ckpt_path", str(last)])
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+
+    a, b = final_weights(straight / "ckpt" / "last.ckpt"), final_weights(broken / "ckpt" / "last.ckpt")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    la, lb = logged(straight), logged(broken)
+    cols = ["train/reward_mean", "train/approx_kl", "thresholds/collision", "val/collision_rate", "val/ade"]
+    pd.testing.assert_frame_equal(la.loc[killed_at:, cols], lb.loc[killed_at:, cols])
+
+
+def test_ddp_pretraining_smoke(tmp_path: Path) -> None:
+    out = run_cli(
+        [
+            "fit",
+            "-c",
+            cfg("pretrain/crowdnav.yaml"),
+            *TINY_CROWDNAV,
+            *TINY_MODEL,
+            *tiny_trainer(tmp_path, 1),
+            "--data.forecast_ckpt",
+            "null",
+            "--trainer.callbacks.init_args.dirpath",
+            str(tmp_path / "ckpt"),
+            "--trainer.strategy",
+            "ddp",
+            "--trainer.devices",
+            "2",
+            "--trainer.accelerator",
+            "cpu",
+        ]
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert (tmp_path / "ckpt" / "last.ckpt").exists()
+    df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
+    assert df["val/ade"].notna().any() and df["train/loss"].notna().any()
+
+
+def test_ddp_ddpo_uses_global_batch_and_one_threshold(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    dump = tmp_path / "dump"
+    extra = ["    - class_path: tests._support.DumpThresholds", f"      init_args: {{folder: {dump}}}"]
+    cb = callbacks_yaml(tmp_path / "cb.yaml", tmp_path / "ckpt", extra)
+    out = run_cli(
+        [
+            *ddpo_cli(crowdnav_backbone, tmp_path, 2, cb),
+            "--trainer.strategy",
+            "ddp",
+            "--trainer.devices",
+            "2",
+            "--trainer.accelerator",
+            "cpu",
+        ]
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    ranks = [
+        [json.loads(line) for line in (dump / f"rank{r}.jsonl").read_text().splitlines()] for r in (0, 1)
+    ]
+    assert len(ranks[0]) == len(ranks[1]) == 2
+    for r0, r1 in zip(*ranks, strict=True):
+        assert r0 == r1  # same thresholds and the same global rewards on both ranks
+        assert r0["n_rewards"] == 2 * 16  # rewards over the global batch: 2 ranks x batch_size 16
+    assert any(r["thresholds"]["success"] != 0.2 for r in ranks[0])  # DT moved it
+
+
+@pytest.mark.parametrize("phase", ["train", "val", "test"])
+def test_datamodule_setup_on_real_eth(phase: str) -> None:
+    from planrl.data.datamodule import PlanningDataModule
+
+    dm = PlanningDataModule(dataset="eth_ucy", split="eth")
+    dm.prepare_data()
+    dm.setup()
+    expected = {"train": 30307, "val": 5422, "test": 364}[phase]
+    assert len(dm.datasets[phase]) == expected
+    item = dm.datasets[phase][0]
+    assert item["ego_hist"].shape == (8, 2) and item["nbr_mask"].shape == (8, 20)
