@@ -6,7 +6,9 @@ its logs, checkpoints and ``results_test.json``. A finished run is reused unless
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -64,7 +66,13 @@ class Run:
         return best if best.exists() else ckpt_dir / "last.ckpt"
 
     def write_config(self, substitutions: dict[str, str] | None = None) -> Path:
-        """The base config with this run's seed and folder substituted in (kept next to the run)."""
+        """Write :meth:`render_config` next to the run and return its path."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.config.write_text(self.render_config(substitutions))
+        return self.config
+
+    def render_config(self, substitutions: dict[str, str] | None = None) -> str:
+        """The base config with this run's seed and folder substituted in."""
         text = self.base_config.read_text()
         if self.stage != "forecaster":
             rel_folder = self.folder.relative_to(REPO).as_posix()
@@ -77,9 +85,7 @@ class Run:
             text = text.replace("train_seed: 0", f"train_seed: {self.seed}")
         for old, new in (substitutions or {}).items():
             text = text.replace(old, new)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.config.write_text(text)
-        return self.config
+        return text
 
 
 def run_cli(args: list[str], log_file: Path) -> float:
@@ -99,17 +105,40 @@ def run_cli(args: list[str], log_file: Path) -> float:
     return wall
 
 
+def _wait_for_other_process(lock: Path, name: str) -> None:
+    """Another ``make table1`` (e.g. a second worker on other seeds) is training this run: wait for it."""
+    while lock.exists():
+        try:
+            os.kill(int(json.loads(lock.read_text())["pid"]), 0)
+        except (OSError, ValueError, KeyError):
+            lock.unlink(missing_ok=True)  # stale: its process is gone
+            return
+        log(f"{name}: another process is training it; waiting")
+        time.sleep(30)
+
+
 def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = None) -> dict:
-    """Fit ``run`` unless its checkpoint exists; returns timing info."""
-    done = run.folder / "fit_done.json"
+    """Fit ``run`` unless a finished run with the same config exists; returns timing info."""
+    done, lock = run.folder / "fit_done.json", run.folder / "fit_running.json"
+    _wait_for_other_process(lock, run.name)
+    config_text = run.render_config(substitutions)
+    digest = hashlib.sha256(config_text.encode()).hexdigest()[:16]
     if done.exists() and not force and run.checkpoint().exists():
-        log(f"{run.name}: reusing trained run ({run.checkpoint().relative_to(REPO)})")
-        return json.loads(done.read_text())
+        info = json.loads(done.read_text())
+        if info.get("config_sha256") in (None, digest):
+            log(f"{run.name}: reusing trained run ({run.checkpoint().relative_to(REPO)})")
+            return info
+        log(f"{run.name}: config changed since it was trained; retraining")
     config = run.write_config(substitutions)
-    log(f"{run.name}: training ({config.relative_to(REPO)}) ...")
-    wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
-    info = {"wall_s": round(wall, 1), "config": config.relative_to(REPO).as_posix()}
+    lock.write_text(json.dumps({"pid": os.getpid()}))
+    try:
+        log(f"{run.name}: training ({config.relative_to(REPO)}) ...")
+        wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
+    finally:
+        lock.unlink(missing_ok=True)
+    info = {"wall_s": round(wall, 1), "config": config.relative_to(REPO).as_posix(), "config_sha256": digest}
     done.write_text(json.dumps(info, indent=2) + "\n")
+    run.results.unlink(missing_ok=True)  # results of an older model are stale
     log(f"{run.name}: trained in {wall:.0f} s")
     return info
 

@@ -8,7 +8,16 @@ import numpy as np
 import pandas as pd
 
 METRICS = (("collision_rate", "col. rate ↓"), ("success_rate", "succ. rate ↑"), ("ade", "ADE ↓"))
-METHOD_ORDER = ("DTPP", "DIPP", "GameTheoretic", "Backbone", "Backbone + guidance", "Backbone + Ours")
+METHOD_ORDER = (
+    "DTPP",
+    "DIPP",
+    "GameTheoretic",
+    "Backbone",
+    "Backbone + guidance",
+    "Backbone + Ours",
+    "Constant velocity",
+    "Ground truth",
+)
 DATASET_NAMES = {"crowdnav": "CrowdNav", "eth_ucy": "ETH-UCY"}
 
 #: Table 1 of the paper, for side-by-side reading only (never used to fit anything).

@@ -13,6 +13,7 @@ import platform
 import time
 
 from reports.pipeline import REPO, Run, log, test, train
+from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
 
 DATASETS = ("crowdnav", "eth_ucy")
@@ -53,6 +54,10 @@ def main(argv: list[str] | None = None) -> None:
             ours = Run("finetune", ds, seed)
             timings[ours.name] = train(ours, force=args.force)
             results.setdefault(("Backbone + Ours", ds), []).append(test(ours, force=args.force))
+    for ds in datasets:
+        log(f"references/{ds}: ground truth and constant velocity on the test split")
+        for name, res in reference_results(ds).items():
+            results[(name, ds)] = [res]
     rows = collect_rows(results)
     OUT.mkdir(parents=True, exist_ok=True)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets)
@@ -64,6 +69,10 @@ def main(argv: list[str] | None = None) -> None:
         "configs": {name: info.get("config") for name, info in timings.items()},
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
+        "goal_conditioning": {
+            "crowdnav": "fixed navigation goal (0, 4)",
+            "eth_ucy": "none (use_goal: false)",
+        },
         "total_wall_s_this_call": round(time.perf_counter() - start, 1),
         "machine": {
             "platform": platform.platform(),

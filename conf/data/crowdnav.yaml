@@ -8,4 +8,3 @@ data:
   gen_workers: 2
   batch_size: 256
   eval_batch_size: 1024
-  seed: 0

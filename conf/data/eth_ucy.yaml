@@ -5,4 +5,3 @@ data:
   max_neighbors: 8
   batch_size: 256
   eval_batch_size: 1024
-  seed: 0

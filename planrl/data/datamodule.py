@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from pathlib import Path
 
 import lightning as L
@@ -31,7 +32,7 @@ class PlanningDataModule(L.LightningDataModule):
         num_workers: DataLoader workers.
         max_neighbors: ETH-UCY neighbours kept per window, nearest first.
         rotate: random rotation augmentation on the training split.
-        seed: seed of the augmentation and of cached forecasts.
+        seed: seed of the shuffling and the augmentation; None uses the run's ``seed_everything`` seed.
         episodes: CrowdNav episodes to simulate.
         crowdnav_seed: first CrowdNav scene seed (episode i uses ``crowdnav_seed + i``).
         dt: CrowdNav step in seconds (0.4 as in the paper; 0.25 is GameTheoretic's clock).
@@ -50,7 +51,7 @@ class PlanningDataModule(L.LightningDataModule):
         num_workers: int = 0,
         max_neighbors: int = 8,
         rotate: bool = False,
-        seed: int = 0,
+        seed: int | None = None,
         episodes: int = 10000,
         crowdnav_seed: int = 2000,
         dt: float = 0.4,
@@ -62,6 +63,7 @@ class PlanningDataModule(L.LightningDataModule):
         if dataset not in ("crowdnav", "eth_ucy"):
             raise ValueError(f"dataset must be 'crowdnav' or 'eth_ucy', got {dataset!r}")
         self.save_hyperparameters()
+        self.seed = int(os.environ.get("PL_GLOBAL_SEED", 0)) if seed is None else int(seed)
         self.windows: dict[str, TrajectoryWindows] = {}
         self.datasets: dict[str, WindowDataset] = {}
 
@@ -134,11 +136,12 @@ class PlanningDataModule(L.LightningDataModule):
             if self.hparams.forecast_ckpt:
                 from planrl.data.forecast_cache import cached_forecasts
 
+                # Seed 0 for every run: F̂ is frozen data, identical for every planner and seed.
                 extra["forecast"] = cached_forecasts(
-                    self.hparams.forecast_ckpt, windows, cache_root(), seed=self.hparams.seed
+                    self.hparams.forecast_ckpt, windows, cache_root(), seed=0
                 )
             self.datasets[phase] = WindowDataset(
-                windows, rotate=self.hparams.rotate and phase == "train", seed=self.hparams.seed, extra=extra
+                windows, rotate=self.hparams.rotate and phase == "train", seed=self.seed, extra=extra
             )
         log.info("windows per split: %s", json.dumps({k: len(v) for k, v in self.windows.items()}))
 
@@ -150,7 +153,7 @@ class PlanningDataModule(L.LightningDataModule):
 
     def _loader(self, phase: str, shuffle: bool, batch_size: int) -> DataLoader:
         dataset = self.datasets[phase]
-        sampler = EpochShuffleSampler(len(dataset), seed=self.hparams.seed) if shuffle else None
+        sampler = EpochShuffleSampler(len(dataset), seed=self.seed) if shuffle else None
         return DataLoader(
             dataset,
             batch_size=batch_size,
