@@ -9,6 +9,14 @@ from pathlib import Path
 
 import lightning as L
 
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cfg(name: str) -> str:
+    """Absolute path of a config under ``conf/``."""
+    return str(REPO / "conf" / name)
+
+
 TINY_MODEL = [
     "--model.init_args.hidden",
     "16",
@@ -83,3 +91,14 @@ class DumpThresholds(L.Callback):
         }
         with open(self.folder / f"rank{trainer.global_rank}.jsonl", "a") as fh:
             fh.write(json.dumps(record) + "\n")
+
+
+def ddpo_args(backbone: dict[str, Path], root: Path, epochs: int, configs: tuple[str, ...] = ()) -> list[str]:
+    """CLI arguments of a tiny DDPO run from the tiny backbone, with extra ``-c`` configs after the base."""
+    extra = [arg for path in configs for arg in ("-c", str(path))]
+    return [
+        "-c", cfg("finetune/crowdnav.yaml"), *extra, *TINY_CROWDNAV, *TINY_MODEL, *tiny_trainer(root, epochs),
+        "--data.forecast_ckpt", str(backbone["forecaster"]),
+        "--model.init_args.init_ckpt", str(backbone["backbone"]),
+        "--trainer.limit_train_batches", "1", "--trainer.check_val_every_n_epoch", "1",
+    ]  # fmt: skip

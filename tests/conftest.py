@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from planrl.cli import main as cli_main
-from tests._support import TINY_CROWDNAV, TINY_MODEL, tiny_trainer
+from tests._support import TINY_CROWDNAV, TINY_MODEL, cfg, tiny_trainer
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -23,10 +23,6 @@ def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
         os.environ.pop("PLANRL_CACHE_DIR", None)
     else:
         os.environ["PLANRL_CACHE_DIR"] = old
-
-
-def cfg(name: str) -> str:
-    return str(REPO / "conf" / name)
 
 
 @pytest.fixture(scope="session")

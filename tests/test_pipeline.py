@@ -11,13 +11,7 @@ import torch
 
 from planrl.cli import main
 from planrl.data.datamodule import PlanningDataModule
-from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, tiny_trainer
-
-REPO = Path(__file__).resolve().parents[1]
-
-
-def cfg(name: str) -> str:
-    return str(REPO / "conf" / name)
+from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, cfg, ddpo_args
 
 
 @pytest.mark.parametrize(
@@ -109,24 +103,6 @@ def test_metrics_csv_has_validation_keys(crowdnav_backbone: dict[str, Path]) -> 
 
 
 # ---------------------------------------------------------------------------------------------- DDPO
-def ddpo_args(backbone: dict[str, Path], root: Path, epochs: int) -> list[str]:
-    return [
-        "-c",
-        cfg("finetune/crowdnav.yaml"),
-        *TINY_CROWDNAV,
-        *TINY_MODEL,
-        *tiny_trainer(root, epochs),
-        "--data.forecast_ckpt",
-        str(backbone["forecaster"]),
-        "--model.init_args.init_ckpt",
-        str(backbone["backbone"]),
-        "--trainer.limit_train_batches",
-        "1",
-        "--trainer.check_val_every_n_epoch",
-        "1",
-    ]
-
-
 def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(
     crowdnav_backbone: dict[str, Path], tmp_path: Path
 ) -> None:

@@ -13,8 +13,7 @@ import pandas as pd
 import pytest
 import torch
 
-from tests._support import TINY_CROWDNAV, TINY_MODEL, tiny_trainer
-from tests.conftest import REPO, cfg
+from tests._support import REPO, TINY_CROWDNAV, TINY_MODEL, cfg, ddpo_args, tiny_trainer
 
 
 def run_cli(args: list[str], timeout: int = 240) -> subprocess.CompletedProcess:
@@ -46,24 +45,7 @@ def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str]) -> Path:
 
 
 def ddpo_cli(backbone: dict[str, Path], root: Path, epochs: int, callbacks: Path) -> list[str]:
-    return [
-        "fit",
-        "-c",
-        cfg("finetune/crowdnav.yaml"),
-        "-c",
-        str(callbacks),
-        *TINY_CROWDNAV,
-        *TINY_MODEL,
-        *tiny_trainer(root, epochs),
-        "--data.forecast_ckpt",
-        str(backbone["forecaster"]),
-        "--model.init_args.init_ckpt",
-        str(backbone["backbone"]),
-        "--trainer.limit_train_batches",
-        "1",
-        "--trainer.check_val_every_n_epoch",
-        "1",
-    ]
+    return ["fit", *ddpo_args(backbone, root, epochs, (str(callbacks),))]
 
 
 def final_weights(ckpt: Path) -> dict[str, torch.Tensor]:

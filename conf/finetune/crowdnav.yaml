@@ -40,7 +40,7 @@ model:
     inner_epochs: 1
     timestep_fraction: 0.5   # half of the 100 steps per update, a fresh random half each iteration
     timestep_chunk: 25
-    lr: 0.00003
+    lr: 0.0001
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: 0

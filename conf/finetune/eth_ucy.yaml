@@ -34,7 +34,7 @@ model:
     inner_epochs: 1
     timestep_fraction: 0.5
     timestep_chunk: 50
-    lr: 0.00003
+    lr: 0.0001
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: 0
