@@ -132,3 +132,19 @@ def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(
     # Rollout and update share weights and mode, so the first PPO ratio is 1 up to float rounding.
     assert df["train/first_ratio_error"].dropna().max() < 1e-5
     assert (tmp_path / "ckpt" / "last.ckpt").exists()
+
+
+@pytest.mark.parametrize("variant", ["no_dt", "collision_only", "collision_cost"])
+def test_finetune_variants_by_config_alone(
+    crowdnav_backbone: dict[str, Path], variant: str, tmp_path: Path
+) -> None:
+    path = cfg(f"finetune/variants/{variant}.yaml")
+    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 1, (path,))])
+    df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
+    has_dt = any(c.startswith("thresholds/") for c in df.columns)
+    assert has_dt == (variant == "collision_only")
+    expected = {"no_dt": {"collision", "success", "comfort"}, "collision_only": {"collision"},
+                "collision_cost": {"collision_cost"}}[variant]  # fmt: skip
+    assert {
+        c.removeprefix("train/reward_") for c in df.columns if c.startswith("train/reward_")
+    } == expected | {"mean"}

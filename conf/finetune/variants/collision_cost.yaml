@@ -1,0 +1,11 @@
+# A differentiable-metric reward (Table 3 "Collision cost"): R = −CollisionCost(threshold, eps = 0.2).
+# Dynamic thresholding needs a target for a continuous reward, so this variant runs with DT off.
+# planrl fit -c conf/finetune/crowdnav.yaml -c conf/finetune/variants/collision_cost.yaml
+model:
+  init_args:
+    reward_weights: {collision_cost: 1.0}
+    reward_thresholds: {collision_cost: 0.6}
+trainer:
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}
