@@ -145,3 +145,19 @@ def test_callback_thresholds_match_algorithm_on_recorded_batch(
     other = DynamicThresholding(eps_init=eps_init)
     other.load_state_dict(state)
     assert other.current == callback.current and other.batches_seen == 2
+
+
+def test_tie_break_leaves_an_all_equal_batch() -> None:
+    """All comfortable at eps: Algorithm 1 as written keeps raising eps; the tie-break lowers it."""
+    jerk = torch.linspace(1.0, 2.0, 64)
+
+    def comfortable(eps: float) -> torch.Tensor:
+        return (jerk <= eps).float()
+
+    sched = make_schedule("constant", alpha0=0.3)
+    literal, _ = dynamic_threshold(comfortable, 3.0, max_iter=5, delta=1.0, alpha=sched)
+    assert literal > 3.0  # stuck: every step leaves the sum at 64
+    from planrl.rewards import dynamic_threshold_info
+
+    fixed = dynamic_threshold_info(comfortable, 3.0, max_iter=20, delta=1.0, alpha=sched, direction=1)
+    assert fixed.threshold < 2.0 and fixed.deviation < 32  # left the all-comfortable extreme

@@ -8,7 +8,7 @@ from typing import Any
 import lightning as L
 import torch
 
-from planrl.rewards import dynamic_threshold_info, make_schedule
+from planrl.rewards import THRESHOLDED, dynamic_threshold_info, make_schedule
 
 
 class DynamicThresholding(L.Callback):
@@ -26,6 +26,9 @@ class DynamicThresholding(L.Callback):
         schedule_kwargs: the schedule's arguments (default ``{"alpha0": 0.5}``).
         warm_start: start each batch from the last batch's ε instead of ``eps_init`` (Algorithm 1 restarts).
         target_fraction: the rewarded fraction aimed at (the paper: 1/2).
+        tie_break: when a step leaves Σr unchanged, step toward the target using the reward's registered
+            direction (``planrl.rewards.THRESHOLDED``) instead of Algorithm 1's "keep going", which never
+            leaves a batch where every sample has the same reward. False is the paper's rule exactly.
     """
 
     def __init__(
@@ -37,6 +40,7 @@ class DynamicThresholding(L.Callback):
         schedule_kwargs: dict[str, float] | None = None,
         warm_start: bool = False,
         target_fraction: float = 0.5,
+        tie_break: bool = True,
     ) -> None:
         super().__init__()
         if max_iter < 1:
@@ -53,6 +57,7 @@ class DynamicThresholding(L.Callback):
         )
         self.warm_start = warm_start
         self.target_fraction = float(target_fraction)
+        self.tie_break = tie_break
         self.current: dict[str, float] = dict(self.eps_init)
         self.last_iterations: dict[str, int] = {}
         self.batches_seen = 0
@@ -66,6 +71,7 @@ class DynamicThresholding(L.Callback):
             if name not in self.eps_init:
                 continue
             start = self.current[name] if self.warm_start else self.eps_init[name]
+            direction = THRESHOLDED[name].direction if self.tie_break and name in THRESHOLDED else None
             result = dynamic_threshold_info(
                 fn,
                 start,
@@ -73,6 +79,7 @@ class DynamicThresholding(L.Callback):
                 delta=self.delta,
                 alpha=self.alpha,
                 target=self.target_fraction * batch_size,
+                direction=direction or None,
             )
             out[name] = float(result.threshold)
             self.current[name] = float(result.threshold)

@@ -201,50 +201,65 @@ class DDPOModule(PlannerModule):
             self.log(f"train/{key}", value, **log_kw)
 
     def update(self, batch, chain, adv: torch.Tensor) -> dict[str, float]:
-        """PPO-clip over the stored denoising steps, gradients accumulated over timestep chunks."""
+        """PPO-clip over the stored denoising steps, gradients accumulated over timestep chunks.
+
+        Each step is re-scored with the rollout's exact tensor shapes (B rows at one t), so the first
+        inner epoch's ratio is exactly 1, not 1 up to a batched-GEMM rounding difference.
+        """
         opt = self.optimizers()
         hp = self.hparams
         k = chain.log_probs.shape[0]
         n_train = max(1, int(round(k * hp.timestep_fraction)))
-        gen = self._rollout_generator()
-        kl_sum = clip_sum = loss_sum = 0.0
-        count = 0
+        gen = torch.Generator(device=self.device).manual_seed(
+            int(self._rollout_generator().initial_seed()) + 1
+        )
+        loss_sum, first_ratio_error = 0.0, float("nan")
         for inner in range(int(hp.inner_epochs)):
-            steps = (
-                torch.randperm(k, generator=gen, device=self.device)[:n_train]
-                if n_train < k
-                else torch.arange(k)
-            )
+            order = torch.randperm(k, generator=gen, device=self.device)
+            steps = order[:n_train] if n_train < k else torch.arange(k, device=self.device)
             opt.zero_grad()
             for chunk in steps.split(int(hp.timestep_chunk)):
-                c = len(chunk)
                 context = self.net.encode(batch, self.forecast_of(batch))
-                ctx = context.unsqueeze(0).expand(c, *context.shape).flatten(0, 1)
-                x_t = chain.latents[chunk].flatten(0, 1)
-                x_prev = chain.latents[chunk + 1].flatten(0, 1)
-                t = chain.timesteps[chunk].repeat_interleave(context.shape[0])
-                logp_new = self.net.step_log_prob(ctx, x_t, t, x_prev)
-                logp_old = chain.log_probs[chunk].flatten(0, 1)
-                a = adv.repeat(c)
-                loss, ratio = ppo_clip_loss(logp_new, logp_old, a, float(hp.clip_range))
-                if inner == 0 and count == 0:
-                    self.first_ratio_error = float((ratio.detach() - 1).abs().max())
-                self.manual_backward(loss * (c / n_train))
-                diff = (logp_new - logp_old).detach()
-                kl_sum += float(0.5 * (diff**2).mean()) * c
-                clip_sum += float(((ratio.detach() - 1).abs() > hp.clip_range).float().mean()) * c
-                loss_sum += float(loss.detach()) * c
-                count += c
+                chunk_loss = 0.0
+                for i in chunk.tolist():
+                    logp = self.net.step_log_prob(
+                        context, chain.latents[i], int(chain.timesteps[i]), chain.latents[i + 1]
+                    )
+                    loss, ratio = ppo_clip_loss(logp, chain.log_probs[i], adv, float(hp.clip_range))
+                    if inner == 0 and first_ratio_error != first_ratio_error:  # NaN: the first step scored
+                        first_ratio_error = float((ratio.detach() - 1).abs().max())
+                    chunk_loss = chunk_loss + loss
+                self.manual_backward(chunk_loss / n_train)
+                loss_sum += float(chunk_loss.detach())
             self.clip_gradients(
                 opt, gradient_clip_val=float(hp.max_grad_norm), gradient_clip_algorithm="norm"
             )
             opt.step()
+        self.first_ratio_error = first_ratio_error
         return {
-            "approx_kl": kl_sum / count,
-            "clipfrac": clip_sum / count,
-            "loss": loss_sum / count,
-            "first_ratio_error": self.first_ratio_error,
+            "loss": loss_sum / (n_train * int(hp.inner_epochs)),
+            "first_ratio_error": first_ratio_error,
+            **self._policy_shift(batch, chain, gen),
         }
+
+    @torch.no_grad()
+    def _policy_shift(self, batch, chain, gen: torch.Generator, n_steps: int = 8) -> dict[str, float]:
+        """approx KL and clip fraction of the *updated* policy on a few stored steps (DDPO's diagnostics).
+
+        Measured after the step: before it, with one inner epoch, both are 0 by construction.
+        """
+        k = chain.log_probs.shape[0]
+        picks = torch.randperm(k, generator=gen, device=self.device)[: min(n_steps, k)].tolist()
+        context = self.net.encode(batch, self.forecast_of(batch))
+        kl = clip = 0.0
+        for i in picks:
+            logp = self.net.step_log_prob(
+                context, chain.latents[i], int(chain.timesteps[i]), chain.latents[i + 1]
+            )
+            diff = logp - chain.log_probs[i]
+            kl += float(0.5 * (diff**2).mean())
+            clip += float(((diff.exp() - 1).abs() > self.hparams.clip_range).float().mean())
+        return {"approx_kl": kl / len(picks), "clipfrac": clip / len(picks)}
 
     def configure_optimizers(self):
         return torch.optim.AdamW(

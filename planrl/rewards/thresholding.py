@@ -50,12 +50,22 @@ def dynamic_threshold_info(
     delta: float,
     alpha: Callable[[int], float],
     target: float | None = None,
+    direction: int | None = None,
 ) -> DynamicThresholdResult:
     """Algorithm 1 with bookkeeping; see :func:`dynamic_threshold` for the arguments.
 
     ``r(eps)`` is cached between iterations: when the increased threshold is kept, its rewards are the
     next iteration's rewards, so a kept step costs one evaluation and a reversed step two.
+
+    Args:
+        direction: optional tie-break, not in the paper. Algorithm 1 reverses a step only when it moves
+            the sum *strictly* further from the target, so a batch where every sample gets the same reward
+            (all collide, or all are comfortable) keeps stepping the same way whatever that way is. With
+            ``direction`` (+1: a larger eps gives more reward, -1: less), a step that leaves the sum
+            unchanged is taken in the direction that moves it toward the target. None is the paper's rule.
     """
+    if direction not in (None, 1, -1):
+        raise ValueError(f"dynamic_threshold: `direction` must be None, 1 or -1; got {direction!r}")
     if not (math.isfinite(eps_init) and eps_init > 0):
         raise ValueError(f"dynamic_threshold: `eps_init` must be a finite number > 0; got {eps_init!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
@@ -95,7 +105,10 @@ def dynamic_threshold_info(
         step = _check_alpha(alpha(j), j) * eps
         eps_new = eps + step
         cached = evaluate(eps_new)
-        if abs(cached[1] - goal) > deviation:
+        worse = abs(cached[1] - goal) > deviation
+        if direction is not None and abs(cached[1] - goal) == deviation:
+            worse = (direction > 0) != (total < goal)  # growing eps moves the sum the wrong way
+        if worse:
             eps_new = eps - step
             cached = None  # r(eps - step) is computed lazily: by the next iteration or at the end
         eps = eps_new
