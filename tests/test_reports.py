@@ -1,0 +1,35 @@
+"""The report renderer: generic over methods and datasets, mean ± std over seeds, the paper beside it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from reports.render import collect_rows, paper_rows, write_table
+
+
+def fake(col: float, succ: float, ade: float, seed: int) -> dict:
+    return {"metrics": {"test/collision_rate": col, "test/success_rate": succ, "test/ade": ade}, "seed": seed,
+            "n_test_scenes": 10}  # fmt: skip
+
+
+def test_rows_aggregate_over_seeds_and_render(tmp_path: Path) -> None:
+    results = {
+        ("Backbone", "crowdnav"): [fake(0.1, 0.3, 0.5, 0), fake(0.3, 0.5, 0.7, 1)],
+        ("My new planner", "crowdnav"): [fake(0.05, 0.6, 0.2, 0)],
+    }
+    rows = collect_rows(results)
+    backbone_col = rows[(rows.method == "Backbone") & (rows.metric == "collision_rate")].iloc[0]
+    assert (
+        backbone_col["mean"] == 0.2 and np.isclose(backbone_col["std"], 0.1) and backbone_col["n_seeds"] == 2
+    )
+    write_table(rows, paper_rows(), tmp_path / "t1", datasets=("crowdnav", "eth_ucy"))
+    md = (tmp_path / "t1.md").read_text()
+    assert "| Backbone | 0.2000 ± 0.1000 | 0.4000 ± 0.1000 | 0.6000 ± 0.1000 | — | — | — |" in md
+    assert "My new planner" in md  # rows not in the paper's order are kept, after the known ones
+    assert "| Backbone + Ours | 0.0150 | 0.4931 | 0.1984 | 0.0879 | 0.3910 | 0.4683 |" in md  # paper section
+    csv = pd.read_csv(tmp_path / "t1.csv")
+    assert len(csv) == 6 and set(csv.method) == {"Backbone", "My new planner"}
+    assert "\\pm" in (tmp_path / "t1.tex").read_text()
