@@ -129,8 +129,8 @@ def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(
         "val/collision_rate",
     ):
         assert key in df.columns and df[key].notna().any(), key
-    # Rollout and update share weights and mode, so the first PPO ratio is 1 up to float rounding.
-    assert df["train/first_ratio_error"].dropna().max() < 1e-5
+    # Rollout and update share weights, mode and tensor shapes, so the first PPO ratio is exactly 1.
+    assert df["train/first_ratio_error"].dropna().max() == 0.0
     assert (tmp_path / "ckpt" / "last.ckpt").exists()
 
 

@@ -118,9 +118,16 @@ class DDPOModule(PlannerModule):
     def rollout(self, batch: dict[str, torch.Tensor], generator: torch.Generator):
         """Sample plans with the current policy (eval mode, no grad), keeping the whole chain."""
         self.net.eval()
-        with torch.no_grad():
-            context = self.net.encode(batch, self.forecast_of(batch))
-            return self.net.sample(context, generator=generator, return_chain=True)
+        # PyTorch's fused inference attention (taken under no_grad) rounds differently from the autograd
+        # path that re-scores the steps; without it the first PPO ratio is exactly 1.
+        fastpath = torch.backends.mha.get_fastpath_enabled()
+        torch.backends.mha.set_fastpath_enabled(False)
+        try:
+            with torch.no_grad():
+                context = self.net.encode(batch, self.forecast_of(batch))
+                return self.net.sample(context, generator=generator, return_chain=True)
+        finally:
+            torch.backends.mha.set_fastpath_enabled(fastpath)
 
     def reward_inputs(self, plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """What the reward functions see: forecasts F̂ (or GT) for collision, the GT endpoint for success."""
