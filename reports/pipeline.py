@@ -54,7 +54,8 @@ class Run:
 
     @property
     def config(self) -> Path:
-        return self.folder / "config.yaml"
+        # Not "config.yaml": LightningCLI writes that name into a test run's default_root_dir.
+        return self.folder / "run_config.yaml"
 
     @property
     def results(self) -> Path:
@@ -149,6 +150,7 @@ def test(run: Run, force: bool = False) -> dict:
         log(f"{run.name}: reusing test results")
         return json.loads(run.results.read_text())
     ckpt = run.checkpoint()
+    run.write_config()
     log(f"{run.name}: testing {ckpt.relative_to(REPO)} ...")
     wall = run_cli(
         [

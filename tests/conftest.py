@@ -13,6 +13,12 @@ from tests._support import TINY_CROWDNAV, TINY_MODEL, cfg, tiny_trainer
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(autouse=True)
+def _run_in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Configs name relative ``runs/...`` folders: tests run elsewhere so they never touch the repo's runs."""
+    monkeypatch.chdir(tmp_path)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cache = tmp_path_factory.mktemp("planrl_cache")

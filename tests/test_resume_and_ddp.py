@@ -20,7 +20,7 @@ def run_cli(args: list[str], timeout: int = 240) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
     return subprocess.run(
         [sys.executable, "-m", "planrl.cli", *args],
-        cwd=REPO,
+        cwd=Path.cwd(),
         env=env,
         capture_output=True,
         text=True,
