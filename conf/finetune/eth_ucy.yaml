@@ -34,7 +34,9 @@ model:
     inner_epochs: 1
     timestep_fraction: 0.5
     timestep_chunk: 50
-    lr: 0.0001
+    # B = 8 gives a policy gradient ~16x noisier than CrowdNav's B = 128, and at lr 1e-4 the CrowdNav
+    # validation success rate already swings between iterations, so ETH-UCY takes a smaller step.
+    lr: 0.00003
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: 0
