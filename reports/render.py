@@ -65,11 +65,15 @@ def paper_rows() -> pd.DataFrame:
 
 
 def _cell(df: pd.DataFrame, method: str, dataset: str, metric: str) -> str:
+    """``mean ± std``, with ``(n=k)`` where fewer seeds finished than elsewhere; one value for references."""
     hit = df[(df.method == method) & (df.dataset == dataset) & (df.metric == metric)]
     if hit.empty:
         return "—"
     r = hit.iloc[0]
-    return f"{r['mean']:.4f} ± {r['std']:.4f}"
+    if r["n_seeds"] == 1 and r.get("seeds", "") in ("None", ""):
+        return f"{r['mean']:.4f}"
+    most = int(df["n_seeds"].max())
+    return f"{r['mean']:.4f} ± {r['std']:.4f}" + (f" (n={r['n_seeds']})" if r["n_seeds"] < most else "")
 
 
 def _paper_cell(paper: pd.DataFrame, method: str, dataset: str, metric: str) -> str:

@@ -32,7 +32,29 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="retrain and re-evaluate everything",
     )
     parser.add_argument("--datasets", default=" ".join(DATASETS), help="space-separated datasets")
+    parser.add_argument(
+        "--render-only",
+        action="store_true",
+        help="train nothing: tabulate the finished runs' results and say which are missing",
+    )
     return parser.parse_args(argv)
+
+
+def collect_finished(seeds: list[int], datasets: list[str], results: dict, timings: dict) -> None:
+    """Fill ``results`` and ``timings`` from runs that finished; log the missing ones."""
+    for seed in seeds:
+        for ds in datasets:
+            for method, stage in (("Backbone", "pretrain"), ("Backbone + Ours", "finetune")):
+                run = Run(stage, ds, seed)
+                if not run.results.exists():
+                    log(f"{run.name}: no test results yet; left out of the table")
+                    continue
+                results.setdefault((method, ds), []).append(json.loads(run.results.read_text()))
+                done = run.folder / "fit_done.json"
+                timings[run.name] = json.loads(done.read_text()) if done.exists() else {}
+    for ds in datasets:
+        done = Run("forecaster", ds).folder / "fit_done.json"
+        timings[f"forecaster/{ds}"] = json.loads(done.read_text()) if done.exists() else {}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -42,11 +64,13 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     results: dict[tuple[str, str], list[dict]] = {}
     timings: dict[str, dict] = {}
-    for ds in datasets:
+    if args.render_only:
+        collect_finished(seeds, datasets, results, timings)
+    for ds in datasets if not args.render_only else ():
         fc = Run("forecaster", ds)
         timings[fc.name] = train(fc, force=args.force)
     # Seed-major, so that every dataset has a complete seed early in a long run.
-    for seed in seeds:
+    for seed in seeds if not args.render_only else ():
         for ds in datasets:
             backbone = Run("pretrain", ds, seed)
             timings[backbone.name] = train(backbone, force=args.force)
