@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets)
     provenance = {
-        "command": "make table1",
+        "command": "python -m reports.table1 --render-only" if args.render_only else "make table1",
         "seeds": seeds,
         "datasets": datasets,
         "git_commits": sorted({r.get("git_commit", "unknown") for rs in results.values() for r in rs}),
