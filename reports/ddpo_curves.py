@@ -74,9 +74,7 @@ def main(argv: list[str] | None = None) -> None:
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("DDPO iteration")
     axes.flat[0].legend()
-    fig.suptitle(
-        f"DDPO on {args.dataset}: train (10-iteration mean), validation (dotted: backbone)"
-    )
+    fig.suptitle(f"DDPO on {args.dataset}: train (10-iteration mean), validation (dotted: backbone)")
     fig.tight_layout()
     OUT.mkdir(parents=True, exist_ok=True)
     png = OUT / f"ddpo_curves_{args.dataset}.png"

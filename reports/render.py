@@ -90,6 +90,7 @@ def write_table(
     datasets=("crowdnav", "eth_ucy"),
     metrics=METRICS,
     title: str = "Table 1",
+    notes: list[str] | None = None,
 ) -> None:
     """Write ``stem.csv`` (long form), ``stem.md`` and ``stem.tex`` (ours, then the paper's numbers)."""
     stem.parent.mkdir(parents=True, exist_ok=True)
@@ -119,6 +120,8 @@ def write_table(
             + " | ".join([m] + [_paper_cell(paper, m, d, k) for d in datasets for k, _ in metrics])
             + " |"
         )
+    if notes:
+        lines += ["", *[f"- {n}" for n in notes]]
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
     tex = [
         "\\begin{tabular}{l" + "c" * (len(header) - 1) + "}",

@@ -84,13 +84,37 @@ def main(argv: list[str] | None = None) -> None:
             results[(name, ds)] = [res]
     rows = collect_rows(results)
     OUT.mkdir(parents=True, exist_ok=True)
-    write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets)
+    notes = [
+        "Test splits: CrowdNav 32,900 windows (1,359 regenerated ORCA episodes), ETH-UCY `eth` 364 windows; "
+        "one sampled plan per scene (DDPM-100), evaluation seed 1234.",
+        "Thresholds: CrowdNav collision 0.6 m, success 0.2 m; ETH-UCY collision 0.2 m, success 0.5 m "
+        "(the paper's). Collisions are judged against the other agents' ground-truth futures.",
+        "Goal conditioning: CrowdNav plans toward its fixed goal (0, 4); ETH-UCY plans with no goal input "
+        "(use_goal: false), because its goal would be the ground-truth endpoint.",
+        "Ours = DDPO + dynamic thresholding, λ = (4, 5, 1) CrowdNav / (3, 7) ETH-UCY, 150 / 400 iterations, "
+        "last checkpoint. Provenance: table1_provenance.json.",
+    ]
+    write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     provenance = {
         "command": "python -m reports.table1 --render-only" if args.render_only else "make table1",
         "seeds": seeds,
         "datasets": datasets,
-        "git_commits": sorted({r.get("git_commit", "unknown") for rs in results.values() for r in rs}),
-        "configs": {name: info.get("config") for name, info in timings.items()},
+        "git_commits_of_evaluations": sorted(
+            {r["git_commit"] for rs in results.values() for r in rs if r.get("git_commit")}
+        ),
+        "configs": {
+            name: {
+                "base": f"conf/{name.split('/')[0]}/{name.split('/')[1]}.yaml",
+                "seed": None if name.startswith("forecaster") else int(name.rsplit("seed", 1)[-1]),
+                "rendered_as": info.get("config"),
+                "config_sha256": info.get("config_sha256"),
+            }
+            for name, info in timings.items()
+        },
+        "config_rendering": "the base config with runs/<stage>/<dataset>/seed0 -> seed<k> and "
+        "seed_everything, "
+        "train_seed set to k (reports/pipeline.py Run.render_config)",
+        "notes": [n for info in timings.values() for n in [info.get("note")] if n],
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
         "goal_conditioning": {
