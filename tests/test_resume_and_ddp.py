@@ -15,6 +15,9 @@ import torch
 
 from tests._support import REPO, TINY_CROWDNAV, TINY_MODEL, cfg, ddpo_args, tiny_trainer
 
+#: Two gloo processes on the CPU.
+DDP_2_CPU = ["--trainer.strategy", "ddp", "--trainer.devices", "2", "--trainer.accelerator", "cpu"]
+
 
 def run_cli(args: list[str], timeout: int = 240) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
@@ -98,12 +101,7 @@ def test_ddp_pretraining_smoke(tmp_path: Path) -> None:
             "null",
             "--trainer.callbacks.init_args.dirpath",
             str(tmp_path / "ckpt"),
-            "--trainer.strategy",
-            "ddp",
-            "--trainer.devices",
-            "2",
-            "--trainer.accelerator",
-            "cpu",
+            *DDP_2_CPU,
         ]
     )
     assert out.returncode == 0, out.stderr[-3000:]
@@ -121,12 +119,7 @@ def test_ddp_ddpo_uses_global_batch_and_one_threshold(
     out = run_cli(
         [
             *ddpo_cli(crowdnav_backbone, tmp_path, 2, cb),
-            "--trainer.strategy",
-            "ddp",
-            "--trainer.devices",
-            "2",
-            "--trainer.accelerator",
-            "cpu",
+            *DDP_2_CPU,
         ]
     )
     assert out.returncode == 0, out.stderr[-3000:]
