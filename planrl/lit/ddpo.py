@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 
 from planrl.lit.ddpo_update import advantages, ppo_clip_loss
+from planrl.lit.evaluation import metric_inputs
 from planrl.lit.planner_base import PlannerModule
 from planrl.rewards import get_reward
 
@@ -98,9 +99,6 @@ class DDPOModule(PlannerModule):
             )
         log.info("initialised the policy from %s", path)
 
-    def on_fit_start(self) -> None:
-        self.fit_normalizer_from_datamodule()
-
     def _dt_callback(self):
         from planrl.callbacks import DynamicThresholding
 
@@ -131,21 +129,13 @@ class DDPOModule(PlannerModule):
 
     def reward_inputs(self, plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """What the reward functions see: forecasts F̂ (or GT) for collision, the GT endpoint for success."""
-        t_obs = batch["ego_hist"].shape[1]
-        use_forecast = self.hparams.collision_target == "forecast" and "forecast" in batch
-        others = batch["forecast"] if use_forecast else batch["nbr_fut"]
-        if use_forecast:
+        inputs = metric_inputs(plan, batch)  # ground-truth futures of the others
+        if self.hparams.collision_target == "forecast" and "forecast" in batch:
+            t_obs = batch["ego_hist"].shape[1]
+            inputs["others"] = batch["forecast"]
             # A forecast exists for every neighbour present now; future presence would leak the future.
-            present = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(batch["nbr_mask"][..., t_obs:])
-        else:
-            present = batch["nbr_mask"][..., t_obs:]
-        return {
-            "plan": plan,
-            "target": batch["ego_fut"],
-            "others": others,
-            "others_mask": present,
-            "origin": batch["ego_hist"][:, -3:],
-        }
+            inputs["others_mask"] = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(inputs["others_mask"])
+        return inputs
 
     def _gather(self, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         if self.trainer.world_size == 1:
@@ -196,11 +186,10 @@ class DDPOModule(PlannerModule):
             log.warning(
                 "iteration %d: all rewards are equal (std = 0); advantages set to 0", self.current_epoch
             )
-        start = self.global_rank * local_b if self.trainer.world_size > 1 else 0
+        start = self.global_rank * local_b  # this rank's slice of the gathered batch
         adv = adv_all[start : start + local_b]
         stats = self.update(batch, chain, adv)
-        bsz = float(total.numel())
-        log_kw = dict(on_step=False, on_epoch=True, batch_size=int(bsz))
+        log_kw = dict(on_step=False, on_epoch=True, batch_size=total.numel())
         self.log("train/reward_mean", total.mean(), prog_bar=True, **log_kw)
         for name, value in parts.items():
             self.log(f"train/reward_{name}", value.mean(), **log_kw)
@@ -220,8 +209,8 @@ class DDPOModule(PlannerModule):
         gen = torch.Generator(device=self.device).manual_seed(
             int(self._rollout_generator().initial_seed()) + 1
         )
-        loss_sum, first_ratio_error = 0.0, float("nan")
-        for inner in range(int(hp.inner_epochs)):
+        loss_sum, first_ratio_error = 0.0, None
+        for _ in range(int(hp.inner_epochs)):
             order = torch.randperm(k, generator=gen, device=self.device)
             steps = order[:n_train] if n_train < k else torch.arange(k, device=self.device)
             opt.zero_grad()
@@ -233,7 +222,7 @@ class DDPOModule(PlannerModule):
                         context, chain.latents[i], int(chain.timesteps[i]), chain.latents[i + 1]
                     )
                     loss, ratio = ppo_clip_loss(logp, chain.log_probs[i], adv, float(hp.clip_range))
-                    if inner == 0 and first_ratio_error != first_ratio_error:  # NaN: the first step scored
+                    if first_ratio_error is None:  # the first step scored, before any update
                         first_ratio_error = float((ratio.detach() - 1).abs().max())
                     chunk_loss = chunk_loss + loss
                 self.manual_backward(chunk_loss / n_train)

@@ -118,6 +118,9 @@ class PlannerModule(L.LightningModule):
         self.normalizer_fitted.fill_(True)
         log.info("displacement normaliser: mean=%s std=%s", mean.tolist(), std.tolist())
 
+    def on_fit_start(self) -> None:
+        self.fit_normalizer_from_datamodule()
+
     def forecast_of(self, batch: dict[str, torch.Tensor]) -> torch.Tensor | None:
         """F̂ for the batch: the cached frozen-forecaster output when present."""
         return batch.get("forecast")

@@ -22,9 +22,6 @@ class PretrainModule(PlannerModule):
     ) -> None:
         super().__init__(**kwargs)
 
-    def on_fit_start(self) -> None:
-        self.fit_normalizer_from_datamodule()
-
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         loss = self.net.ddpm_loss(batch, self.forecast_of(batch))
         self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["ego_hist"]))
