@@ -32,6 +32,9 @@ class Run:
     seed: int = 0
     extra_args: tuple[str, ...] = ()
     variant: str = ""  # a name for config variants (ablations), "" for the default
+    # (old, new) text replacements applied to the rendered config, so that run_config.yaml records the
+    # variant in full (and test() re-renders the same file).
+    substitutions: tuple[tuple[str, str], ...] = ()
 
     @property
     def name(self) -> str:
@@ -84,7 +87,9 @@ class Run:
             )
             text = text.replace("seed_everything: 0", f"seed_everything: {self.seed}")
             text = text.replace("train_seed: 0", f"train_seed: {self.seed}")
-        for old, new in (substitutions or {}).items():
+        for old, new in (*self.substitutions, *(substitutions or {}).items()):
+            if old not in text:
+                raise ValueError(f"{self.name}: substitution {old!r} matches nothing in {self.base_config}")
             text = text.replace(old, new)
         return text
 
@@ -137,7 +142,13 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
         wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
     finally:
         lock.unlink(missing_ok=True)
-    info = {"wall_s": round(wall, 1), "config": config.relative_to(REPO).as_posix(), "config_sha256": digest}
+    info = {
+        "wall_s": round(wall, 1),
+        "config": config.relative_to(REPO).as_posix(),
+        "config_sha256": digest,
+        "base": run.base_config.relative_to(REPO).as_posix(),
+        "substitutions": [list(pair) for pair in run.substitutions],
+    }
     done.write_text(json.dumps(info, indent=2) + "\n")
     run.results.unlink(missing_ok=True)  # results of an older model are stale
     log(f"{run.name}: trained in {wall:.0f} s")

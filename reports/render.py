@@ -15,6 +15,8 @@ METHOD_ORDER = (
     "Backbone",
     "Backbone + guidance",
     "Backbone + Ours",
+    "Backbone (goal)",
+    "Backbone + Ours (goal)",
     "Constant velocity",
     "Ground truth",
 )

@@ -19,6 +19,34 @@ from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
 DATASETS = ("crowdnav", "eth_ucy")
 OUT = REPO / "reports" / "out"
 
+#: ETH-UCY plans with no goal by default (its goal is the ground-truth endpoint). Table 1 also reports
+#: the goal-conditioned planner (``use_goal: true``), the goal-directed setting that the paper's ETH-UCY
+#: ADE suggests; CrowdNav always plans toward its fixed goal, so it has no such variant.
+GOAL_VARIANT = {"eth_ucy": "goal"}
+_USE_GOAL = ("use_goal: false", "use_goal: true")
+
+
+def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
+    """``(method label, run)`` for every Table 1 row that trains, in training order."""
+    rows = [("Backbone", Run("pretrain", dataset, seed)), ("Backbone + Ours", Run("finetune", dataset, seed))]
+    variant = GOAL_VARIANT.get(dataset)
+    if variant:
+        pre = f"runs/pretrain/{dataset}/"
+        rows += [
+            ("Backbone (goal)", Run("pretrain", dataset, seed, variant=variant, substitutions=(_USE_GOAL,))),
+            (
+                "Backbone + Ours (goal)",
+                Run(
+                    "finetune",
+                    dataset,
+                    seed,
+                    variant=variant,
+                    substitutions=(_USE_GOAL, (pre, f"runs/pretrain/{dataset}_{variant}/")),
+                ),
+            ),
+        ]
+    return rows
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
@@ -44,8 +72,7 @@ def collect_finished(seeds: list[int], datasets: list[str], results: dict, timin
     """Fill ``results`` and ``timings`` from runs that finished; log the missing ones."""
     for seed in seeds:
         for ds in datasets:
-            for method, stage in (("Backbone", "pretrain"), ("Backbone + Ours", "finetune")):
-                run = Run(stage, ds, seed)
+            for method, run in runs_of(ds, seed):
                 if not run.results.exists():
                     log(f"{run.name}: no test results yet; left out of the table")
                     continue
@@ -72,12 +99,9 @@ def main(argv: list[str] | None = None) -> None:
     # Seed-major, so that every dataset has a complete seed early in a long run.
     for seed in seeds if not args.render_only else ():
         for ds in datasets:
-            backbone = Run("pretrain", ds, seed)
-            timings[backbone.name] = train(backbone, force=args.force)
-            results.setdefault(("Backbone", ds), []).append(test(backbone, force=args.force))
-            ours = Run("finetune", ds, seed)
-            timings[ours.name] = train(ours, force=args.force)
-            results.setdefault(("Backbone + Ours", ds), []).append(test(ours, force=args.force))
+            for method, run in runs_of(ds, seed):
+                timings[run.name] = train(run, force=args.force)
+                results.setdefault((method, ds), []).append(test(run, force=args.force))
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")
         for name, res in reference_results(ds).items():
@@ -89,8 +113,10 @@ def main(argv: list[str] | None = None) -> None:
         "one sampled plan per scene (DDPM-100), evaluation seed 1234.",
         "Thresholds: CrowdNav collision 0.6 m, success 0.2 m; ETH-UCY collision 0.2 m, success 0.5 m "
         "(the paper's). Collisions are judged against the other agents' ground-truth futures.",
-        "Goal conditioning: CrowdNav plans toward its fixed goal (0, 4); ETH-UCY plans with no goal input "
-        "(use_goal: false), because its goal would be the ground-truth endpoint.",
+        "Goal conditioning: CrowdNav plans toward its fixed goal (0, 4). ETH-UCY's Backbone and "
+        "Backbone + Ours rows plan with no goal input (use_goal: false), because its goal would be the "
+        "ground-truth endpoint; the '(goal)' rows are the same configs with use_goal: true, planning toward "
+        "the endpoint 4.8 s ahead.",
         "Ours = DDPO + dynamic thresholding, λ = (4, 5, 1) CrowdNav / (3, 7) ETH-UCY, 150 / 400 iterations, "
         "last checkpoint. Provenance: table1_provenance.json.",
     ]
@@ -104,7 +130,8 @@ def main(argv: list[str] | None = None) -> None:
         ),
         "configs": {
             name: {
-                "base": f"conf/{name.split('/')[0]}/{name.split('/')[1]}.yaml",
+                "base": info.get("base", f"conf/{name.split('/')[0]}/{name.split('/')[1]}.yaml"),
+                "substitutions": info.get("substitutions", []),
                 "seed": None if name.startswith("forecaster") else int(name.rsplit("seed", 1)[-1]),
                 "rendered_as": info.get("config"),
                 "config_sha256": info.get("config_sha256"),
@@ -119,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
         "goal_conditioning": {
             "crowdnav": "fixed navigation goal (0, 4)",
-            "eth_ucy": "none (use_goal: false)",
+            "eth_ucy": "none (use_goal: false); '(goal)' rows: the ground-truth endpoint (use_goal: true)",
         },
         "total_wall_s_this_call": round(time.perf_counter() - start, 1),
         "machine": {
