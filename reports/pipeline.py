@@ -41,6 +41,11 @@ class Run:
         return f"{self.stage}/{self.dataset}{'_' + self.variant if self.variant else ''}/seed{self.seed}"
 
     @property
+    def trains(self) -> bool:
+        """False for stages that only evaluate a trained backbone (guidance)."""
+        return self.stage != "guidance"
+
+    @property
     def base_config(self) -> Path:
         return REPO / "conf" / self.stage / f"{self.dataset}.yaml"
 
@@ -160,23 +165,15 @@ def test(run: Run, force: bool = False) -> dict:
     if run.results.exists() and not force:
         log(f"{run.name}: reusing test results")
         return json.loads(run.results.read_text())
-    ckpt = run.checkpoint()
     run.write_config()
-    log(f"{run.name}: testing {ckpt.relative_to(REPO)} ...")
-    wall = run_cli(
-        [
-            "test",
-            "-c",
-            str(run.config),
-            "--ckpt_path",
-            str(ckpt),
-            "--results_path",
-            str(run.results),
-            "--trainer.logger",
-            "false",
-        ],
-        run.folder / "test.log",
-    )
+    args = ["test", "-c", str(run.config), "--results_path", str(run.results), "--trainer.logger", "false"]
+    if run.trains:
+        ckpt = run.checkpoint()
+        args += ["--ckpt_path", str(ckpt)]
+        log(f"{run.name}: testing {ckpt.relative_to(REPO)} ...")
+    else:
+        log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
+    wall = run_cli(args, run.folder / "test.log")
     results = json.loads(run.results.read_text())
     results["test_wall_s"] = round(wall, 1)
     run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")

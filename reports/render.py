@@ -16,6 +16,7 @@ METHOD_ORDER = (
     "Backbone + guidance",
     "Backbone + Ours",
     "Backbone (goal)",
+    "Backbone + guidance (goal)",
     "Backbone + Ours (goal)",
     "Constant velocity",
     "Ground truth",

@@ -28,21 +28,23 @@ _USE_GOAL = ("use_goal: false", "use_goal: true")
 
 def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
     """``(method label, run)`` for every Table 1 row that trains, in training order."""
-    rows = [("Backbone", Run("pretrain", dataset, seed)), ("Backbone + Ours", Run("finetune", dataset, seed))]
+    rows = [
+        ("Backbone", Run("pretrain", dataset, seed)),
+        ("Backbone + guidance", Run("guidance", dataset, seed)),
+        ("Backbone + Ours", Run("finetune", dataset, seed)),
+    ]
     variant = GOAL_VARIANT.get(dataset)
     if variant:
-        pre = f"runs/pretrain/{dataset}/"
+        on_goal_backbone = (_USE_GOAL, (f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"))
         rows += [
             ("Backbone (goal)", Run("pretrain", dataset, seed, variant=variant, substitutions=(_USE_GOAL,))),
             (
+                "Backbone + guidance (goal)",
+                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone),
+            ),
+            (
                 "Backbone + Ours (goal)",
-                Run(
-                    "finetune",
-                    dataset,
-                    seed,
-                    variant=variant,
-                    substitutions=(_USE_GOAL, (pre, f"runs/pretrain/{dataset}_{variant}/")),
-                ),
+                Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
             ),
         ]
     return rows
@@ -100,7 +102,8 @@ def main(argv: list[str] | None = None) -> None:
     for seed in seeds if not args.render_only else ():
         for ds in datasets:
             for method, run in runs_of(ds, seed):
-                timings[run.name] = train(run, force=args.force)
+                if run.trains:
+                    timings[run.name] = train(run, force=args.force)
                 results.setdefault((method, ds), []).append(test(run, force=args.force))
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")

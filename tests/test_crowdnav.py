@@ -106,8 +106,9 @@ def test_windows_shapes_frame_and_goals(small_dataset: tuple) -> None:
         assert np.all(a["ego_hist"][first] == 0)
         # Consecutive windows of an episode agree: origin(t+1) = origin(t) + ego_fut(t)[0].
         same = (a["scene_id"][1:] == a["scene_id"][:-1]) & (a["frame"][1:] == a["frame"][:-1] + 1)
-        np.testing.assert_allclose(a["origin"][1:][same], (a["origin"][:-1] + a["ego_fut"][:-1, 0])[same],
-                                   atol=1e-5)
+        np.testing.assert_allclose(
+            a["origin"][1:][same], (a["origin"][:-1] + a["ego_fut"][:-1, 0])[same], atol=1e-5
+        )
         # The future lies inside the episode: the last window of each episode ends on the goal.
         last = np.r_[a["scene_id"][1:] != a["scene_id"][:-1], True]
         endpoints = a["origin"][last] + a["goal"][last]

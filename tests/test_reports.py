@@ -6,8 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
+from reports.pipeline import Run
 from reports.render import collect_rows, paper_rows, write_table
+from reports.table1 import runs_of
 
 
 def fake(col: float, succ: float, ade: float, seed: int) -> dict:
@@ -33,3 +36,22 @@ def test_rows_aggregate_over_seeds_and_render(tmp_path: Path) -> None:
     csv = pd.read_csv(tmp_path / "t1.csv")
     assert len(csv) == 6 and set(csv.method) == {"Backbone", "My new planner"}
     assert "\\pm" in (tmp_path / "t1.tex").read_text()
+
+
+def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
+    """The '(goal)' rows train use_goal: true, and their fine-tune starts from the goal backbone."""
+    runs = dict(runs_of("eth_ucy", 2))
+    assert set(runs) == {"Backbone", "Backbone + Ours", "Backbone (goal)", "Backbone + Ours (goal)"}
+    plain, goal = runs["Backbone + Ours"].render_config(), runs["Backbone + Ours (goal)"].render_config()
+    assert "use_goal: false" in plain and "use_goal: true" not in plain
+    assert "use_goal: true" in goal and "use_goal: false" not in goal
+    assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
+    assert "default_root_dir: runs/finetune/eth_ucy_goal/seed2" in goal
+    assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
+    assert set(dict(runs_of("crowdnav", 0))) == {"Backbone", "Backbone + Ours"}
+
+
+def test_a_substitution_that_matches_nothing_is_an_error() -> None:
+    run = Run("pretrain", "crowdnav", 0, variant="x", substitutions=(("no such text", "y"),))
+    with pytest.raises(ValueError, match="matches nothing"):
+        run.render_config()

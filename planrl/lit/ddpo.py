@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import torch
 
 from planrl.lit.ddpo_update import advantages, ppo_clip_loss
-from planrl.lit.evaluation import metric_inputs
+from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.lit.planner_base import PlannerModule
 from planrl.rewards import get_reward
 
@@ -78,27 +77,9 @@ class DDPOModule(PlannerModule):
         self.fixed_thresholds = {k: float(v) for k, v in defaults.items() if k in self.reward_weights}
         self.first_ratio_error = float("nan")
         if init_ckpt:
-            self._load_backbone(init_ckpt)
+            self.load_backbone(init_ckpt)
 
     # ------------------------------------------------------------------ setup
-    def _load_backbone(self, path: str) -> None:
-        if not Path(path).exists():
-            raise FileNotFoundError(
-                f"init_ckpt {path} does not exist: pretrain the backbone first "
-                "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its "
-                "checkpoint"
-            )
-        state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
-        keep = {k: v for k, v in state.items() if k.startswith("net.") or k == "normalizer_fitted"}
-        missing, unexpected = self.load_state_dict(keep, strict=False)
-        missing = [k for k in missing if k.startswith("net.")]
-        if missing or unexpected:
-            raise ValueError(
-                f"backbone checkpoint {path} does not match this planner (missing {missing[:5]}, unexpected "
-                f"{unexpected[:5]}): use the same network options as its pretraining config"
-            )
-        log.info("initialised the policy from %s", path)
-
     def _dt_callback(self):
         from planrl.callbacks import DynamicThresholding
 
@@ -129,13 +110,9 @@ class DDPOModule(PlannerModule):
 
     def reward_inputs(self, plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """What the reward functions see: forecasts F̂ (or GT) for collision, the GT endpoint for success."""
-        inputs = metric_inputs(plan, batch)  # ground-truth futures of the others
         if self.hparams.collision_target == "forecast" and "forecast" in batch:
-            t_obs = batch["ego_hist"].shape[1]
-            inputs["others"] = batch["forecast"]
-            # A forecast exists for every neighbour present now; future presence would leak the future.
-            inputs["others_mask"] = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(inputs["others_mask"])
-        return inputs
+            return forecast_inputs(plan, batch)
+        return metric_inputs(plan, batch)  # ground-truth futures of the others
 
     def _gather(self, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         if self.trainer.world_size == 1:

@@ -48,6 +48,21 @@ def metric_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[st
     }
 
 
+def forecast_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """:func:`metric_inputs` as the planner may see them: the others are the forecasts F̂ (``forecast``).
+
+    A forecast exists for every neighbour present now, so presence is the current step's, held over the
+    horizon: the neighbours' future presence would leak the future.
+    """
+    if "forecast" not in batch:
+        raise KeyError("forecast_inputs: the batch has no 'forecast' (set data.forecast_ckpt)")
+    inputs = metric_inputs(plan, batch)
+    t_obs = batch["ego_hist"].shape[1]
+    inputs["others"] = batch["forecast"]
+    inputs["others_mask"] = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(inputs["others_mask"])
+    return inputs
+
+
 def git_commit() -> str:
     """The current commit (with ``-dirty`` when the tree has changes), or ``unknown``."""
     root = Path(__file__).resolve().parents[2]

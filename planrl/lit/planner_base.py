@@ -118,6 +118,25 @@ class PlannerModule(L.LightningModule):
         self.normalizer_fitted.fill_(True)
         log.info("displacement normaliser: mean=%s std=%s", mean.tolist(), std.tolist())
 
+    def load_backbone(self, path: str) -> None:
+        """Copy a pretrained backbone's network weights and normaliser (not its optimiser or metrics)."""
+        if not Path(path).exists():
+            raise FileNotFoundError(
+                f"init_ckpt {path} does not exist: pretrain the backbone first "
+                "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its "
+                "checkpoint"
+            )
+        state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+        keep = {k: v for k, v in state.items() if k.startswith("net.") or k == "normalizer_fitted"}
+        missing, unexpected = self.load_state_dict(keep, strict=False)
+        missing = [k for k in missing if k.startswith("net.")]
+        if missing or unexpected:
+            raise ValueError(
+                f"backbone checkpoint {path} does not match this planner (missing {missing[:5]}, unexpected "
+                f"{unexpected[:5]}): use the same network options as its pretraining config"
+            )
+        log.info("initialised the planner from %s", path)
+
     def on_fit_start(self) -> None:
         self.fit_normalizer_from_datamodule()
 

@@ -9,6 +9,7 @@ the ego's heading frame and with ``residual`` as deviations from the last observ
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -218,19 +219,27 @@ class DiffusionPlanner(nn.Module):
 
     # ----------------------------------------------------------------- policy
     def sample(
-        self, context: Tensor, generator: torch.Generator | None = None, return_chain: bool = False
+        self,
+        context: Tensor,
+        generator: torch.Generator | None = None,
+        return_chain: bool = False,
+        guidance: Callable[[Tensor, Tensor, int], Tensor] | None = None,
     ) -> SampleOutput:
         """Ancestral sampling ``x_{K-1} ~ N(0, I) -> ... -> x_{-1}``; one plan per context row.
 
         Deterministic for a given ``generator`` (on the context's device) in eval mode. Not wrapped in
-        ``no_grad``: callers that do not need gradients should wrap it.
+        ``no_grad``: callers that do not need gradients should wrap it. ``guidance(x_t, eps, t)``, when
+        given, returns the epsilon the step uses instead of the network's (``planrl/models/guidance.py``).
         """
         b = context.shape[0]
         timesteps = self.scheduler.timesteps()
         x = torch.randn((b, self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype)
         latents, log_probs = [x], []
         for t in timesteps.tolist():
-            out = self.scheduler.step(self.eps(x, t, context), t, x, generator=generator)
+            eps = self.eps(x, t, context)
+            if guidance is not None:
+                eps = guidance(x, eps, t)
+            out = self.scheduler.step(eps, t, x, generator=generator)
             x = out.prev_sample
             if return_chain:
                 latents.append(x)

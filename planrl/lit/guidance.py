@@ -1,0 +1,66 @@
+"""The "Backbone + guidance" baseline: the pretrained planner, sampled with collision-cost gradient guidance.
+
+Nothing is trained: ``planrl test -c conf/guidance/<dataset>.yaml`` loads the backbone named by
+``init_ckpt`` and evaluates it like any planner, one plan per scene.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from planrl.lit.evaluation import forecast_inputs
+from planrl.lit.planner_base import PlannerModule
+from planrl.models.guidance import collision_guidance
+
+
+class GuidedPlannerModule(PlannerModule):
+    """A backbone whose sampling is steered away from the forecasts F̂ by the collision cost.
+
+    Args:
+        init_ckpt: the pretrained backbone checkpoint (a PretrainModule's).
+        guidance_scale: s in ``eps' = eps + s sqrt(1 - abar_t) grad C`` (0: the plain backbone).
+        guidance_threshold: the cost's collision distance in m; defaults to ``collision_threshold``.
+        guidance_eps: width of the cost's quadratic band in m (Kedia et al.'s epsilon).
+        **kwargs: the network and evaluation options of :class:`PlannerModule` (as the backbone's).
+    """
+
+    def __init__(
+        self,
+        init_ckpt: str | None = None,
+        guidance_scale: float = 1.0,
+        guidance_threshold: float | None = None,
+        guidance_eps: float = 0.2,
+        **kwargs,
+    ) -> None:
+        super().__init__(**kwargs)
+        if guidance_scale < 0:
+            raise ValueError(f"guidance_scale must be >= 0, got {guidance_scale}")
+        if init_ckpt:
+            self.load_backbone(init_ckpt)
+
+    def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
+        """One guided plan per scene, in eval mode; the cost sees F̂, never the ground truth."""
+        if "forecast" not in batch:
+            raise KeyError(
+                "GuidedPlannerModule needs the forecasts F̂: set data.forecast_ckpt to the frozen forecaster"
+            )
+        hp = self.hparams
+        threshold = hp.collision_threshold if hp.guidance_threshold is None else hp.guidance_threshold
+        was_training = self.net.training
+        self.net.eval()
+        try:
+            with torch.no_grad():
+                context = self.net.encode(batch, self.forecast_of(batch))
+                view = forecast_inputs(batch["ego_fut"], batch)
+                guide = collision_guidance(
+                    self.net,
+                    context,
+                    view["others"],
+                    view["others_mask"],
+                    scale=float(hp.guidance_scale),
+                    threshold=float(threshold),
+                    eps_band=float(hp.guidance_eps),
+                )
+                return self.net.sample(context, generator=generator, guidance=guide).plan
+        finally:
+            self.net.train(was_training)

@@ -1,0 +1,107 @@
+"""Choose the gradient-guidance scale s of the "Backbone + guidance" baseline on the validation split.
+
+For each s in a grid, the backbone samples one guided plan per validation scene and the evaluation
+metrics are measured. The chosen s has the lowest validation collision rate among the scales whose
+validation ADE is at most ``(1 + max_ade_increase)`` times the unguided ADE: guidance should avoid the
+forecasts without giving up the plan's accuracy. The test split is never looked at.
+
+Writes ``reports/out/guidance_scale_<dataset>[_<variant>].{csv,json}``. Examples:
+    python -m sweeps.guidance_scale --dataset crowdnav
+    python -m sweeps.guidance_scale --dataset eth_ucy --variant goal --scales "0 1 3 10 30 100"
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import pandas as pd
+import torch
+
+from planrl.data.datamodule import PlanningDataModule
+from planrl.lit.evaluation import git_commit, metric_inputs
+from planrl.lit.guidance import GuidedPlannerModule
+from reports.pipeline import REPO, Run, log
+
+OUT = REPO / "reports" / "out"
+#: Training-only hyperparameters of a PretrainModule checkpoint, not options of the guided planner.
+_TRAIN_ONLY = ("lr", "weight_decay", "lr_min_ratio", "results_path")
+
+
+def guided_module(ckpt: str, scale: float) -> GuidedPlannerModule:
+    """The backbone of ``ckpt`` with guidance scale ``scale`` (its network options read from the file)."""
+    hparams = torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+    options = {k: v for k, v in hparams.items() if not k.startswith("_") and k not in _TRAIN_ONLY}
+    return GuidedPlannerModule(init_ckpt=ckpt, guidance_scale=scale, **options)
+
+
+def choose(rows: pd.DataFrame, max_ade_increase: float) -> float:
+    """The lowest-collision scale whose ADE stays within ``max_ade_increase`` of the unguided one."""
+    base_ade = float(rows.loc[rows.scale == 0, "ade"].iloc[0])
+    ok = rows[rows.ade <= base_ade * (1 + max_ade_increase)]
+    return float(ok.sort_values(["collision_rate", "scale"]).iloc[0]["scale"])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--dataset", default="crowdnav", choices=("crowdnav", "eth_ucy"))
+    parser.add_argument("--variant", default="", help="backbone variant, e.g. 'goal' (ETH-UCY)")
+    parser.add_argument("--seed", type=int, default=0, help="which backbone seed to sweep on")
+    parser.add_argument("--scales", default="0 1 3 10 30 100", help="space-separated grid; 0 is added")
+    parser.add_argument("--windows", type=int, default=1024, help="first N validation windows")
+    parser.add_argument("--max-ade-increase", type=float, default=0.05, help="allowed relative ADE rise")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    run = Run("pretrain", args.dataset, args.seed, variant=args.variant)
+    ckpt = run.checkpoint()
+    if not ckpt.exists():
+        raise SystemExit(f"{run.name}: no checkpoint at {ckpt}; train the backbone first (make table1)")
+    dm = PlanningDataModule(
+        dataset=args.dataset, forecast_ckpt=f"runs/forecaster/{args.dataset}/checkpoints/best.ckpt"
+    )
+    dm.prepare_data()
+    dm.setup()
+    batch = {k: v[: args.windows] for k, v in dm.datasets["val"].tensors.items()}
+    scales = sorted({0.0, *(float(s) for s in args.scales.split())})
+    rows = []
+    for scale in scales:
+        module = guided_module(str(ckpt), scale)
+        plan = module.plan(batch, torch.Generator().manual_seed(1234))
+        metrics = module.val_metrics
+        metrics.update(**metric_inputs(plan, batch))
+        row = {"scale": scale} | {k.split("/", 1)[1]: float(v) for k, v in metrics.compute().items()}
+        log(f"{run.name} s={scale:g}: " + ", ".join(f"{k}={v:.4f}" for k, v in row.items() if k != "scale"))
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    chosen = choose(table, args.max_ade_increase)
+    stem = OUT / f"guidance_scale_{args.dataset}{'_' + args.variant if args.variant else ''}"
+    OUT.mkdir(parents=True, exist_ok=True)
+    table.to_csv(stem.with_suffix(".csv"), index=False)
+    info = {
+        "chosen_scale": chosen,
+        "rule": f"lowest val collision rate with val ADE <= (1 + {args.max_ade_increase}) x unguided ADE",
+        "command": "python -m sweeps.guidance_scale " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "checkpoint": ckpt.relative_to(REPO).as_posix(),
+        "val_windows": len(batch["ego_fut"]),
+        "evaluation_seed": 1234,
+        "git_commit": git_commit(),
+        "wall_s": round(time.perf_counter() - start, 1),
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "threads": torch.get_num_threads(),
+        },
+        "rows": rows,
+    }
+    stem.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
+    log(f"chosen guidance scale {chosen:g}; wrote {stem}.csv/.json")
+
+
+if __name__ == "__main__":
+    main()
