@@ -17,6 +17,9 @@ from planrl.data.windows import TrajectoryWindows
 
 log = logging.getLogger(__name__)
 
+#: v2: forecasts are masked by current presence (v1 masked by future presence, leaking it).
+CACHE_VERSION = "v2"
+
 
 def file_digest(path: str | Path, length: int = 12) -> str:
     """Short SHA-256 of a file's bytes."""
@@ -42,15 +45,20 @@ def load_forecaster(ckpt_path: str | Path) -> torch.nn.Module:
 def compute_forecasts(
     forecaster: torch.nn.Module, windows: TrajectoryWindows, batch_size: int = 512, seed: int = 0
 ) -> np.ndarray:
-    """Forecast every neighbour of every window: returns (W, N, T_fut, 2) float32, zero where masked."""
+    """Forecast every neighbour of every window: returns (W, N, T_fut, 2) float32.
+
+    A neighbour present at the current step gets its whole forecast; one absent now gets zeros. Masking
+    by *future* presence would leak it (whether a neighbour stays in view) and would leave phantom
+    agents at the ego's origin (0, 0) wherever a neighbour leaves within the horizon.
+    """
     generator = torch.Generator().manual_seed(seed)
     arrays = {k: torch.from_numpy(v) for k, v in windows.arrays.items()}
     out = []
     for start in range(0, len(windows), batch_size):
         batch = {k: v[start : start + batch_size] for k, v in arrays.items()}
         pred = forecaster.forecast(batch, generator=generator)
-        fut_mask = batch["nbr_mask"][..., windows.t_obs :]
-        out.append((pred * fut_mask.unsqueeze(-1)).float().numpy())
+        present = batch["nbr_mask"][..., windows.t_obs - 1 : windows.t_obs]  # (B, N, 1)
+        out.append((pred * present.unsqueeze(-1)).float().numpy())
     return np.concatenate(out) if out else np.zeros((0, windows.n_neighbors, windows.t_fut, 2), np.float32)
 
 
@@ -58,7 +66,8 @@ def cached_forecasts(
     ckpt_path: str | Path, windows: TrajectoryWindows, cache_dir: Path, seed: int = 0
 ) -> np.ndarray:
     """Forecasts for ``windows`` from the checkpoint, read from ``cache_dir`` when already computed."""
-    key = f"{file_digest(ckpt_path)}_{windows.content_hash()[:12]}_s{seed}"
+    # Bump the version whenever compute_forecasts changes, so stale caches are never read.
+    key = f"{file_digest(ckpt_path)}_{windows.content_hash()[:12]}_s{seed}_{CACHE_VERSION}"
     path = Path(cache_dir) / "forecasts" / f"{key}.npy"
     if path.exists():
         return np.load(path)

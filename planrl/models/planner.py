@@ -173,8 +173,10 @@ class DiffusionPlanner(nn.Module):
     def encode(self, batch: dict[str, Tensor], forecast: Tensor | None = None) -> Tensor:
         """Context (B, C) from ``batch`` (ego_hist, nbr_hist, nbr_mask, nav_goal, nbr_fut).
 
-        ``forecast`` (B, N, T_fut, 2) replaces ``batch["nbr_fut"]`` when given. The neighbours' future
-        presence is always read from ``batch["nbr_mask"]`` (forecast caches zero the same slots).
+        ``forecast`` (B, N, T_fut, 2) replaces ``batch["nbr_fut"]`` when given; a forecast then counts
+        as present over the whole horizon for every neighbour present now, because the neighbours'
+        future presence is not known at planning time. Without a forecast the ground-truth futures
+        (an oracle, for ablations and tests) come with their true presence mask.
         """
         for key in ("ego_hist", "nbr_hist", "nbr_mask"):
             if key not in batch:
@@ -191,9 +193,12 @@ class DiffusionPlanner(nn.Module):
         if self.heading_frame:
             inputs, _ = to_canonical(inputs, frame, None)
         nav_goal = inputs.get("nav_goal") if self.encoder.use_goal else None
-        context = self.encoder(
-            inputs["ego_hist"], inputs["nbr_hist"], inputs.get("nbr_fut"), batch["nbr_mask"], nav_goal
-        )
+        mask = batch["nbr_mask"]
+        if forecast is not None:
+            t_obs = batch["ego_hist"].shape[1]
+            now = mask[..., t_obs - 1 : t_obs]
+            mask = torch.cat([mask[..., :t_obs], now.expand(*now.shape[:-1], mask.shape[-1] - t_obs)], dim=-1)
+        context = self.encoder(inputs["ego_hist"], inputs["nbr_hist"], inputs.get("nbr_fut"), mask, nav_goal)
         return torch.cat([context, frame.to(context.dtype)], dim=-1)
 
     def eps(self, x_t: Tensor, t: int | Tensor, context: Tensor) -> Tensor:
