@@ -162,9 +162,14 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
 
 def test(run: Run, force: bool = False) -> dict:
     """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
+    digest = hashlib.sha256(run.render_config().encode()).hexdigest()[:16]
     if run.results.exists() and not force:
-        log(f"{run.name}: reusing test results")
-        return json.loads(run.results.read_text())
+        results = json.loads(run.results.read_text())
+        # A trained run's results are dropped when it retrains; an untrained one's follow its config.
+        if run.trains or results.get("config_sha256") == digest:
+            log(f"{run.name}: reusing test results")
+            return results
+        log(f"{run.name}: config changed since it was tested; re-testing")
     run.write_config()
     args = ["test", "-c", str(run.config), "--results_path", str(run.results), "--trainer.logger", "false"]
     if run.trains:
@@ -176,6 +181,7 @@ def test(run: Run, force: bool = False) -> dict:
     wall = run_cli(args, run.folder / "test.log")
     results = json.loads(run.results.read_text())
     results["test_wall_s"] = round(wall, 1)
+    results["config_sha256"] = digest
     run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
     log(
         f"{run.name}: tested in {wall:.0f} s: "

@@ -7,6 +7,7 @@ every seed in ``$SEEDS`` (default ``0 1 2``), each evaluated on the test split. 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -15,6 +16,7 @@ import time
 from reports.pipeline import REPO, Run, log, test, train
 from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
+from sweeps.guidance_scale import sweep, sweep_path
 
 DATASETS = ("crowdnav", "eth_ucy")
 OUT = REPO / "reports" / "out"
@@ -24,14 +26,16 @@ OUT = REPO / "reports" / "out"
 #: ADE suggests; CrowdNav always plans toward its fixed goal, so it has no such variant.
 GOAL_VARIANT = {"eth_ucy": "goal"}
 _USE_GOAL = ("use_goal: false", "use_goal: true")
+#: The guidance configs' placeholder scale, replaced by the validation sweep's choice.
+_SCALE_DEFAULT = "guidance_scale: 1.0"
 
 
 def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
-    """``(method label, run)`` for every Table 1 row that trains, in training order."""
+    """``(method label, run)`` for every Table 1 row of one seed, in the order they are made."""
     rows = [
         ("Backbone", Run("pretrain", dataset, seed)),
-        ("Backbone + guidance", Run("guidance", dataset, seed)),
         ("Backbone + Ours", Run("finetune", dataset, seed)),
+        ("Backbone + guidance", Run("guidance", dataset, seed)),
     ]
     variant = GOAL_VARIANT.get(dataset)
     if variant:
@@ -39,15 +43,32 @@ def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
         rows += [
             ("Backbone (goal)", Run("pretrain", dataset, seed, variant=variant, substitutions=(_USE_GOAL,))),
             (
-                "Backbone + guidance (goal)",
-                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone),
-            ),
-            (
                 "Backbone + Ours (goal)",
                 Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
             ),
+            (
+                "Backbone + guidance (goal)",
+                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone),
+            ),
         ]
     return rows
+
+
+def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
+    """``run`` with the scale chosen on its backbone's validation split (swept once, then reused)."""
+    record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
+    if record.exists() and not force:
+        info = json.loads(record.read_text())
+        log(f"{run.name}: guidance scale {info['chosen_scale']:g} (chosen on validation, {_rel(record)})")
+    else:
+        log(f"{run.name}: choosing the guidance scale on the validation split ...")
+        info = sweep(run.dataset, run.variant, run.seed)
+    scale = (_SCALE_DEFAULT, f"guidance_scale: {info['chosen_scale']}")
+    return dataclasses.replace(run, substitutions=(*run.substitutions, scale))
+
+
+def _rel(path) -> str:
+    return path.relative_to(REPO).as_posix()
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -104,6 +125,9 @@ def main(argv: list[str] | None = None) -> None:
             for method, run in runs_of(ds, seed):
                 if run.trains:
                     timings[run.name] = train(run, force=args.force)
+                else:
+                    run = with_chosen_guidance_scale(run, force=args.force)
+                    timings[run.name] = {"guidance_scale_sweep": _rel(sweep_path(ds, run.variant, seed))}
                 results.setdefault((method, ds), []).append(test(run, force=args.force))
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")

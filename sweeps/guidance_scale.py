@@ -5,9 +5,10 @@ metrics are measured. The chosen s has the lowest validation collision rate amon
 validation ADE is at most ``(1 + max_ade_increase)`` times the unguided ADE: guidance should avoid the
 forecasts without giving up the plan's accuracy. The test split is never looked at.
 
-Writes ``reports/out/guidance_scale_<dataset>[_<variant>].{csv,json}``. Examples:
-    python -m sweeps.guidance_scale --dataset crowdnav
-    python -m sweeps.guidance_scale --dataset eth_ucy --variant goal --scales "0 1 3 10 30 100"
+``make table1`` runs it once per backbone (dataset, variant, seed) before testing that seed's guided
+planner, and writes ``reports/out/guidance_scale/<dataset>[_<variant>]_seed<k>.{csv,json}``. Examples:
+    python -m sweeps.guidance_scale --dataset crowdnav --seed 0
+    python -m sweeps.guidance_scale --dataset eth_ucy --variant goal --scales "0.3 1 3 10 30 100"
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import argparse
 import json
 import os
 import platform
-import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import torch
@@ -30,6 +31,7 @@ from reports.pipeline import REPO, Run, log
 OUT = REPO / "reports" / "out"
 #: Training-only hyperparameters of a PretrainModule checkpoint, not options of the guided planner.
 _TRAIN_ONLY = ("lr", "weight_decay", "lr_min_ratio", "results_path")
+DEFAULT_SCALES = "0.1 0.3 1 3 10 30 100"
 
 
 def guided_module(ckpt: str, scale: float) -> GuidedPlannerModule:
@@ -46,31 +48,31 @@ def choose(rows: pd.DataFrame, max_ade_increase: float) -> float:
     return float(ok.sort_values(["collision_rate", "scale"]).iloc[0]["scale"])
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--dataset", default="crowdnav", choices=("crowdnav", "eth_ucy"))
-    parser.add_argument("--variant", default="", help="backbone variant, e.g. 'goal' (ETH-UCY)")
-    parser.add_argument("--seed", type=int, default=0, help="which backbone seed to sweep on")
-    parser.add_argument("--scales", default="0 1 3 10 30 100", help="space-separated grid; 0 is added")
-    parser.add_argument("--windows", type=int, default=1024, help="first N validation windows")
-    parser.add_argument("--max-ade-increase", type=float, default=0.05, help="allowed relative ADE rise")
-    args = parser.parse_args(argv)
+def sweep_path(dataset: str, variant: str, seed: int) -> Path:
+    """Where the sweep of one backbone writes its ``.csv`` and ``.json`` (without suffix)."""
+    return OUT / "guidance_scale" / f"{dataset}{'_' + variant if variant else ''}_seed{seed}"
+
+
+def sweep(
+    dataset: str,
+    variant: str = "",
+    seed: int = 0,
+    scales: str = DEFAULT_SCALES,
+    windows: int = 1024,
+    max_ade_increase: float = 0.05,
+) -> dict:
+    """Sweep the scale on one backbone's validation split; writes and returns the record."""
     start = time.perf_counter()
-    run = Run("pretrain", args.dataset, args.seed, variant=args.variant)
+    run = Run("pretrain", dataset, seed, variant=variant)
     ckpt = run.checkpoint()
     if not ckpt.exists():
         raise SystemExit(f"{run.name}: no checkpoint at {ckpt}; train the backbone first (make table1)")
-    dm = PlanningDataModule(
-        dataset=args.dataset, forecast_ckpt=f"runs/forecaster/{args.dataset}/checkpoints/best.ckpt"
-    )
+    dm = PlanningDataModule(dataset=dataset, forecast_ckpt=f"runs/forecaster/{dataset}/checkpoints/best.ckpt")
     dm.prepare_data()
     dm.setup()
-    batch = {k: v[: args.windows] for k, v in dm.datasets["val"].tensors.items()}
-    scales = sorted({0.0, *(float(s) for s in args.scales.split())})
+    batch = {k: v[:windows] for k, v in dm.datasets["val"].tensors.items()}
     rows = []
-    for scale in scales:
+    for scale in sorted({0.0, *(float(s) for s in scales.split())}):
         module = guided_module(str(ckpt), scale)
         plan = module.plan(batch, torch.Generator().manual_seed(1234))
         metrics = module.val_metrics
@@ -79,14 +81,15 @@ def main(argv: list[str] | None = None) -> None:
         log(f"{run.name} s={scale:g}: " + ", ".join(f"{k}={v:.4f}" for k, v in row.items() if k != "scale"))
         rows.append(row)
     table = pd.DataFrame(rows)
-    chosen = choose(table, args.max_ade_increase)
-    stem = OUT / f"guidance_scale_{args.dataset}{'_' + args.variant if args.variant else ''}"
-    OUT.mkdir(parents=True, exist_ok=True)
+    chosen = choose(table, max_ade_increase)
+    stem = sweep_path(dataset, variant, seed)
+    stem.parent.mkdir(parents=True, exist_ok=True)
     table.to_csv(stem.with_suffix(".csv"), index=False)
     info = {
         "chosen_scale": chosen,
-        "rule": f"lowest val collision rate with val ADE <= (1 + {args.max_ade_increase}) x unguided ADE",
-        "command": "python -m sweeps.guidance_scale " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "rule": f"lowest val collision rate with val ADE <= (1 + {max_ade_increase}) x unguided ADE",
+        "command": f"python -m sweeps.guidance_scale --dataset {dataset} --variant '{variant}' --seed {seed} "
+        f"--scales '{scales}' --windows {windows} --max-ade-increase {max_ade_increase}",
         "checkpoint": ckpt.relative_to(REPO).as_posix(),
         "val_windows": len(batch["ego_fut"]),
         "evaluation_seed": 1234,
@@ -100,7 +103,22 @@ def main(argv: list[str] | None = None) -> None:
         "rows": rows,
     }
     stem.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
-    log(f"chosen guidance scale {chosen:g}; wrote {stem}.csv/.json")
+    log(f"{run.name}: chosen guidance scale {chosen:g}; wrote {stem.relative_to(REPO)}.csv/.json")
+    return info
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--dataset", default="crowdnav", choices=("crowdnav", "eth_ucy"))
+    parser.add_argument("--variant", default="", help="backbone variant, e.g. 'goal' (ETH-UCY)")
+    parser.add_argument("--seed", type=int, default=0, help="which backbone seed to sweep on")
+    parser.add_argument("--scales", default=DEFAULT_SCALES, help="space-separated grid; 0 is added")
+    parser.add_argument("--windows", type=int, default=1024, help="first N validation windows")
+    parser.add_argument("--max-ade-increase", type=float, default=0.05, help="allowed relative ADE rise")
+    args = parser.parse_args(argv)
+    sweep(args.dataset, args.variant, args.seed, args.scales, args.windows, args.max_ade_increase)
 
 
 if __name__ == "__main__":

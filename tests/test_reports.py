@@ -41,14 +41,22 @@ def test_rows_aggregate_over_seeds_and_render(tmp_path: Path) -> None:
 def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     """The '(goal)' rows train use_goal: true, and their fine-tune starts from the goal backbone."""
     runs = dict(runs_of("eth_ucy", 2))
-    assert set(runs) == {"Backbone", "Backbone + Ours", "Backbone (goal)", "Backbone + Ours (goal)"}
+    assert set(runs) == {
+        "Backbone",
+        "Backbone + Ours",
+        "Backbone + guidance",
+        "Backbone (goal)",
+        "Backbone + Ours (goal)",
+        "Backbone + guidance (goal)",
+    }
+    assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/" in runs["Backbone + guidance (goal)"].render_config()
     plain, goal = runs["Backbone + Ours"].render_config(), runs["Backbone + Ours (goal)"].render_config()
     assert "use_goal: false" in plain and "use_goal: true" not in plain
     assert "use_goal: true" in goal and "use_goal: false" not in goal
     assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
     assert "default_root_dir: runs/finetune/eth_ucy_goal/seed2" in goal
     assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
-    assert set(dict(runs_of("crowdnav", 0))) == {"Backbone", "Backbone + Ours"}
+    assert set(dict(runs_of("crowdnav", 0))) == {"Backbone", "Backbone + Ours", "Backbone + guidance"}
 
 
 def test_a_substitution_that_matches_nothing_is_an_error() -> None:
