@@ -84,7 +84,8 @@ class Run:
         """The base config with this run's seed and folder substituted in."""
         text = self.base_config.read_text()
         if self.stage != "forecaster":
-            rel_folder = self.folder.relative_to(REPO).as_posix()
+            folder = self.folder
+            rel_folder = (folder.relative_to(REPO) if folder.is_relative_to(REPO) else folder).as_posix()
             default = f"runs/{self.stage}/{self.dataset}/seed0"
             text = text.replace(default, rel_folder)
             text = text.replace(

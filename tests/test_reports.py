@@ -49,7 +49,9 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
         "Backbone + Ours (goal)",
         "Backbone + guidance (goal)",
     }
-    assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/" in runs["Backbone + guidance (goal)"].render_config()
+    assert (
+        "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/" in runs["Backbone + guidance (goal)"].render_config()
+    )
     plain, goal = runs["Backbone + Ours"].render_config(), runs["Backbone + Ours (goal)"].render_config()
     assert "use_goal: false" in plain and "use_goal: true" not in plain
     assert "use_goal: true" in goal and "use_goal: false" not in goal
@@ -63,3 +65,29 @@ def test_a_substitution_that_matches_nothing_is_an_error() -> None:
     run = Run("pretrain", "crowdnav", 0, variant="x", substitutions=(("no such text", "y"),))
     with pytest.raises(ValueError, match="matches nothing"):
         run.render_config()
+
+
+def test_untrained_runs_are_retested_when_their_config_changes(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import json
+
+    import reports.pipeline as pipeline
+
+    calls: list[list[str]] = []
+
+    def fake_cli(args: list[str], log_file: Path) -> float:
+        calls.append(args)
+        results = Path(args[args.index("--results_path") + 1])
+        results.write_text(json.dumps({"metrics": {"test/ade": 1.0}}))
+        return 0.1
+
+    monkeypatch.setattr(pipeline, "RUNS", tmp_path)
+    monkeypatch.setattr(pipeline, "run_cli", fake_cli)
+    scale = lambda s: Run("guidance", "crowdnav", 0, substitutions=(("guidance_scale: 1.0", s),))  # noqa: E731
+    pipeline.test(scale("guidance_scale: 3.0"))
+    pipeline.test(scale("guidance_scale: 3.0"))
+    assert len(calls) == 1 and "--ckpt_path" not in calls[0]  # same config: reused; nothing to restore
+    pipeline.test(scale("guidance_scale: 10.0"))
+    assert len(calls) == 2  # the chosen scale changed: re-tested
+    assert "guidance_scale: 10.0" in (tmp_path / "guidance/crowdnav/seed0/run_config.yaml").read_text()
