@@ -67,6 +67,21 @@ def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
     return dataclasses.replace(run, substitutions=(*run.substitutions, scale))
 
 
+def run_record(run: Run) -> dict:
+    """What the provenance says of a run: its fit record, or for a guided planner its scale sweep."""
+    done = run.folder / "fit_done.json"
+    record = json.loads(done.read_text()) if done.exists() else {}
+    record.setdefault("base", _rel(run.base_config))
+    record.setdefault("substitutions", [list(pair) for pair in run.substitutions])
+    if not run.trains:
+        record["config"] = _rel(run.config)
+        sweep_record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
+        record["guidance_scale_sweep"] = _rel(sweep_record)
+        if sweep_record.exists():
+            record["guidance_scale"] = json.loads(sweep_record.read_text())["chosen_scale"]
+    return record
+
+
 def _rel(path) -> str:
     return path.relative_to(REPO).as_posix()
 
@@ -100,8 +115,7 @@ def collect_finished(seeds: list[int], datasets: list[str], results: dict, timin
                     log(f"{run.name}: no test results yet; left out of the table")
                     continue
                 results.setdefault((method, ds), []).append(json.loads(run.results.read_text()))
-                done = run.folder / "fit_done.json"
-                timings[run.name] = json.loads(done.read_text()) if done.exists() else {}
+                timings[run.name] = run_record(run)
     for ds in datasets:
         done = Run("forecaster", ds).folder / "fit_done.json"
         timings[f"forecaster/{ds}"] = json.loads(done.read_text()) if done.exists() else {}
@@ -127,7 +141,7 @@ def main(argv: list[str] | None = None) -> None:
                     timings[run.name] = train(run, force=args.force)
                 else:
                     run = with_chosen_guidance_scale(run, force=args.force)
-                    timings[run.name] = {"guidance_scale_sweep": _rel(sweep_path(ds, run.variant, seed))}
+                    timings[run.name] = run_record(run)
                 results.setdefault((method, ds), []).append(test(run, force=args.force))
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")
@@ -144,6 +158,8 @@ def main(argv: list[str] | None = None) -> None:
         "Backbone + Ours rows plan with no goal input (use_goal: false), because its goal would be the "
         "ground-truth endpoint; the '(goal)' rows are the same configs with use_goal: true, planning toward "
         "the endpoint 4.8 s ahead.",
+        "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
+        "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
         "Ours = DDPO + dynamic thresholding, λ = (4, 5, 1) CrowdNav / (3, 7) ETH-UCY, 150 / 400 iterations, "
         "last checkpoint. Provenance: table1_provenance.json.",
     ]
@@ -162,6 +178,7 @@ def main(argv: list[str] | None = None) -> None:
                 "seed": None if name.startswith("forecaster") else int(name.rsplit("seed", 1)[-1]),
                 "rendered_as": info.get("config"),
                 "config_sha256": info.get("config_sha256"),
+                **{k: info[k] for k in ("guidance_scale_sweep", "guidance_scale") if k in info},
             }
             for name, info in timings.items()
         },
