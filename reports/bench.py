@@ -1,6 +1,7 @@
 """``make bench``: timings of the planner's hot paths, written to ``reports/out/bench.{json,md}``.
 
-Measures, on this machine: one DDPM-100 plan (batch 1 and per plan at batch 128), a DDPM training step,
+Measures, on this machine: one DDPM-100 plan (batch 1 and per plan at batch 128, plain and with
+collision-cost guidance), a DDPM training step,
 and one DDPO iteration (rollout + PPO update) at the CPU default size and at MID's paper size.
 """
 
@@ -16,6 +17,7 @@ from pathlib import Path
 import torch
 
 from planrl.lit.ddpo_update import advantages, ppo_clip_loss
+from planrl.models.guidance import collision_guidance
 from planrl.models.planner import DiffusionPlanner
 
 OUT = Path(__file__).resolve().parent / "out"
@@ -53,9 +55,14 @@ def bench_size(name: str, kw: dict, repeats: int) -> dict:
     params = sum(p.numel() for p in net.parameters())
     one, many = fake_batch(1), fake_batch(128)
 
-    def plan(batch):
+    def plan(batch, guided: bool = False):
         with torch.no_grad():
-            net.sample(net.encode(batch), generator=torch.Generator().manual_seed(0))
+            context = net.encode(batch)
+            guide = None
+            if guided:
+                others, mask = batch["nbr_fut"], batch["nbr_mask"][..., -batch["nbr_fut"].shape[2] :]
+                guide = collision_guidance(net, context, others, mask, scale=10.0)
+            net.sample(context, generator=torch.Generator().manual_seed(0), guidance=guide)
 
     opt = torch.optim.AdamW(net.parameters(), lr=1e-5)
 
@@ -90,6 +97,9 @@ def bench_size(name: str, kw: dict, repeats: int) -> dict:
         **kw,
         "plan_batch1_ms": 1000 * timed(lambda: plan(one), repeats),
         "plan_per_scene_at_b128_ms": 1000 * timed(lambda: plan(many), max(1, repeats // 2)) / 128,
+        "guided_plan_per_scene_at_b128_ms": 1000
+        * timed(lambda: plan(many, True), max(1, repeats // 2))
+        / 128,
         "ddpm_train_step_b256_ms": 1000 * timed(train_step, repeats),
         "ddpo_iteration_b128_s": timed(ddpo_iteration, 1),
     }
@@ -118,6 +128,7 @@ def main(argv: list[str] | None = None) -> None:
         "params",
         "plan_batch1_ms",
         "plan_per_scene_at_b128_ms",
+        "guided_plan_per_scene_at_b128_ms",
         "ddpm_train_step_b256_ms",
         "ddpo_iteration_b128_s",
     ]

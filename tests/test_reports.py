@@ -91,3 +91,4 @@ def test_untrained_runs_are_retested_when_their_config_changes(
     pipeline.test(scale("guidance_scale: 10.0"))
     assert len(calls) == 2  # the chosen scale changed: re-tested
     assert "guidance_scale: 10.0" in (tmp_path / "guidance/crowdnav/seed0/run_config.yaml").read_text()
+
