@@ -138,10 +138,10 @@ def main(argv: list[str] | None = None) -> None:
         for ds in datasets:
             for method, run in runs_of(ds, seed):
                 if run.trains:
-                    timings[run.name] = train(run, force=args.force)
+                    train(run, force=args.force)
                 else:
                     run = with_chosen_guidance_scale(run, force=args.force)
-                    timings[run.name] = run_record(run)
+                timings[run.name] = run_record(run)
                 results.setdefault((method, ds), []).append(test(run, force=args.force))
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")

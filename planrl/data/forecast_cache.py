@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from planrl.data.windows import TrajectoryWindows
+from planrl.models.context import forecast_presence
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +58,7 @@ def compute_forecasts(
     for start in range(0, len(windows), batch_size):
         batch = {k: v[start : start + batch_size] for k, v in arrays.items()}
         pred = forecaster.forecast(batch, generator=generator)
-        present = batch["nbr_mask"][..., windows.t_obs - 1 : windows.t_obs]  # (B, N, 1)
+        present = forecast_presence(batch["nbr_mask"], windows.t_obs)  # (B, N, T_fut)
         out.append((pred * present.unsqueeze(-1)).float().numpy())
     return np.concatenate(out) if out else np.zeros((0, windows.n_neighbors, windows.t_fut, 2), np.float32)
 

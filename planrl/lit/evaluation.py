@@ -11,6 +11,7 @@ import torch
 from torchmetrics import MetricCollection
 
 from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
+from planrl.models.context import forecast_presence
 
 
 def planning_metrics(
@@ -57,9 +58,8 @@ def forecast_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[
     if "forecast" not in batch:
         raise KeyError("forecast_inputs: the batch has no 'forecast' (set data.forecast_ckpt)")
     inputs = metric_inputs(plan, batch)
-    t_obs = batch["ego_hist"].shape[1]
     inputs["others"] = batch["forecast"]
-    inputs["others_mask"] = batch["nbr_mask"][..., t_obs - 1 : t_obs].expand_as(inputs["others_mask"])
+    inputs["others_mask"] = forecast_presence(batch["nbr_mask"], batch["ego_hist"].shape[1])
     return inputs
 
 

@@ -10,7 +10,7 @@ import torch
 
 from planrl.lit.evaluation import forecast_inputs
 from planrl.lit.planner_base import PlannerModule
-from planrl.models.guidance import collision_guidance
+from planrl.models.guidance import Guidance, collision_guidance
 
 
 class GuidedPlannerModule(PlannerModule):
@@ -38,29 +38,17 @@ class GuidedPlannerModule(PlannerModule):
         if init_ckpt:
             self.load_backbone(init_ckpt)
 
-    def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
-        """One guided plan per scene, in eval mode; the cost sees F̂, never the ground truth."""
-        if "forecast" not in batch:
-            raise KeyError(
-                "GuidedPlannerModule needs the forecasts F̂: set data.forecast_ckpt to the frozen forecaster"
-            )
+    def guidance_for(self, batch: dict[str, torch.Tensor], context: torch.Tensor) -> Guidance:
+        """Collision-cost guidance against F̂, never the ground truth (used by :meth:`plan`)."""
+        view = forecast_inputs(batch["ego_fut"], batch)  # raises a clear KeyError without F̂
         hp = self.hparams
         threshold = hp.collision_threshold if hp.guidance_threshold is None else hp.guidance_threshold
-        was_training = self.net.training
-        self.net.eval()
-        try:
-            with torch.no_grad():
-                context = self.net.encode(batch, self.forecast_of(batch))
-                view = forecast_inputs(batch["ego_fut"], batch)
-                guide = collision_guidance(
-                    self.net,
-                    context,
-                    view["others"],
-                    view["others_mask"],
-                    scale=float(hp.guidance_scale),
-                    threshold=float(threshold),
-                    eps_band=float(hp.guidance_eps),
-                )
-                return self.net.sample(context, generator=generator, guidance=guide).plan
-        finally:
-            self.net.train(was_training)
+        return collision_guidance(
+            self.net,
+            context,
+            view["others"],
+            view["others_mask"],
+            scale=float(hp.guidance_scale),
+            threshold=float(threshold),
+            eps_band=float(hp.guidance_eps),
+        )

@@ -9,6 +9,7 @@ import lightning as L
 import torch
 
 from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
+from planrl.models.guidance import Guidance
 from planrl.models.planner import DiffusionPlanner
 
 log = logging.getLogger(__name__)
@@ -151,9 +152,14 @@ class PlannerModule(L.LightningModule):
         try:
             with torch.no_grad():
                 context = self.net.encode(batch, self.forecast_of(batch))
-                return self.net.sample(context, generator=generator).plan
+                guidance = self.guidance_for(batch, context)
+                return self.net.sample(context, generator=generator, guidance=guidance).plan
         finally:
             self.net.train(was_training)
+
+    def guidance_for(self, batch: dict[str, torch.Tensor], context: torch.Tensor) -> Guidance | None:
+        """The ``guidance`` that :meth:`plan` passes to ``DiffusionPlanner.sample`` (None: unguided)."""
+        return None
 
     def _eval_generator(self, batch_idx: int) -> torch.Generator:
         return torch.Generator(device=self.device).manual_seed(int(self.hparams.eval_seed) + batch_idx)

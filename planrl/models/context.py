@@ -6,6 +6,15 @@ import torch
 from torch import Tensor, nn
 
 
+def forecast_presence(nbr_mask: Tensor, t_obs: int) -> Tensor:
+    """(..., T_fut) presence of the forecasts F̂: every neighbour present now, over the whole horizon.
+
+    The neighbours' future presence is unknown at planning time, so nothing downstream of F̂ may read it.
+    """
+    now = nbr_mask[..., t_obs - 1 : t_obs]
+    return now.expand(*now.shape[:-1], nbr_mask.shape[-1] - t_obs)
+
+
 def positions_and_steps(pos: Tensor, mask: Tensor | None = None) -> Tensor:
     """Concatenate positions with per-step displacements (first displacement 0) along the last axis.
 

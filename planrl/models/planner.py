@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from planrl.models.context import PlanningContextEncoder
+from planrl.models.context import PlanningContextEncoder, forecast_presence
 from planrl.models.denoiser import TransformerConcatLinear
 from planrl.models.frame import FRAME_DIM, frame_of, rotate, to_canonical
 from planrl.models.scheduler import DDPMScheduler
@@ -196,8 +196,7 @@ class DiffusionPlanner(nn.Module):
         mask = batch["nbr_mask"]
         if forecast is not None:
             t_obs = batch["ego_hist"].shape[1]
-            now = mask[..., t_obs - 1 : t_obs]
-            mask = torch.cat([mask[..., :t_obs], now.expand(*now.shape[:-1], mask.shape[-1] - t_obs)], dim=-1)
+            mask = torch.cat([mask[..., :t_obs], forecast_presence(mask, t_obs)], dim=-1)
         context = self.encoder(inputs["ego_hist"], inputs["nbr_hist"], inputs.get("nbr_fut"), mask, nav_goal)
         return torch.cat([context, frame.to(context.dtype)], dim=-1)
 
