@@ -37,7 +37,7 @@ def test_advantages_standardise_clip_and_handle_zero_std() -> None:
     assert degenerate and torch.equal(adv, torch.zeros(6))
     adv, _ = advantages(torch.tensor([0.0] * 99 + [1.0]), clip=5.0)
     assert adv.max() == 5.0  # (1 - 0.01) / 0.0995 = 9.95, clipped
-    grouped, degenerate = advantages(torch.tensor([0.0, 2.0, 5.0, 5.0]), group_size=2)
+    grouped, degenerate = advantages(torch.tensor([0.0, 2.0, 5.0, 5.0]), group_size=2, group_std="group")
     assert degenerate and torch.allclose(grouped, torch.tensor([-1.0, 1.0, 0.0, 0.0]), atol=1e-5)
 
 

@@ -31,13 +31,27 @@ def run_cli(args: list[str], timeout: int = 240) -> subprocess.CompletedProcess:
     )
 
 
-def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str]) -> Path:
+PAPER_DT = "{eps_init: {collision: 0.6, success: 0.2, comfort: 3.1}, max_iter: 6, delta: 2.0}"
+#: Every option of the DDPO diagnosis issue at once: DT policies, groups, minibatches, timestep choice, KL.
+NEW_DT = (
+    "{eps_init: {collision: 0.6, success: 0.2}, max_iter: 6, delta: 2.0, mode: {success: sparse_only}, "
+    "min_share: 0.3, bounds: {collision: [0.6, 0.8]}, warm_start: true}"
+)
+NEW_OPTIONS = [
+    "--model.init_args.group_size", "4", "--model.init_args.num_minibatches", "2",
+    "--model.init_args.per_sample_timesteps", "true", "--model.init_args.t_min", "1",
+    "--model.init_args.step_weighting", "std", "--model.init_args.kl_target", "0.05",
+    "--model.init_args.inner_epochs", "2",
+]  # fmt: skip
+
+
+def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str], dt: str = PAPER_DT) -> Path:
     """A config whose trainer.callbacks list replaces the finetune config's (lists are not merged)."""
     lines = [
         "trainer:",
         "  callbacks:",
         "    - class_path: planrl.callbacks.DynamicThresholding",
-        "      init_args: {eps_init: {collision: 0.6, success: 0.2, comfort: 3.1}, max_iter: 6, delta: 2.0}",
+        f"      init_args: {dt}",
         "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint",
         f"      init_args: {{dirpath: {ckpt_dir}, filename: iter, every_n_epochs: 1, save_last: true, "
         "enable_version_counter: false}",
@@ -47,8 +61,10 @@ def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str]) -> Path:
     return path
 
 
-def ddpo_cli(backbone: dict[str, Path], root: Path, epochs: int, callbacks: Path) -> list[str]:
-    return ["fit", *ddpo_args(backbone, root, epochs, (str(callbacks),))]
+def ddpo_cli(
+    backbone: dict[str, Path], root: Path, epochs: int, callbacks: Path, options: tuple[str, ...] = ()
+) -> list[str]:
+    return ["fit", *ddpo_args(backbone, root, epochs, (str(callbacks),)), *options]
 
 
 def final_weights(ckpt: Path) -> dict[str, torch.Tensor]:
@@ -62,29 +78,36 @@ def logged(root: Path) -> pd.DataFrame:
     return df.dropna(subset=["train/reward_mean"]).drop_duplicates("epoch", keep="last").set_index("epoch")
 
 
-def test_sigkilled_ddpo_run_resumes_exactly(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
+@pytest.mark.parametrize("new_options", [False, True], ids=["paper", "new_options"])
+def test_sigkilled_ddpo_run_resumes_exactly(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path, new_options: bool
+) -> None:
     total, killed_at = 5, 3
+    dt, opts = (NEW_DT, tuple(NEW_OPTIONS)) if new_options else (PAPER_DT, ())
     straight = tmp_path / "straight"
-    cb = callbacks_yaml(tmp_path / "cb_straight.yaml", straight / "ckpt", [])
-    done = run_cli(ddpo_cli(crowdnav_backbone, straight, total, cb))
+    cb = callbacks_yaml(tmp_path / "cb_straight.yaml", straight / "ckpt", [], dt)
+    done = run_cli(ddpo_cli(crowdnav_backbone, straight, total, cb, opts))
     assert done.returncode == 0, done.stderr[-3000:]
 
     broken = tmp_path / "broken"
     kill = ["    - class_path: tests._support.KillAfter", f"      init_args: {{epoch: {killed_at}}}"]
-    cb_kill = callbacks_yaml(tmp_path / "cb_kill.yaml", broken / "ckpt", kill)
-    died = run_cli(ddpo_cli(crowdnav_backbone, broken, total, cb_kill))
+    cb_kill = callbacks_yaml(tmp_path / "cb_kill.yaml", broken / "ckpt", kill, dt)
+    died = run_cli(ddpo_cli(crowdnav_backbone, broken, total, cb_kill, opts))
     assert died.returncode == -signal.SIGKILL, died.stderr[-3000:]
     last = broken / "ckpt" / "last.ckpt"
     assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] == killed_at - 1
 
-    cb_resume = callbacks_yaml(tmp_path / "cb_resume.yaml", broken / "ckpt", [])
-    resumed = run_cli([*ddpo_cli(crowdnav_backbone, broken, total, cb_resume), "--ckpt_path", str(last)])
+    cb_resume = callbacks_yaml(tmp_path / "cb_resume.yaml", broken / "ckpt", [], dt)
+    resumed = run_cli(
+        [*ddpo_cli(crowdnav_backbone, broken, total, cb_resume, opts), "--ckpt_path", str(last)]
+    )
     assert resumed.returncode == 0, resumed.stderr[-3000:]
 
     a, b = final_weights(straight / "ckpt" / "last.ckpt"), final_weights(broken / "ckpt" / "last.ckpt")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     la, lb = logged(straight), logged(broken)
     cols = ["train/reward_mean", "train/approx_kl", "thresholds/collision", "val/collision_rate", "val/ade"]
+    cols += ["train/lr", "val/objective"] if new_options else []
     pd.testing.assert_frame_equal(la.loc[killed_at:, cols], lb.loc[killed_at:, cols])
 
 

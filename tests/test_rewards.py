@@ -50,6 +50,7 @@ def test_registry_lists_the_paper_rewards_and_their_thresholds() -> None:
         "success": 1,
         "comfort": 1,
         "collision_cost": -1,
+        "success_ladder": 1,
     }
     with pytest.raises(ValueError, match="available rewards: .*collision"):
         get_reward("colision")

@@ -29,6 +29,16 @@ class DynamicThresholding(L.Callback):
         tie_break: when a step leaves Σr unchanged, step toward the target using the reward's registered
             direction (``planrl.rewards.THRESHOLDED``) instead of Algorithm 1's "keep going", which never
             leaves a batch where every sample has the same reward. False is the paper's rule exactly.
+        mode: ``paper`` (Algorithm 1: re-centre at the target every batch) or ``sparse_only`` (move ε
+            only while the batch's minority class is under ``min_share``, so a reward that is already
+            informative keeps its evaluation meaning). One mode for all, or a dict per reward name.
+        min_share: the minority share below which ``sparse_only`` moves ε (one value or per reward).
+        bounds: optional ``{reward: [low, high]}``; ε never leaves it. Algorithm 1 re-centres a reward at
+            the batch median, which on our data sits far from the evaluation threshold (collision ε
+            climbs to ~1.15 m against 0.6 m); bounds keep the reward about what is evaluated.
+
+    DT on a subset of the rewards: name only those in ``eps_init``; the others keep the module's fixed
+    threshold.
     """
 
     def __init__(
@@ -41,6 +51,9 @@ class DynamicThresholding(L.Callback):
         warm_start: bool = False,
         target_fraction: float = 0.5,
         tie_break: bool = True,
+        mode: str | dict[str, str] = "paper",
+        min_share: float | dict[str, float] = 0.25,
+        bounds: dict[str, list[float]] | None = None,
     ) -> None:
         super().__init__()
         if max_iter < 1:
@@ -58,6 +71,13 @@ class DynamicThresholding(L.Callback):
         self.warm_start = warm_start
         self.target_fraction = float(target_fraction)
         self.tie_break = tie_break
+        self.mode = {n: mode.get(n, "paper") if isinstance(mode, dict) else mode for n in self.eps_init}
+        self.min_share = {
+            n: float(min_share.get(n, 0.25) if isinstance(min_share, dict) else min_share)
+            for n in self.eps_init
+        }
+        self.bounds = {n: (float(b[0]), float(b[1])) for n, b in (bounds or {}).items()}
+        _check_policy(self.eps_init, self.mode, self.min_share, self.bounds)
         self.current: dict[str, float] = dict(self.eps_init)
         self.last_iterations: dict[str, int] = {}
         self.batches_seen = 0
@@ -80,6 +100,8 @@ class DynamicThresholding(L.Callback):
                 alpha=self.alpha,
                 target=self.target_fraction * batch_size,
                 direction=direction or None,
+                bounds=self.bounds.get(name),
+                stop_share=self.min_share[name] if self.mode[name] == "sparse_only" else None,
             )
             out[name] = float(result.threshold)
             self.current[name] = float(result.threshold)
@@ -105,3 +127,27 @@ class DynamicThresholding(L.Callback):
         self.current.update(state_dict.get("current", {}))
         self.last_iterations = dict(state_dict.get("last_iterations", {}))
         self.batches_seen = int(state_dict.get("batches_seen", 0))
+
+
+def _check_policy(
+    eps_init: dict[str, float],
+    mode: dict[str, str],
+    min_share: dict[str, float],
+    bounds: dict[str, tuple[float, float]],
+) -> None:
+    for name, value in mode.items():
+        if value not in ("paper", "sparse_only"):
+            raise ValueError(
+                f"DynamicThresholding: mode of {name!r} must be 'paper' or 'sparse_only', got {value!r}"
+            )
+    for name, share in min_share.items():
+        if not 0.0 < share <= 0.5:
+            raise ValueError(f"DynamicThresholding: min_share of {name!r} must lie in (0, 0.5], got {share}")
+    for name, (low, high) in bounds.items():
+        if name not in eps_init:
+            raise ValueError(f"DynamicThresholding: bounds given for {name!r}, which is not in eps_init")
+        if not 0 < low <= eps_init[name] <= high:
+            raise ValueError(
+                f"DynamicThresholding: bounds of {name!r} must satisfy 0 < low <= eps_init <= high; "
+                f"got [{low}, {high}] with eps_init {eps_init[name]}"
+            )

@@ -3,18 +3,23 @@
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import torch
 
-from planrl.lit.ddpo_update import advantages, ppo_clip_loss
+from planrl.lit.ddpo_ppo import PPOUpdateMixin
+from planrl.lit.ddpo_update import advantages
+from planrl.lit.ddpo_validation import ValidationObjectiveMixin
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.lit.planner_base import PlannerModule
+from planrl.models.ddim import make_scheduler
+from planrl.models.planner import SampleOutput
 from planrl.rewards import get_reward
 
 log = logging.getLogger(__name__)
 
 
-class DDPOModule(PlannerModule):
+class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
     """Rollout (K-step MDP per scene), reward, advantage, PPO-clip update; one iteration per epoch.
 
     Args:
@@ -23,10 +28,28 @@ class DDPOModule(PlannerModule):
         reward_thresholds: fixed ε per thresholded reward; dynamic thresholding moves them when the
             DynamicThresholding callback is configured. Defaults to the evaluation thresholds.
         collision_target: ``forecast`` (the paper's R(ŷ, F̂)) or ``ground_truth`` futures of the others.
-        group_size: G plans per scene; with G > 1 advantages are standardised per scene group.
+        group_size: G plans per scene (B/G scenes per rollout); with G > 1 the advantage is
+            (R − scene mean) / std, so scene difficulty no longer dominates it.
+        group_std: with G > 1, the std that divides: ``batch`` (keeps λ) or ``group`` (each scene's own).
         inner_epochs: PPO passes over one rollout.
-        timestep_fraction: fraction of the K denoising steps trained on per inner epoch.
+        num_minibatches: optimiser steps per inner epoch; the rollout is drawn in as many slices.
+        timestep_fraction: fraction of the candidate denoising steps trained on per inner epoch.
         timestep_chunk: denoising steps per backward pass (gradients accumulate over the chunks).
+        per_sample_timesteps: a fresh random choice of trained steps per sample (ddpo-pytorch).
+        t_min: train only steps with timestep ≥ t_min (0: all).
+        step_weighting: ``uniform`` or ``std`` (each step's loss weighted by σ_t / mean σ).
+        kl_stop: stop an iteration's updates once the summed-chain KL estimate exceeds it (None: never).
+        kl_target: adapt lr toward this summed-chain KL after every iteration (None: fixed lr).
+        objective_weights: the declared validation objective ``Σ w·metric`` (e.g. success 1, collision
+            −1); logged as ``val/objective`` for the best-on-validation checkpoint.
+        ade_guard: the objective loses 10 per unit of relative ADE above (1 + guard) × the backbone's
+            validation ADE, measured before the first update (None: no guard).
+        reference_validation: validate the initial policy (the backbone) at fit start, logged at epoch −1.
+        thresholding: the arguments of :class:`planrl.callbacks.DynamicThresholding` (Algorithm 1 and its
+            policies), held by the module and saved in its checkpoints; None: no DT, unless the
+            trainer has a DynamicThresholding callback.
+        rollout_sampler: the policy's chain, ``{kind: ddpm}`` (default, K steps) or ``{kind: ddim, steps:
+            20, eta: 1.0}``: fewer, larger stochastic steps, so more iterations per hour; η must be > 0.
         clip_range: PPO ratio clip ε (see conf/finetune for why this value).
         adv_clip: advantages are clipped to ±adv_clip.
         lr: AdamW learning rate.
@@ -43,15 +66,27 @@ class DDPOModule(PlannerModule):
         reward_thresholds: dict[str, float] | None = None,
         collision_target: str = "forecast",
         group_size: int = 1,
+        group_std: str = "batch",
         inner_epochs: int = 1,
+        num_minibatches: int = 1,
         timestep_fraction: float = 1.0,
         timestep_chunk: int = 25,
+        per_sample_timesteps: bool = False,
+        t_min: int = 0,
+        step_weighting: str = "uniform",
+        kl_stop: float | None = None,
+        kl_target: float | None = None,
+        objective_weights: dict[str, float] | None = None,
+        ade_guard: float | None = 0.02,
+        reference_validation: bool = True,
         clip_range: float = 0.2,
         adv_clip: float = 5.0,
         lr: float = 1e-5,
         weight_decay: float = 1e-4,
         max_grad_norm: float = 1.0,
         train_seed: int = 0,
+        thresholding: dict[str, Any] | None = None,
+        rollout_sampler: dict[str, Any] | None = None,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
@@ -62,8 +97,26 @@ class DDPOModule(PlannerModule):
             )
         if not 0.0 < timestep_fraction <= 1.0:
             raise ValueError(f"timestep_fraction must be in (0, 1], got {timestep_fraction}")
-        if group_size < 1 or inner_epochs < 1 or timestep_chunk < 1:
-            raise ValueError("group_size, inner_epochs and timestep_chunk must be >= 1")
+        if min(group_size, inner_epochs, timestep_chunk, num_minibatches) < 1:
+            raise ValueError("group_size, inner_epochs, num_minibatches and timestep_chunk must be >= 1")
+        if group_std not in ("batch", "group") or step_weighting not in ("uniform", "std"):
+            raise ValueError(
+                f"group_std must be 'batch' or 'group' (got {group_std!r}); step_weighting 'uniform' or "
+                f"'std' (got {step_weighting!r})"
+            )
+        if not 0 <= t_min < self.hparams.num_steps:
+            raise ValueError(f"t_min must lie in [0, {self.hparams.num_steps - 1}], got {t_min}")
+        self.init_objective(objective_weights)
+        from planrl.callbacks import DynamicThresholding
+
+        self.thresholding = DynamicThresholding(**thresholding) if thresholding is not None else None
+        spec = dict(rollout_sampler or {})
+        if spec.get("kind") == "ddim" and float(spec.get("eta", 1.0)) <= 0.0:
+            raise ValueError(
+                "rollout_sampler: DDIM with eta = 0 is deterministic, so its steps have no log-prob and "
+                "DDPO cannot train on them; use eta > 0 (1.0 matches DDPM's noise)"
+            )
+        self.rollout_scheduler = make_scheduler(self.net.scheduler, **spec)
         self.reward_weights = dict(reward_weights or {"collision": 4.0, "success": 5.0, "comfort": 1.0})
         for name in self.reward_weights:
             get_reward(name)  # fails early, listing the registered names
@@ -71,6 +124,7 @@ class DDPOModule(PlannerModule):
             "collision": self.hparams.collision_threshold,
             "collision_cost": self.hparams.collision_threshold,
             "success": self.hparams.success_threshold,
+            "success_ladder": self.hparams.success_threshold,
             "comfort": self.hparams.discomfort_threshold,
         }
         defaults.update(reward_thresholds or {})
@@ -81,12 +135,27 @@ class DDPOModule(PlannerModule):
 
     # ------------------------------------------------------------------ setup
     def _dt_callback(self):
+        """The dynamic thresholding in use: the module's own (``thresholding``) or a configured callback."""
         from planrl.callbacks import DynamicThresholding
 
-        for cb in self.trainer.callbacks if self._trainer is not None else []:
-            if isinstance(cb, DynamicThresholding):
-                return cb
-        return None
+        found = [
+            cb for cb in (self.trainer.callbacks if self._trainer is not None else [])
+            if isinstance(cb, DynamicThresholding)
+        ]  # fmt: skip
+        if self.thresholding is not None and found:
+            raise ValueError(
+                "dynamic thresholding is configured twice: as model.init_args.thresholding and as a "
+                "DynamicThresholding callback; keep one"
+            )
+        return self.thresholding if self.thresholding is not None else (found[0] if found else None)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        if self.thresholding is not None:
+            checkpoint["dynamic_thresholding"] = self.thresholding.state_dict()
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        if self.thresholding is not None and "dynamic_thresholding" in checkpoint:
+            self.thresholding.load_state_dict(checkpoint["dynamic_thresholding"])
 
     # ------------------------------------------------------------------ rollout and reward
     def _rollout_generator(self) -> torch.Generator:
@@ -94,8 +163,24 @@ class DDPOModule(PlannerModule):
         seed = (int(self.hparams.train_seed) * 1_000_003 + int(self.current_epoch)) * 101 + rank
         return torch.Generator(device=self.device).manual_seed(seed)
 
-    def rollout(self, batch: dict[str, torch.Tensor], generator: torch.Generator):
-        """Sample plans with the current policy (eval mode, no grad), keeping the whole chain."""
+    def rollout(self, batch: dict[str, torch.Tensor], generator: torch.Generator) -> SampleOutput:
+        """Sample plans with the current policy (eval mode, no grad), keeping the whole chain.
+
+        Drawn in the update's minibatch slices, so that re-scoring a minibatch repeats the exact shapes.
+        """
+        b = next(iter(batch.values())).shape[0]
+        parts = [self._rollout_part({k: v[rows] for k, v in batch.items()}, generator)
+                 for rows in self.minibatch_slices(b)]  # fmt: skip
+        if len(parts) == 1:
+            return parts[0]
+        return SampleOutput(
+            plan=torch.cat([p.plan for p in parts]),
+            latents=torch.cat([p.latents for p in parts], dim=1),
+            log_probs=torch.cat([p.log_probs for p in parts], dim=1),
+            timesteps=parts[0].timesteps,
+        )
+
+    def _rollout_part(self, batch: dict[str, torch.Tensor], generator: torch.Generator) -> SampleOutput:
         self.net.eval()
         # PyTorch's fused inference attention (taken under no_grad) rounds differently from the autograd
         # path that re-scores the steps; without it the first PPO ratio is exactly 1.
@@ -104,7 +189,9 @@ class DDPOModule(PlannerModule):
         try:
             with torch.no_grad():
                 context = self.net.encode(batch, self.forecast_of(batch))
-                return self.net.sample(context, generator=generator, return_chain=True)
+                return self.net.sample(
+                    context, generator=generator, return_chain=True, scheduler=self.rollout_scheduler
+                )
         finally:
             torch.backends.mha.set_fastpath_enabled(fastpath)
 
@@ -158,7 +245,9 @@ class DDPOModule(PlannerModule):
         total, parts = self.compute_rewards(global_inputs)
         self.last_rewards = total.detach()
         self.last_reward_inputs = global_inputs
-        adv_all, degenerate = advantages(total, group_size=g, clip=float(self.hparams.adv_clip))
+        adv_all, degenerate = advantages(
+            total, group_size=g, clip=float(self.hparams.adv_clip), group_std=self.hparams.group_std
+        )
         if degenerate:
             log.warning(
                 "iteration %d: all rewards are equal (std = 0); advantages set to 0", self.current_epoch
@@ -172,67 +261,6 @@ class DDPOModule(PlannerModule):
             self.log(f"train/reward_{name}", value.mean(), **log_kw)
         for key, value in stats.items():
             self.log(f"train/{key}", value, **log_kw)
-
-    def update(self, batch, chain, adv: torch.Tensor) -> dict[str, float]:
-        """PPO-clip over the stored denoising steps, gradients accumulated over timestep chunks.
-
-        Each step is re-scored with the rollout's exact tensor shapes (B rows at one t), so the first
-        inner epoch's ratio is exactly 1, not 1 up to a batched-GEMM rounding difference.
-        """
-        opt = self.optimizers()
-        hp = self.hparams
-        k = chain.log_probs.shape[0]
-        n_train = max(1, int(round(k * hp.timestep_fraction)))
-        gen = torch.Generator(device=self.device).manual_seed(
-            int(self._rollout_generator().initial_seed()) + 1
-        )
-        loss_sum, first_ratio_error = 0.0, None
-        for _ in range(int(hp.inner_epochs)):
-            order = torch.randperm(k, generator=gen, device=self.device)
-            steps = order[:n_train] if n_train < k else torch.arange(k, device=self.device)
-            opt.zero_grad()
-            for chunk in steps.split(int(hp.timestep_chunk)):
-                context = self.net.encode(batch, self.forecast_of(batch))
-                chunk_loss = 0.0
-                for i in chunk.tolist():
-                    logp = self.net.step_log_prob(
-                        context, chain.latents[i], int(chain.timesteps[i]), chain.latents[i + 1]
-                    )
-                    loss, ratio = ppo_clip_loss(logp, chain.log_probs[i], adv, float(hp.clip_range))
-                    if first_ratio_error is None:  # the first step scored, before any update
-                        first_ratio_error = float((ratio.detach() - 1).abs().max())
-                    chunk_loss = chunk_loss + loss
-                self.manual_backward(chunk_loss / n_train)
-                loss_sum += float(chunk_loss.detach())
-            self.clip_gradients(
-                opt, gradient_clip_val=float(hp.max_grad_norm), gradient_clip_algorithm="norm"
-            )
-            opt.step()
-        self.first_ratio_error = first_ratio_error
-        return {
-            "loss": loss_sum / (n_train * int(hp.inner_epochs)),
-            "first_ratio_error": first_ratio_error,
-            **self._policy_shift(batch, chain, gen),
-        }
-
-    @torch.no_grad()
-    def _policy_shift(self, batch, chain, gen: torch.Generator, n_steps: int = 8) -> dict[str, float]:
-        """approx KL and clip fraction of the *updated* policy on a few stored steps (DDPO's diagnostics).
-
-        Measured after the step: before it, with one inner epoch, both are 0 by construction.
-        """
-        k = chain.log_probs.shape[0]
-        picks = torch.randperm(k, generator=gen, device=self.device)[: min(n_steps, k)].tolist()
-        context = self.net.encode(batch, self.forecast_of(batch))
-        kl = clip = 0.0
-        for i in picks:
-            logp = self.net.step_log_prob(
-                context, chain.latents[i], int(chain.timesteps[i]), chain.latents[i + 1]
-            )
-            diff = logp - chain.log_probs[i]
-            kl += float(0.5 * (diff**2).mean())
-            clip += float(((diff.exp() - 1).abs() > self.hparams.clip_range).float().mean())
-        return {"approx_kl": kl / len(picks), "clipfrac": clip / len(picks)}
 
     def configure_optimizers(self):
         return torch.optim.AdamW(

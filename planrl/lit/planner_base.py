@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Any
 
 import lightning as L
 import torch
 
 from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
+from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
 from planrl.models.planner import DiffusionPlanner
 
@@ -40,6 +42,8 @@ class PlannerModule(L.LightningModule):
         success_threshold: evaluation success threshold in m (CrowdNav 0.2, ETH-UCY 0.5).
         discomfort_threshold: evaluation mean-jerk threshold in m/s³ (90th pct of GT jerk on train).
         eval_seed: seed of the sampling noise at evaluation, so that evaluations are repeatable.
+        sampler: the evaluation sampler, ``{kind: ddpm}`` (default: all K steps) or
+            ``{kind: ddim, steps: 20, eta: 1.0}`` (planrl/models/ddim.py).
         results_path: where ``test`` writes results.json (default: the logger's directory).
     """
 
@@ -67,6 +71,7 @@ class PlannerModule(L.LightningModule):
         discomfort_threshold: float = 1.0,
         eval_seed: int = 1234,
         results_path: str | None = None,
+        sampler: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         # Called here, not in the subclasses: Lightning then collects the arguments of every __init__ on
@@ -92,6 +97,7 @@ class PlannerModule(L.LightningModule):
             heading_frame=heading_frame,
             residual=residual,
         )
+        self.eval_scheduler = make_scheduler(self.net.scheduler, **(sampler or {}))
         self.register_buffer("normalizer_fitted", torch.tensor(False))
         kw = dict(
             dt=dt,
@@ -153,7 +159,9 @@ class PlannerModule(L.LightningModule):
             with torch.no_grad():
                 context = self.net.encode(batch, self.forecast_of(batch))
                 guidance = self.guidance_for(batch, context)
-                return self.net.sample(context, generator=generator, guidance=guidance).plan
+                return self.net.sample(
+                    context, generator=generator, guidance=guidance, scheduler=self.eval_scheduler
+                ).plan
         finally:
             self.net.train(was_training)
 

@@ -228,22 +228,26 @@ class DiffusionPlanner(nn.Module):
         generator: torch.Generator | None = None,
         return_chain: bool = False,
         guidance: Callable[[Tensor, Tensor, int], Tensor] | None = None,
+        scheduler: DDPMScheduler | None = None,
     ) -> SampleOutput:
         """Ancestral sampling ``x_{K-1} ~ N(0, I) -> ... -> x_{-1}``; one plan per context row.
 
         Deterministic for a given ``generator`` (on the context's device) in eval mode. Not wrapped in
         ``no_grad``: callers that do not need gradients should wrap it. ``guidance(x_t, eps, t)``, when
         given, returns the epsilon the step uses instead of the network's (``planrl/models/guidance.py``).
+        ``scheduler`` (default: the training DDPM) is any sampler with ``timesteps()`` and ``step()``,
+        e.g. ``planrl.models.ddim.make_scheduler(planner.scheduler, "ddim", 20)``.
         """
+        sched = self.scheduler if scheduler is None else scheduler
         b = context.shape[0]
-        timesteps = self.scheduler.timesteps()
+        timesteps = sched.timesteps()
         x = torch.randn((b, self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype)
         latents, log_probs = [x], []
         for t in timesteps.tolist():
             eps = self.eps(x, t, context)
             if guidance is not None:
                 eps = guidance(x, eps, t)
-            out = self.scheduler.step(eps, t, x, generator=generator)
+            out = sched.step(eps, t, x, generator=generator)
             x = out.prev_sample
             if return_chain:
                 latents.append(x)
@@ -276,6 +280,14 @@ class DiffusionPlanner(nn.Module):
             x = torch.sqrt(abar_prev) * x0 + torch.sqrt(1 - abar_prev) * eps
         return self.to_positions(x, context)
 
-    def step_log_prob(self, context: Tensor, x_t: Tensor, t: int | Tensor, x_prev: Tensor) -> Tensor:
+    def step_log_prob(
+        self,
+        context: Tensor,
+        x_t: Tensor,
+        t: int | Tensor,
+        x_prev: Tensor,
+        scheduler: DDPMScheduler | None = None,
+    ) -> Tensor:
         """log p_theta(x_prev | x_t, context) at step ``t`` (B,), differentiable in theta (DDPO)."""
-        return self.scheduler.step(self.eps(x_t, t, context), t, x_t, prev_sample=x_prev).log_prob
+        sched = self.scheduler if scheduler is None else scheduler
+        return sched.step(self.eps(x_t, t, context), t, x_t, prev_sample=x_prev).log_prob

@@ -28,12 +28,14 @@ class StepOutput:
         log_prob: log-density of ``prev_sample`` under ``N(mean, std^2)``, reduced to (B,).
         mean: the DDPM posterior mean ``mu_theta(x_t, t)`` (B, ...).
         std: the step's standard deviation, broadcastable to ``mean`` (B, 1, ...).
+        pred_original_sample: the clean-sample estimate ``x0_hat`` implied by the epsilon prediction.
     """
 
     prev_sample: Tensor
     log_prob: Tensor
     mean: Tensor
     std: Tensor
+    pred_original_sample: Tensor | None = None
 
 
 class DDPMScheduler(nn.Module):
@@ -98,6 +100,23 @@ class DDPMScheduler(nn.Module):
     def timesteps(self) -> Tensor:
         """The reverse-process order ``K-1, ..., 0`` (long, on the buffers' device)."""
         return torch.arange(self.num_steps - 1, -1, -1, device=self.betas.device, dtype=torch.long)
+
+    def set_timesteps(self, n: int) -> None:
+        """DDPM's ancestral chain visits every step; only ``n = K`` is accepted (DDIM strides)."""
+        if int(n) != self.num_steps:
+            raise ValueError(
+                f"DDPMScheduler.set_timesteps: DDPM runs all K={self.num_steps} steps, got {n}; "
+                "use DDIMScheduler for fewer"
+            )
+
+    def step_std(self, t: Tensor) -> Tensor:
+        """The reverse std of the steps at timesteps ``t`` (any shape of long)."""
+        return self.reverse_std[t]
+
+    def original_sample(self, model_out: Tensor, t: int | Tensor, x_t: Tensor) -> Tensor:
+        """``x0_hat = (x_t - sqrt(1 - abar_t) eps) / sqrt(abar_t)``."""
+        abar = self._expand(self.alpha_bars[self.as_index(t, x_t.shape[0])], x_t)
+        return (x_t - (1.0 - abar).sqrt() * model_out) / abar.sqrt()
 
     def as_index(self, t: int | Tensor, batch: int) -> Tensor:
         """``t`` as a (B,) long tensor, validated to lie in [0, K-1]."""
@@ -166,4 +185,10 @@ class DDPMScheduler(nn.Module):
             )
         target = prev_sample.detach()
         per_coord = -((target - mean) ** 2) / (2.0 * std**2) - std.log() - _LOG_SQRT_2PI
-        return StepOutput(prev_sample=prev_sample, log_prob=self._reduce(per_coord), mean=mean, std=std)
+        return StepOutput(
+            prev_sample=prev_sample,
+            log_prob=self._reduce(per_coord),
+            mean=mean,
+            std=std,
+            pred_original_sample=self.original_sample(model_out, idx, x_t),
+        )

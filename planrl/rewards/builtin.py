@@ -107,3 +107,20 @@ def collision_cost_reward(
     """Negated CHOMP collision cost; ``threshold`` is its hinge, so dynamic thresholding can move it."""
     _require(others, "others", "collision_cost")
     return -collision_cost_per_sample(plan, others, others_mask, threshold, collision_cost_eps)
+
+
+@register_reward("success_ladder", thresholded=True, direction=1, default_threshold=0.2)
+@torch.no_grad()
+def success_ladder_reward(
+    plan: Tensor,
+    *,
+    target: Tensor | None = None,
+    threshold: float = 0.2,
+    rungs: tuple[float, ...] = (1.0, 2.0, 3.0),
+    **_: object,
+) -> Tensor:
+    """Mean of 1[FDE < k·threshold] over the rungs k: success at the evaluation ε stays worth the most,
+    while plans that miss it still learn which way is closer (a denser signal than one moved ε)."""
+    _require(target, "target", "success_ladder")
+    hits = [success_per_sample(plan, target, k * threshold).to(plan.dtype) for k in rungs]
+    return torch.stack(hits).mean(0)

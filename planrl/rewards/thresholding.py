@@ -42,6 +42,27 @@ def _check_alpha(alpha: float, j: int) -> float:
     return alpha
 
 
+def _check_bounds(bounds: tuple[float, float] | None, eps_init: float) -> tuple[float, float]:
+    if bounds is None:
+        return -math.inf, math.inf
+    low, high = (float(b) for b in bounds)
+    if not (0 < low <= high and math.isfinite(high)):
+        raise ValueError(
+            f"dynamic_threshold: `bounds` must be (low, high) with 0 < low <= high; got {bounds!r}"
+        )
+    if not low <= eps_init <= high:
+        raise ValueError(f"dynamic_threshold: eps_init {eps_init} lies outside bounds ({low}, {high})")
+    return low, high
+
+
+def _minority_share(rewards: Tensor) -> float:
+    """Share of the smaller class of a 0/1 reward batch; refuses rewards that are not 0/1."""
+    if not bool(((rewards == 0) | (rewards == 1)).all()):
+        raise ValueError("dynamic_threshold: `stop_share` (sparse_only) needs a 0/1 reward")
+    share = float(rewards.float().mean())
+    return min(share, 1.0 - share)
+
+
 def dynamic_threshold_info(
     reward_at: Callable[[float], Tensor],
     eps_init: float,
@@ -51,6 +72,8 @@ def dynamic_threshold_info(
     alpha: Callable[[int], float],
     target: float | None = None,
     direction: int | None = None,
+    bounds: tuple[float, float] | None = None,
+    stop_share: float | None = None,
 ) -> DynamicThresholdResult:
     """Algorithm 1 with bookkeeping; see :func:`dynamic_threshold` for the arguments.
 
@@ -63,6 +86,11 @@ def dynamic_threshold_info(
             (all collide, or all are comfortable) keeps stepping the same way whatever that way is. With
             ``direction`` (+1: a larger eps gives more reward, -1: less), a step that leaves the sum
             unchanged is taken in the direction that moves it toward the target. None is the paper's rule.
+        bounds: optional ``(low, high)``; every new eps is clipped into it, so eps never leaves the range
+            where the reward still means what evaluation measures. None is the paper's rule.
+        stop_share: optional ``sparse_only`` rule for 0/1 rewards: stop as soon as the minority class
+            (rewarded or not) makes up at least this share of the batch, instead of only within ``delta``
+            of the target. Steps still go toward the target. None is the paper's rule.
     """
     if direction not in (None, 1, -1):
         raise ValueError(f"dynamic_threshold: `direction` must be None, 1 or -1; got {direction!r}")
@@ -72,6 +100,9 @@ def dynamic_threshold_info(
         raise ValueError(f"dynamic_threshold: `max_iter` must be an int >= 0; got {max_iter!r}")
     if not (math.isfinite(delta) and delta >= 0):
         raise ValueError(f"dynamic_threshold: `delta` must be a finite number >= 0; got {delta!r}")
+    low, high = _check_bounds(bounds, eps_init)
+    if stop_share is not None and not 0.0 < float(stop_share) <= 0.5:
+        raise ValueError(f"dynamic_threshold: `stop_share` must lie in (0, 0.5]; got {stop_share!r}")
 
     n_evals = 0
     batch_size: int | None = None
@@ -99,17 +130,17 @@ def dynamic_threshold_info(
         n_iter = j
         rewards, total = cached if cached is not None else evaluate(eps)
         deviation = abs(total - goal)
-        if deviation <= delta:
+        if deviation <= delta or (stop_share is not None and _minority_share(rewards) >= stop_share):
             cached = (rewards, total)
             break
         step = _check_alpha(alpha(j), j) * eps
-        eps_new = eps + step
+        eps_new = min(max(eps + step, low), high)
         cached = evaluate(eps_new)
         worse = abs(cached[1] - goal) > deviation
         if direction is not None and abs(cached[1] - goal) == deviation:
             worse = (direction > 0) != (total < goal)  # growing eps moves the sum the wrong way
         if worse:
-            eps_new = eps - step
+            eps_new = min(max(eps - step, low), high)
             cached = None  # r(eps - step) is computed lazily: by the next iteration or at the end
         eps = eps_new
         n_updates += 1
