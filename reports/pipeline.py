@@ -100,6 +100,19 @@ class Run:
         return text
 
 
+def config_digest(run: Run, config_text: str) -> str:
+    """Hash of what a run's result depends on in its configs: the rendered base, its extra arguments and
+    the contents of every overlay (``-c FILE``) among them."""
+    h = hashlib.sha256(config_text.encode())
+    args = list(run.extra_args)
+    if args:  # (without any, the hash of the rendered config alone, as runs were always keyed)
+        h.update(json.dumps(args).encode())
+    for flag, value in zip(args, args[1:], strict=False):
+        if flag in ("-c", "--config"):
+            h.update((REPO / value).read_bytes() if (REPO / value).exists() else value.encode())
+    return h.hexdigest()[:16]
+
+
 def run_cli(args: list[str], log_file: Path) -> float:
     """Run ``planrl <args>`` with output to ``log_file``; returns wall seconds; raises on failure."""
     log_file.parent.mkdir(parents=True, exist_ok=True)
@@ -134,7 +147,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     done, lock = run.folder / "fit_done.json", run.folder / "fit_running.json"
     _wait_for_other_process(lock, run.name)
     config_text = run.render_config(substitutions)
-    digest = hashlib.sha256(config_text.encode()).hexdigest()[:16]
+    digest = config_digest(run, config_text)
     if done.exists() and not force and run.checkpoint().exists():
         info = json.loads(done.read_text())
         if info.get("config_sha256") in (None, digest):
@@ -163,7 +176,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
 
 def test(run: Run, force: bool = False) -> dict:
     """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
-    digest = hashlib.sha256(run.render_config().encode()).hexdigest()[:16]
+    digest = config_digest(run, run.render_config())
     if run.results.exists() and not force:
         results = json.loads(run.results.read_text())
         # A trained run's results are dropped when it retrains; an untrained one's follow its config.
@@ -172,7 +185,8 @@ def test(run: Run, force: bool = False) -> dict:
             return results
         log(f"{run.name}: config changed since it was tested; re-testing")
     run.write_config()
-    args = ["test", "-c", str(run.config), "--results_path", str(run.results), "--trainer.logger", "false"]
+    args = ["test", "-c", str(run.config), *run.extra_args, "--results_path", str(run.results)]
+    args += ["--trainer.logger", "false"]
     if run.trains:
         ckpt = run.checkpoint()
         args += ["--ckpt_path", str(ckpt)]

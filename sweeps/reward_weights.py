@@ -38,6 +38,9 @@ def trial_config(base: dict, trial: optuna.Trial, dataset: str, folder: Path) ->
         kwargs["max_iter"] = 10
     if schedule == "exponential":
         kwargs["gamma"] = trial.suggest_float("gamma", 0.3, 0.95)
+    thresholding = cfg["model"]["init_args"].get("thresholding")
+    if thresholding is not None:
+        thresholding.update({"schedule": schedule, "schedule_kwargs": kwargs})
     for cb in cfg["trainer"]["callbacks"]:
         if cb["class_path"].endswith("DynamicThresholding"):
             cb["init_args"].update({"schedule": schedule, "schedule_kwargs": kwargs})

@@ -111,6 +111,7 @@ def test_callback_applies_per_reward_policies_and_subsets() -> None:
     inputs = dict(
         plan=plan, target=target, others=others, others_mask=torch.ones(128, 3, 8, dtype=torch.bool)
     )
+
     def reward_at(name: str):
         fn = get_reward(name)
         return lambda e: fn(**inputs, dt=0.4, threshold=e)
@@ -132,3 +133,26 @@ def test_callback_applies_per_reward_policies_and_subsets() -> None:
     assert out["success"] == want
     only = DynamicThresholding(eps_init={"success": 0.2})
     assert set(only.thresholds_for(fns, 128)) == {"success"}  # collision keeps its fixed threshold
+
+
+def test_clearance_is_the_collision_boundary() -> None:
+    from planrl.metrics.functional import clearance_per_sample, collision_per_sample
+
+    g = torch.Generator().manual_seed(0)
+    plan = torch.randn(64, 8, 2, generator=g)
+    others = plan[:, None] + torch.randn(64, 4, 8, 2, generator=g)
+    mask = torch.rand(64, 4, 8, generator=g) > 0.3
+    mask[0] = False  # nobody present: infinite clearance, never a collision
+    c = clearance_per_sample(plan, others, mask)
+    ref = np.full(64, np.inf)
+    for b in range(64):
+        for n in range(4):
+            for t in range(8):
+                if mask[b, n, t]:
+                    ref[b] = min(
+                        ref[b],
+                        float(torch.linalg.vector_norm(plan[b, t].double() - others[b, n, t].double())),
+                    )
+    assert np.allclose(c.numpy(), ref) and np.isinf(c[0])
+    for eps in (0.3, 0.6, 1.0):
+        assert torch.equal(collision_per_sample(plan, others, mask, eps), c < eps)

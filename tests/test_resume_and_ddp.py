@@ -46,12 +46,14 @@ NEW_OPTIONS = [
 
 
 def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str], dt: str = PAPER_DT) -> Path:
-    """A config whose trainer.callbacks list replaces the finetune config's (lists are not merged)."""
+    """A config whose trainer.callbacks list replaces the finetune config's (lists are not merged), with
+    the module's dynamic thresholding set to ``dt``."""
     lines = [
+        "model:",
+        "  init_args:",
+        f"    thresholding: {dt}",
         "trainer:",
         "  callbacks:",
-        "    - class_path: planrl.callbacks.DynamicThresholding",
-        f"      init_args: {dt}",
         "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint",
         f"      init_args: {{dirpath: {ckpt_dir}, filename: iter, every_n_epochs: 1, save_last: true, "
         "enable_version_counter: false}",

@@ -44,6 +44,18 @@ model:
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: 0
+    # --- dynamic thresholding (Algorithm 1), held by the module and saved in its checkpoints ---
+    thresholding:
+      eps_init: {collision: 0.6, success: 0.2, comfort: 3.1}
+      max_iter: 10
+      delta: 4.0               # |Σr − B/2| ≤ 4 of 128
+      schedule: inverse        # α(j) = α0 / j
+      schedule_kwargs: {alpha0: 0.5}
+      mode: paper              # re-centre at B/2 every batch, as written
+    # --- validation: the best checkpoint by a declared objective, beside the last ---
+    objective_weights: {success: 1.0, collision: -1.0}
+    ade_guard: 0.02            # −10 per unit of relative val ADE above 1.02 × the backbone's
+    reference_validation: true # the backbone's val metrics at epoch −1 (the curves' dotted line)
 data:
   dataset: crowdnav
   episodes: 10000
@@ -56,8 +68,8 @@ trainer:
   accelerator: cpu
   max_epochs: 150          # DDPO iterations
   limit_train_batches: 1
-  check_val_every_n_epoch: 25
-  limit_val_batches: 2
+  check_val_every_n_epoch: 10
+  limit_val_batches: 8     # 8 x 1024 = 8,192 fixed val windows per check
   num_sanity_val_steps: 0
   log_every_n_steps: 1
   default_root_dir: runs/finetune/crowdnav/seed0
@@ -65,12 +77,7 @@ trainer:
     class_path: lightning.pytorch.loggers.CSVLogger
     init_args: {save_dir: runs/finetune/crowdnav/seed0, name: logs}
   callbacks:
-    - class_path: planrl.callbacks.DynamicThresholding
-      init_args:
-        eps_init: {collision: 0.6, success: 0.2, comfort: 3.1}
-        max_iter: 10
-        delta: 4.0               # |Σr − B/2| ≤ 4 of 128
-        schedule: inverse        # α(j) = α0 / j
-        schedule_kwargs: {alpha0: 0.5}
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: best, monitor: val/objective, mode: max, enable_version_counter: false}

@@ -187,8 +187,11 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         fastpath = torch.backends.mha.get_fastpath_enabled()
         torch.backends.mha.set_fastpath_enabled(False)
         try:
+            # The context is encoded with autograd on, as the update encodes it: at some batch sizes the
+            # LSTM's no-grad kernel rounds differently (seen at 32 rows, not at 128).
+            with torch.enable_grad():
+                context = self.net.encode(batch, self.forecast_of(batch)).detach()
             with torch.no_grad():
-                context = self.net.encode(batch, self.forecast_of(batch))
                 return self.net.sample(
                     context, generator=generator, return_chain=True, scheduler=self.rollout_scheduler
                 )

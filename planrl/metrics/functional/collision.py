@@ -39,6 +39,17 @@ def collision_per_sample(
     return colliding_pairs(plan, others, others_mask, threshold).any(dim=-1)
 
 
+def clearance_per_sample(plan: Tensor, others: Tensor, others_mask: Tensor | None = None) -> Tensor:
+    """(B,) the closest approach to any present agent over the horizon (inf where nobody is present).
+
+    A plan collides at threshold ε exactly when its clearance is < ε, so its quantiles show where a
+    collision threshold sits in a planner's behaviour.
+    """
+    others, mask = check_others(plan, others, others_mask, "clearance_per_sample")
+    dist = _pair_distances(plan.double(), others.double()).masked_fill(~mask, float("inf"))
+    return dist.flatten(1).min(dim=1).values if dist[0].numel() else dist.new_full((len(plan),), float("inf"))
+
+
 def _collision_rate_update(
     plan: Tensor,
     others: Tensor,
