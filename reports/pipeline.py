@@ -35,6 +35,9 @@ class Run:
     # (old, new) text replacements applied to the rendered config, so that run_config.yaml records the
     # variant in full (and test() re-renders the same file).
     substitutions: tuple[tuple[str, str], ...] = ()
+    # Arguments for `planrl test` only (e.g. an evaluation overlay `-c conf/eval/...`): they change what
+    # is measured, not what is trained, so they key the test result but not the fit.
+    test_args: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -177,15 +180,18 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
 def test(run: Run, force: bool = False) -> dict:
     """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
     digest = config_digest(run, run.render_config())
+    if run.test_args:
+        digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
     if run.results.exists() and not force:
         results = json.loads(run.results.read_text())
-        # A trained run's results are dropped when it retrains; an untrained one's follow its config.
-        if run.trains or results.get("config_sha256") == digest:
+        # A trained run's results are dropped when it retrains; every result follows its test config.
+        if results.get("config_sha256") == digest:
             log(f"{run.name}: reusing test results")
             return results
         log(f"{run.name}: config changed since it was tested; re-testing")
     run.write_config()
-    args = ["test", "-c", str(run.config), *run.extra_args, "--results_path", str(run.results)]
+    args = ["test", "-c", str(run.config), *run.extra_args, *run.test_args]
+    args += ["--results_path", str(run.results)]
     args += ["--trainer.logger", "false"]
     if run.trains:
         ckpt = run.checkpoint()

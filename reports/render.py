@@ -15,6 +15,7 @@ METHOD_ORDER = (
     "Backbone",
     "Backbone + guidance",
     "Backbone + Ours",
+    "Backbone + Ours (Algorithm 1 as written)",
     "Backbone (goal)",
     "Backbone + guidance (goal)",
     "Backbone + Ours (goal)",

@@ -13,10 +13,14 @@ import os
 import platform
 import time
 
+import pandas as pd
+import yaml
+
+from reports.ddpo_ablation import ablation_run
 from reports.pipeline import REPO, Run, log, test, train
 from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
-from sweeps.guidance_scale import sweep, sweep_path
+from sweeps.guidance_scale import file_sha256, sweep, sweep_path
 
 DATASETS = ("crowdnav", "eth_ucy")
 OUT = REPO / "reports" / "out"
@@ -30,13 +34,32 @@ _USE_GOAL = ("use_goal: false", "use_goal: true")
 _SCALE_DEFAULT = "guidance_scale: 1.0"
 
 
+#: The evaluation sampler per dataset, as a test overlay (conf/eval/); none: DDPM, all K steps. CrowdNav
+#: plans with DDIM-20, chosen on validation (reports/out/sampler_quality_pretrain_crowdnav_seed0.md);
+#: its fine-tuned planners roll out and are evaluated with the same sampler (their config sets it).
+EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml"}
+
+
+def eval_args(dataset: str) -> tuple[str, ...]:
+    return ("-c", EVAL_OVERLAY[dataset]) if dataset in EVAL_OVERLAY else ()
+
+
+def eval_sampler(dataset: str) -> dict | None:
+    if dataset not in EVAL_OVERLAY:
+        return None
+    return yaml.safe_load((REPO / EVAL_OVERLAY[dataset]).read_text())["model"]["init_args"]["sampler"]
+
+
 def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
     """``(method label, run)`` for every Table 1 row of one seed, in the order they are made."""
+    ev = eval_args(dataset)
     rows = [
-        ("Backbone", Run("pretrain", dataset, seed)),
+        ("Backbone", Run("pretrain", dataset, seed, test_args=ev)),
         ("Backbone + Ours", Run("finetune", dataset, seed)),
-        ("Backbone + guidance", Run("guidance", dataset, seed)),
+        ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
     ]
+    if dataset == "crowdnav":  # Algorithm 1 with the issue-#9 defaults: the ablation's first rung
+        rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed)))
     variant = GOAL_VARIANT.get(dataset)
     if variant:
         on_goal_backbone = (_USE_GOAL, (f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"))
@@ -57,12 +80,18 @@ def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
 def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
     """``run`` with the scale chosen on its backbone's validation split (swept once, then reused)."""
     record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
-    if record.exists() and not force:
-        info = json.loads(record.read_text())
+    backbone = Run("pretrain", run.dataset, run.seed, variant=run.variant).checkpoint()
+    key = {
+        "checkpoint_sha256": file_sha256(backbone),
+        "sampler": eval_sampler(run.dataset) or {"kind": "ddpm"},
+    }
+    info = json.loads(record.read_text()) if record.exists() and not force else None
+    if info is not None and all(info.get(k) == v for k, v in key.items()):
         log(f"{run.name}: guidance scale {info['chosen_scale']:g} (chosen on validation, {_rel(record)})")
     else:
-        log(f"{run.name}: choosing the guidance scale on the validation split ...")
-        info = sweep(run.dataset, run.variant, run.seed)
+        why = "no record" if info is None else "its record is for another backbone or sampler"
+        log(f"{run.name}: choosing the guidance scale on the validation split ({why}) ...")
+        info = sweep(run.dataset, run.variant, run.seed, sampler=eval_sampler(run.dataset))
     scale = (_SCALE_DEFAULT, f"guidance_scale: {info['chosen_scale']}")
     return dataclasses.replace(run, substitutions=(*run.substitutions, scale))
 
@@ -121,6 +150,17 @@ def collect_finished(seeds: list[int], datasets: list[str], results: dict, timin
         timings[f"forecaster/{ds}"] = json.loads(done.read_text()) if done.exists() else {}
 
 
+def keep_other_datasets(
+    rows: pd.DataFrame, previous: object, datasets: list[str]
+) -> tuple[pd.DataFrame, list]:
+    """``rows`` plus the previous table's rows of the datasets this call did not run (never fewer rows)."""
+    if not previous.exists():
+        return rows, []
+    old = pd.read_csv(previous, dtype={"values": str, "seeds": str})
+    other = old[~old.dataset.isin(datasets)]
+    return pd.concat([rows, other], ignore_index=True), sorted(set(other.dataset))
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     seeds = [int(s) for s in args.seeds.split()]
@@ -148,10 +188,15 @@ def main(argv: list[str] | None = None) -> None:
         for name, res in reference_results(ds).items():
             results[(name, ds)] = [res]
     rows = collect_rows(results)
+    rows, kept = keep_other_datasets(rows, OUT / "table1.csv", datasets)
+    if kept:
+        log(f"kept the committed rows of {', '.join(kept)} (not rerun by this call)")
+        datasets = [d for d in DATASETS if d in set(rows.dataset)]
     OUT.mkdir(parents=True, exist_ok=True)
     notes = [
         "Test splits: CrowdNav 32,900 windows (1,359 regenerated ORCA episodes), ETH-UCY `eth` 364 windows; "
-        "one sampled plan per scene (DDPM-100), evaluation seed 1234.",
+        "one sampled plan per scene, evaluation seed 1234. Samplers: CrowdNav DDIM-20 (η = 1) for every "
+        "row, chosen on validation (sampler_quality_pretrain_crowdnav_seed0.md); ETH-UCY DDPM-100.",
         "Thresholds: CrowdNav collision 0.6 m, success 0.2 m; ETH-UCY collision 0.2 m, success 0.5 m "
         "(the paper's). Collisions are judged against the other agents' ground-truth futures.",
         "Goal conditioning: CrowdNav plans toward its fixed goal (0, 4). ETH-UCY's Backbone and "
@@ -160,8 +205,10 @@ def main(argv: list[str] | None = None) -> None:
         "the endpoint 4.8 s ahead.",
         "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
         "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
-        "Ours = DDPO + dynamic thresholding, λ = (4, 5, 1) CrowdNav / (3, 7) ETH-UCY, 150 / 400 iterations, "
-        "last checkpoint. Provenance: table1_provenance.json.",
+        "CrowdNav Ours = DDPO with the settings chosen on validation (conf/finetune/crowdnav.yaml, "
+        "reports/out/ddpo_diagnosis.md), best-on-validation checkpoint; 'Algorithm 1 as written' = the "
+        "ablation's first rung (today's DDPO + DT settings under the same protocol). ETH-UCY Ours = "
+        "Algorithm 1 as written, 400 iterations, last checkpoint. Provenance: table1_provenance.json.",
     ]
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     provenance = {
@@ -201,6 +248,18 @@ def main(argv: list[str] | None = None) -> None:
         },
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
+    if kept:
+        notes.append(
+            f"{', '.join(kept)}: rows kept from the previous table, not rerun by this call; their provenance "
+            "is under `kept_from_previous_call` in table1_provenance.json."
+        )
+        write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
+        old = OUT / "table1_provenance.json"
+        previous = json.loads(old.read_text()) if old.exists() else {}
+        provenance["kept_from_previous_call"] = {
+            "datasets": kept,
+            "provenance": previous.get("kept_from_previous_call", {}).get("provenance", previous),
+        }
     (OUT / "table1_provenance.json").write_text(json.dumps(provenance, indent=2, default=str) + "\n")
     log(f"wrote {OUT / 'table1.md'} and table1.csv in {time.perf_counter() - start:.0f} s")
 

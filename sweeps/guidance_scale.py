@@ -14,6 +14,7 @@ planner, and writes ``reports/out/guidance_scale/<dataset>[_<variant>]_seed<k>.{
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -34,11 +35,17 @@ _TRAIN_ONLY = ("lr", "weight_decay", "lr_min_ratio", "results_path")
 DEFAULT_SCALES = "0.1 0.3 1 3 10 30 100"
 
 
-def guided_module(ckpt: str, scale: float) -> GuidedPlannerModule:
+def guided_module(ckpt: str, scale: float, sampler: dict | None = None) -> GuidedPlannerModule:
     """The backbone of ``ckpt`` with guidance scale ``scale`` (its network options read from the file)."""
     hparams = torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
     options = {k: v for k, v in hparams.items() if not k.startswith("_") and k not in _TRAIN_ONLY}
+    options["sampler"] = sampler
     return GuidedPlannerModule(init_ckpt=ckpt, guidance_scale=scale, **options)
+
+
+def file_sha256(path: Path) -> str:
+    """Content hash of a checkpoint: a sweep record is only valid for the exact weights it swept."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def choose(rows: pd.DataFrame, max_ade_increase: float) -> float:
@@ -60,6 +67,7 @@ def sweep(
     scales: str = DEFAULT_SCALES,
     windows: int = 1024,
     max_ade_increase: float = 0.05,
+    sampler: dict | None = None,
 ) -> dict:
     """Sweep the scale on one backbone's validation split; writes and returns the record."""
     start = time.perf_counter()
@@ -73,7 +81,7 @@ def sweep(
     batch = {k: v[:windows] for k, v in dm.datasets["val"].tensors.items()}
     rows = []
     for scale in sorted({0.0, *(float(s) for s in scales.split())}):
-        module = guided_module(str(ckpt), scale)
+        module = guided_module(str(ckpt), scale, sampler)
         plan = module.plan(batch, torch.Generator().manual_seed(1234))
         metrics = module.val_metrics
         metrics.update(**metric_inputs(plan, batch))
@@ -89,8 +97,11 @@ def sweep(
         "chosen_scale": chosen,
         "rule": f"lowest val collision rate with val ADE <= (1 + {max_ade_increase}) x unguided ADE",
         "command": f"python -m sweeps.guidance_scale --dataset {dataset} --variant '{variant}' --seed {seed} "
-        f"--scales '{scales}' --windows {windows} --max-ade-increase {max_ade_increase}",
+        f"--scales '{scales}' --windows {windows} --max-ade-increase {max_ade_increase}"
+        + (f" --sampler ddim{sampler['steps']}" if sampler else ""),
         "checkpoint": ckpt.relative_to(REPO).as_posix(),
+        "checkpoint_sha256": file_sha256(ckpt),
+        "sampler": sampler or {"kind": "ddpm"},
         "val_windows": len(batch["ego_fut"]),
         "evaluation_seed": 1234,
         "git_commit": git_commit(),
@@ -117,8 +128,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scales", default=DEFAULT_SCALES, help="space-separated grid; 0 is added")
     parser.add_argument("--windows", type=int, default=1024, help="first N validation windows")
     parser.add_argument("--max-ade-increase", type=float, default=0.05, help="allowed relative ADE rise")
+    parser.add_argument("--sampler", default="ddpm", choices=("ddpm", "ddim20", "ddim10"))
     args = parser.parse_args(argv)
-    sweep(args.dataset, args.variant, args.seed, args.scales, args.windows, args.max_ade_increase)
+    steps = {"ddim20": 20, "ddim10": 10}.get(args.sampler)
+    sampler = {"kind": "ddim", "steps": steps, "eta": 1.0} if steps else None
+    sweep(args.dataset, args.variant, args.seed, args.scales, args.windows, args.max_ade_increase, sampler)
 
 
 if __name__ == "__main__":

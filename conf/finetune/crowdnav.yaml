@@ -76,8 +76,8 @@ trainer:
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
     init_args: {save_dir: runs/finetune/crowdnav/seed0, name: logs}
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}
+  callbacks:   # best first: a CLI `--trainer.callbacks.init_args.dirpath` sets the last one's
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}

@@ -5,7 +5,4 @@ model:
   init_args:
     reward_weights: {collision_cost: 1.0}
     reward_thresholds: {collision_cost: 0.6}
-trainer:
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}
+    thresholding: null
