@@ -56,21 +56,28 @@ def main(argv: list[str] | None = None) -> None:
     train(Run("forecaster", DATASET))
     jobs = [Run("pretrain", DATASET, s) for s in seeds]  # reused when trained; else first in the queue
     jobs += [ablation_run(v, s) for s in seeds for v in variants]
-    start, done = time.perf_counter(), 0
+    start, done, walls = time.perf_counter(), 0, []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futures = {}
         for run in jobs:
             if run.stage == "finetune":  # its backbone first (waits for another worker training it)
-                futures[pool.submit(_after_backbone, run, args.force)] = run
+                futures[pool.submit(_timed, _after_backbone, run, args.force)] = run
             else:
-                futures[pool.submit(train, run)] = run
+                futures[pool.submit(_timed, train, run)] = run
         for fut in as_completed(futures):
-            fut.result()
+            wall = fut.result()
             done += 1
+            walls += [wall] if wall > 5 else []  # reused runs return at once and say nothing of the rest
             elapsed = time.perf_counter() - start
-            eta = elapsed / done * (len(jobs) - done)
+            eta = (sum(walls) / len(walls) if walls else 0.0) * (len(jobs) - done) / args.jobs
             name = futures[fut].name
             log(f"[{done}/{len(jobs)}] {name} done; elapsed {elapsed / 60:.1f} min, ETA {eta / 60:.1f} min")
+
+
+def _timed(fn, *args) -> float:
+    start = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - start
 
 
 def _after_backbone(run: Run, force: bool) -> dict:

@@ -58,7 +58,18 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
     assert "default_root_dir: runs/finetune/eth_ucy_goal/seed2" in goal
     assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
-    assert set(dict(runs_of("crowdnav", 0))) == {"Backbone", "Backbone + Ours", "Backbone + guidance"}
+    crowdnav = dict(runs_of("crowdnav", 0))
+    assert set(crowdnav) == {
+        "Backbone",
+        "Backbone + Ours",
+        "Backbone + guidance",
+        "Backbone + Ours (Algorithm 1 as written)",
+    }
+    # CrowdNav evaluates every row with DDIM-20: a test-only overlay for the backbone and guidance (so
+    # the trained backbones are reused), the fine-tunes' own config for Ours.
+    assert crowdnav["Backbone"].test_args == ("-c", "conf/eval/ddim20.yaml")
+    assert crowdnav["Backbone"].extra_args == ()
+    assert "conf/finetune/ablation/protocol.yaml" in crowdnav["Backbone + Ours (Algorithm 1 as written)"].extra_args
 
 
 def test_a_substitution_that_matches_nothing_is_an_error() -> None:
