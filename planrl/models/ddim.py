@@ -19,7 +19,7 @@ import math
 import torch
 from torch import Tensor
 
-from planrl.models.scheduler import _LOG_SQRT_2PI, DDPMScheduler, StepOutput
+from planrl.models.scheduler import DDPMScheduler, StepOutput
 
 
 class DDIMScheduler(DDPMScheduler):
@@ -96,15 +96,8 @@ class DDIMScheduler(DDPMScheduler):
             nan = torch.full((x_t.shape[0],), float("nan"), device=x_t.device, dtype=x_t.dtype)
             return StepOutput(mean, nan, mean, torch.zeros_like(var), pred_original_sample=x0)
         std = var.sqrt().clamp_min(self.min_std)
-        if prev_sample is None:
-            noise = torch.randn(x_t.shape, generator=generator, device=x_t.device, dtype=x_t.dtype)
-            prev_sample = mean + std * noise
-        elif prev_sample.shape != x_t.shape:
-            raise ValueError(
-                f"DDIMScheduler.step: prev_sample {tuple(prev_sample.shape)} != x_t {tuple(x_t.shape)}"
-            )
-        per_coord = -((prev_sample.detach() - mean) ** 2) / (2.0 * std**2) - std.log() - _LOG_SQRT_2PI
-        return StepOutput(prev_sample, self._reduce(per_coord), mean, std, pred_original_sample=x0)
+        prev_sample, log_prob = self.gaussian_step(mean, std, generator, prev_sample)
+        return StepOutput(prev_sample, log_prob, mean, std, pred_original_sample=x0)
 
 
 def make_scheduler(base: DDPMScheduler, kind: str = "ddpm", steps: int | None = None, eta: float = 1.0):

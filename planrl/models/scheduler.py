@@ -176,19 +176,28 @@ class DDPMScheduler(nn.Module):
         abar = self._expand(self.alpha_bars[idx], x_t)
         std = self._expand(self.reverse_std[idx], x_t)
         mean = (x_t - beta / (1.0 - abar).sqrt() * model_out) / alpha.sqrt()
-        if prev_sample is None:
-            noise = torch.randn(x_t.shape, generator=generator, device=x_t.device, dtype=x_t.dtype)
-            prev_sample = mean + std * noise
-        elif prev_sample.shape != x_t.shape:
-            raise ValueError(
-                f"DDPMScheduler.step: prev_sample {tuple(prev_sample.shape)} != x_t {tuple(x_t.shape)}"
-            )
-        target = prev_sample.detach()
-        per_coord = -((target - mean) ** 2) / (2.0 * std**2) - std.log() - _LOG_SQRT_2PI
+        prev_sample, log_prob = self.gaussian_step(mean, std, generator, prev_sample)
         return StepOutput(
             prev_sample=prev_sample,
-            log_prob=self._reduce(per_coord),
+            log_prob=log_prob,
             mean=mean,
             std=std,
             pred_original_sample=self.original_sample(model_out, idx, x_t),
         )
+
+    def gaussian_step(
+        self, mean: Tensor, std: Tensor, generator: torch.Generator | None, prev_sample: Tensor | None
+    ) -> tuple[Tensor, Tensor]:
+        """Draw ``mean + std * z`` (or take ``prev_sample``) and its reduced log-density.
+
+        The density is evaluated at a detached sample, so its gradient is the score-function (DDPO)
+        gradient through ``mean``.
+        """
+        if prev_sample is None:
+            noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
+            prev_sample = mean + std * noise
+        elif prev_sample.shape != mean.shape:
+            got, want = tuple(prev_sample.shape), tuple(mean.shape)
+            raise ValueError(f"{type(self).__name__}.step: prev_sample {got} != x_t {want}")
+        per_coord = -((prev_sample.detach() - mean) ** 2) / (2.0 * std**2) - std.log() - _LOG_SQRT_2PI
+        return prev_sample, self._reduce(per_coord)
