@@ -23,7 +23,8 @@ def test_every_ladder_variant_composes_into_one_config(capsys: pytest.CaptureFix
         assert expected in printed
     # Each rung adds exactly one overlay to the one before it.
     overlays = [o for _, o in ddpo_ablation.LADDER]
-    assert all(len(b) == len(a) + 1 and b[: len(a)] == a for a, b in zip(overlays, overlays[1:], strict=False))
+    for a, b in zip(overlays, overlays[1:], strict=False):
+        assert len(b) == len(a) + 1 and b[: len(a)] == a
     # A run's key follows its overlays' contents, not only their names.
     base = ddpo_ablation.ablation_run("paper", 0)
     assert config_digest(base, "x") != config_digest(run, "x")
@@ -35,8 +36,9 @@ def _fake_run(folder: Path, seed: int, drift: float) -> None:
     for epoch in range(50):
         rows.append({"epoch": epoch, "thresholds/collision": 0.6 + drift * epoch, "thresholds/success": 0.3})
         if epoch % 25 == 24:
-            rows.append({"epoch": epoch, "val/ade": 0.45 - drift, "val/collision_rate": 0.18 - drift * epoch,
-                         "val/success_rate": 0.11 + seed * 0.01, "val/objective": -0.07 + drift * epoch})  # fmt: skip
+            val = {"val/ade": 0.45 - drift, "val/collision_rate": 0.18 - drift * epoch}
+            val |= {"val/success_rate": 0.11 + seed * 0.01, "val/objective": -0.07 + drift * epoch}
+            rows.append({"epoch": epoch, **val})
     path = folder / "logs" / "version_0" / "metrics.csv"
     path.parent.mkdir(parents=True)
     pd.DataFrame(rows).to_csv(path, index=False)

@@ -69,7 +69,8 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     # the trained backbones are reused), the fine-tunes' own config for Ours.
     assert crowdnav["Backbone"].test_args == ("-c", "conf/eval/ddim20.yaml")
     assert crowdnav["Backbone"].extra_args == ()
-    assert "conf/finetune/ablation/protocol.yaml" in crowdnav["Backbone + Ours (Algorithm 1 as written)"].extra_args
+    as_written = crowdnav["Backbone + Ours (Algorithm 1 as written)"]
+    assert "conf/finetune/ablation/protocol.yaml" in as_written.extra_args
 
 
 def test_a_substitution_that_matches_nothing_is_an_error() -> None:
