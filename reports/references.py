@@ -8,20 +8,32 @@ floor that a learned planner's ADE must beat.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import yaml
+
 from planrl.data.datamodule import PlanningDataModule
 from planrl.lit.evaluation import metric_inputs, planning_metrics
 from planrl.models.forecaster import constant_velocity
 
-#: The evaluation thresholds of conf/pretrain/<dataset>.yaml.
-EVAL = {
-    "crowdnav": dict(dt=0.4, collision_threshold=0.6, success_threshold=0.2, discomfort_threshold=3.1),
-    "eth_ucy": dict(dt=0.4, collision_threshold=0.2, success_threshold=0.5, discomfort_threshold=1.2),
-}
+REPO = Path(__file__).resolve().parents[1]
+DATASETS = ("crowdnav", "eth_ucy")
+_EVAL_KEYS = ("dt", "collision_threshold", "success_threshold", "discomfort_threshold")
+
+
+def reference_config(dataset: str) -> tuple[dict, dict]:
+    """(data options, evaluation thresholds) of the dataset's backbone config, so the reference rows
+    describe the same data and thresholds as the planners' rows."""
+    cfg = yaml.safe_load((REPO / "conf" / "pretrain" / f"{dataset}.yaml").read_text())
+    data = {k: v for k, v in cfg["data"].items() if k != "forecast_ckpt"}  # references need no F̂
+    model = cfg["model"]["init_args"]
+    return data, {k: model[k] for k in _EVAL_KEYS}
 
 
 def reference_results(dataset: str, phase: str = "test") -> dict[str, dict]:
     """``{"Ground truth": results, "Constant velocity": results}`` in the shape of results.json."""
-    dm = PlanningDataModule(dataset=dataset)
+    data, evaluation = reference_config(dataset)
+    dm = PlanningDataModule(**data)
     dm.prepare_data()
     dm.setup()
     batch = dict(dm.datasets[phase].tensors)
@@ -32,18 +44,19 @@ def reference_results(dataset: str, phase: str = "test") -> dict[str, dict]:
     }
     out = {}
     for name, plan in plans.items():
-        metrics = planning_metrics(f"{phase}/", **EVAL[dataset])
+        metrics = planning_metrics(f"{phase}/", **evaluation)
         metrics.update(**metric_inputs(plan, batch))
         out[name] = {
             "metrics": {k: float(v) for k, v in metrics.compute().items()},
             "seed": None,
             "n_test_scenes": len(plan),
             "ckpt_path": None,
+            "data_config": data,
         }
     return out
 
 
 if __name__ == "__main__":
-    for ds in EVAL:
+    for ds in DATASETS:
         for name, res in reference_results(ds).items():
             print(ds, name, {k: round(v, 4) for k, v in res["metrics"].items()})

@@ -40,6 +40,13 @@ _SCALE_DEFAULT = "guidance_scale: 1.0"
 EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml"}
 
 
+#: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/ddpo_ablation.py): the
+#: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
+#: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
+OURS_RUNG = {"crowdnav": "dt_bounded"}
+OURS = {ds: (lambda seed, rung=rung: ablation_run(rung, seed)) for ds, rung in OURS_RUNG.items()}
+
+
 def eval_args(dataset: str) -> tuple[str, ...]:
     return ("-c", EVAL_OVERLAY[dataset]) if dataset in EVAL_OVERLAY else ()
 
@@ -55,10 +62,10 @@ def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
     ev = eval_args(dataset)
     rows = [
         ("Backbone", Run("pretrain", dataset, seed, test_args=ev)),
-        ("Backbone + Ours", Run("finetune", dataset, seed)),
+        ("Backbone + Ours", OURS[dataset](seed) if dataset in OURS else Run("finetune", dataset, seed)),
         ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
     ]
-    if dataset == "crowdnav":  # Algorithm 1 with the issue-#9 defaults: the ablation's first rung
+    if dataset == "crowdnav":  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed)))
     variant = GOAL_VARIANT.get(dataset)
     if variant:
