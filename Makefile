@@ -7,13 +7,14 @@ STAMP := $(VENV)/.installed
 SEEDS ?= 0 1 2
 FORCE ?= 0
 
-.PHONY: setup test lint table1 bench clean-runs help
+.PHONY: setup test lint table1 bench ddpo-diagnosis clean-runs help
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[dev]')"
 	@echo "make test    - run the test suite"
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
 	@echo "make lint    - ruff"
+	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (5 rungs x SEEDS) -> reports/out/ddpo_diagnosis.{md,png}"
 
 setup: $(STAMP)
 
@@ -32,6 +33,10 @@ lint: $(STAMP)
 
 table1: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) $(BIN)/python -m reports.table1
+
+ddpo-diagnosis: $(STAMP)
+	SEEDS="$(SEEDS)" $(BIN)/python -m reports.ddpo_ablation --jobs 2
+	$(BIN)/python -m reports.ddpo_diagnosis --measure --seeds "$(SEEDS)"
 
 bench: $(STAMP)
 	$(BIN)/python -m reports.bench
