@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from typing import Any
 
 from lightning.pytorch.cli import LightningCLI
 
@@ -29,10 +30,27 @@ class PlanRLCLI(LightningCLI):
             "than a model option, because `--ckpt_path` restores the model's options from the checkpoint.",
         )
 
+        parser.add_argument(
+            "--eval_sampler",
+            type=dict[str, Any] | None,
+            default=None,
+            help="validate/test: plan with this sampler, e.g. '{kind: ddim, steps: 20, eta: 1.0}' (default: "
+            "the model's own). A CLI argument for the same reason as --results_path: a model option would "
+            "be overwritten by the checkpoint's.",
+        )
+
+    def _apply_eval_options(self) -> None:
+        options = self.config[self.subcommand]
+        if options.get("results_path") and hasattr(self.model, "results_path_override"):
+            self.model.results_path_override = options["results_path"]
+        if options.get("eval_sampler") and hasattr(self.model, "set_eval_sampler"):
+            self.model.set_eval_sampler(dict(options["eval_sampler"]))
+
     def before_test(self) -> None:  # noqa: D102
-        path = self.config[self.subcommand].get("results_path")
-        if path and hasattr(self.model, "results_path_override"):
-            self.model.results_path_override = path
+        self._apply_eval_options()
+
+    def before_validate(self) -> None:  # noqa: D102
+        self._apply_eval_options()
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -162,7 +162,12 @@ def main(argv: list[str] | None = None) -> None:
     record["git_commit"] = git_commit()
     record_path.write_text(json.dumps(record, indent=1, default=float) + "\n")
     lines = ["# DDPO diagnosis (CrowdNav)", "", *render_behaviour(record.get("behaviour")), "",
-             "## Ablation (validation; one change added per row)", "", *summary(data), "",
+             "## Ablation (validation; one change added per row)", "",
+             "Protocol (conf/finetune/ablation/protocol.yaml): 150 DDPO iterations of 128 plans, DDIM-20 "
+             "(η = 1) rollouts and evaluation, 8,192 fixed val windows every 25 iterations; 'best val "
+             "objective' is the check with the highest success − collision − 10·max(0, ADE/ADE₀ − 1.02) "
+             "(ADE₀: the backbone's), 'last' the final check. Seeds: the backbone seed k is fine-tuned "
+             "with seed k; a row with fewer seeds did not run the others.", "", *summary(data), "",
              "![curves](ddpo_diagnosis.png)", "",
              f"Regenerate: `python -m reports.ddpo_ablation && python -m reports.ddpo_diagnosis --measure`; "
              f"commit {record['git_commit']}."]  # fmt: skip

@@ -54,7 +54,7 @@ def eval_args(dataset: str) -> tuple[str, ...]:
 def eval_sampler(dataset: str) -> dict | None:
     if dataset not in EVAL_OVERLAY:
         return None
-    return yaml.safe_load((REPO / EVAL_OVERLAY[dataset]).read_text())["model"]["init_args"]["sampler"]
+    return yaml.safe_load((REPO / EVAL_OVERLAY[dataset]).read_text())["eval_sampler"]
 
 
 def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:

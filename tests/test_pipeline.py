@@ -84,6 +84,14 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     dm.setup()
     assert payload["n_test_scenes"] == len(dm.windows["test"]) > 0 and payload["seed"] == 0
     assert payload["git_commit"] and payload["model_config"]["num_steps"] == 8
+    assert payload["eval_sampler"] == {"kind": "ddpm"}
+    # The evaluation overlay's sampler wins over the checkpoint's own (which --ckpt_path restores).
+    ddim = pt_dir / "results_ddim.json"
+    args = ["test", "-c", cfg("pretrain/crowdnav.yaml"), "-c", cfg("eval/ddim20.yaml"), *TINY_CROWDNAV]
+    args += [*TINY_MODEL, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]), "--ckpt_path"]
+    args += [str(crowdnav_backbone["backbone"]), "--results_path", str(ddim), "--trainer.logger", "false"]
+    main([*args, "--eval_sampler", '{"kind": "ddim", "steps": 4, "eta": 1.0}'])  # the tiny model has K = 8
+    assert json.loads(ddim.read_text())["eval_sampler"] == {"kind": "ddim", "steps": 4, "eta": 1.0}
     assert 0.0 <= payload["metrics"]["test/collision_rate"] <= 1.0
 
 

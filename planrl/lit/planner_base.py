@@ -97,7 +97,7 @@ class PlannerModule(L.LightningModule):
             heading_frame=heading_frame,
             residual=residual,
         )
-        self.eval_scheduler = make_scheduler(self.net.scheduler, **(sampler or {}))
+        self.set_eval_sampler(sampler or {"kind": "ddpm"})
         self.register_buffer("normalizer_fitted", torch.tensor(False))
         kw = dict(
             dt=dt,
@@ -109,6 +109,11 @@ class PlannerModule(L.LightningModule):
         self.test_metrics = planning_metrics("test/", **kw)
 
     # ------------------------------------------------------------------ helpers
+    def set_eval_sampler(self, spec: dict[str, Any]) -> None:
+        """Plan with ``spec`` (``{kind: ddpm}`` or ``{kind: ddim, steps, eta}``) at validation and test."""
+        self.eval_scheduler = make_scheduler(self.net.scheduler, **spec)
+        self.eval_sampler_spec = dict(spec)
+
     def fit_normalizer_from_datamodule(self) -> None:
         """Standardise displacements with statistics of the training split (once, saved in checkpoints)."""
         if bool(self.normalizer_fitted):
@@ -205,6 +210,7 @@ class PlannerModule(L.LightningModule):
                 model_config=dict(self.hparams),
                 data_config=dict(dm.hparams) if dm is not None else None,
                 ckpt_path=getattr(self.trainer, "ckpt_path", None),
+                eval_sampler=self.eval_sampler_spec,
             )
             log.info("wrote %s", path)
 
