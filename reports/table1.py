@@ -11,6 +11,7 @@ import dataclasses
 import json
 import os
 import platform
+import sys
 import time
 
 import pandas as pd
@@ -109,6 +110,8 @@ def run_record(run: Run) -> dict:
     record = json.loads(done.read_text()) if done.exists() else {}
     record.setdefault("base", _rel(run.base_config))
     record.setdefault("substitutions", [list(pair) for pair in run.substitutions])
+    record["overlays"] = list(run.extra_args)
+    record["test_overlays"] = list(run.test_args)
     if not run.trains:
         record["config"] = _rel(run.config)
         sweep_record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
@@ -163,7 +166,7 @@ def keep_other_datasets(
     """``rows`` plus the previous table's rows of the datasets this call did not run (never fewer rows)."""
     if not previous.exists():
         return rows, []
-    old = pd.read_csv(previous, dtype={"values": str, "seeds": str})
+    old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
     other = old[~old.dataset.isin(datasets)]
     return pd.concat([rows, other], ignore_index=True), sorted(set(other.dataset))
 
@@ -212,14 +215,15 @@ def main(argv: list[str] | None = None) -> None:
         "the endpoint 4.8 s ahead.",
         "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
         "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
-        "CrowdNav Ours = DDPO with the settings chosen on validation (conf/finetune/crowdnav.yaml, "
+        f"CrowdNav Ours = DDPO with the settings chosen on validation: conf/finetune/crowdnav.yaml plus the "
+        f"overlays of the ablation rung '{OURS_RUNG['crowdnav']}' (conf/finetune/ablation/, "
         "reports/out/ddpo_diagnosis.md), best-on-validation checkpoint; 'Algorithm 1 as written' = the "
         "ablation's first rung (today's DDPO + DT settings under the same protocol). ETH-UCY Ours = "
         "Algorithm 1 as written, 400 iterations, last checkpoint. Provenance: table1_provenance.json.",
     ]
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     provenance = {
-        "command": "python -m reports.table1 --render-only" if args.render_only else "make table1",
+        "command": " ".join(["python -m reports.table1", *(argv if argv is not None else sys.argv[1:])]),
         "seeds": seeds,
         "datasets": datasets,
         "git_commits_of_evaluations": sorted(
@@ -232,7 +236,11 @@ def main(argv: list[str] | None = None) -> None:
                 "seed": None if name.startswith("forecaster") else int(name.rsplit("seed", 1)[-1]),
                 "rendered_as": info.get("config"),
                 "config_sha256": info.get("config_sha256"),
-                **{k: info[k] for k in ("guidance_scale_sweep", "guidance_scale") if k in info},
+                **{
+                    k: info[k]
+                    for k in ("guidance_scale_sweep", "guidance_scale", "overlays", "test_overlays")
+                    if k in info
+                },
             }
             for name, info in timings.items()
         },
