@@ -71,8 +71,9 @@ class ValidationObjectiveMixin:
         return {k.removeprefix("val/"): float(v) for k, v in metrics.compute().items()}
 
     def on_validation_epoch_end(self) -> None:
-        values = {k: float(v) for k, v in self.val_metrics.compute().items()}
-        self.log_dict(self.val_metrics.compute(), prog_bar=False, sync_dist=False)
+        computed = self.val_metrics.compute()
+        self.log_dict(computed, prog_bar=False, sync_dist=False)
         self.val_metrics.reset()
+        values = {k: float(v) for k, v in computed.items()}
         plain = {k.removeprefix("val/"): v for k, v in values.items()}
         self.log("val/objective", self.objective(plain), prog_bar=True, sync_dist=False)
