@@ -11,7 +11,6 @@ import yaml
 from planrl.data.datamodule import PlanningDataModule
 from planrl.lit.evaluation import metric_inputs, planning_metrics
 from planrl.lit.planner_base import PlannerModule
-from planrl.models.ddim import make_scheduler
 
 #: The samplers compared by the reports, by name.
 SAMPLERS = {
@@ -54,18 +53,12 @@ def batches(dm: PlanningDataModule, split: str, n_windows: int) -> list[dict[str
     return out
 
 
-@torch.inference_mode()
 def plan_batches(
     module: PlannerModule, data: list[dict], sampler: dict, seed: int = 1234
 ) -> list[torch.Tensor]:
     """One plan per scene with ``sampler``, seeded per batch as the evaluation loop does."""
-    sched = make_scheduler(module.net.scheduler, **sampler)
-    plans = []
-    for i, batch in enumerate(data):
-        context = module.net.encode(batch, batch.get("forecast"))
-        g = torch.Generator().manual_seed(seed + i)
-        plans.append(module.net.sample(context, generator=g, scheduler=sched).plan)
-    return plans
+    module.set_eval_sampler(sampler)
+    return [module.plan(batch, torch.Generator().manual_seed(seed + i)) for i, batch in enumerate(data)]
 
 
 def score(module: PlannerModule, data: list[dict], plans: list[torch.Tensor]) -> dict[str, float]:

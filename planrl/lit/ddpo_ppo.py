@@ -33,10 +33,10 @@ class PPOUpdateMixin:
         gen = torch.Generator(device=self.device).manual_seed(
             int(self._rollout_generator().initial_seed()) + 1
         )
+        candidate = chain.timesteps >= int(hp.t_min)
         std = self.rollout_scheduler.step_std(chain.timesteps)
-        weights_by_index = step_weights(std[chain.timesteps >= int(hp.t_min)], hp.step_weighting)
-        weights = torch.zeros(k, device=std.device)
-        weights[chain.timesteps >= int(hp.t_min)] = weights_by_index
+        weights = torch.zeros(k, device=std.device)  # per chain index; 0 where never trained
+        weights[candidate] = step_weights(std[candidate], hp.step_weighting)
         loss_sum, n_terms, opt_steps, stopped = 0.0, 0, 0, False
         first_ratio_error, kl_seen, self.minibatch_ratio_errors = None, [], []
         for _ in range(int(hp.inner_epochs)):
