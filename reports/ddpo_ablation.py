@@ -1,11 +1,13 @@
-"""The DDPO ablation on CrowdNav: one change at a time, 3 seeds, validation curves only (no test split).
+"""The DDPO ablation: one change at a time, 3 seeds, validation curves only (no test split).
 
-    python -m reports.ddpo_ablation [--seeds "0 1 2"] [--jobs 2] [--variants "paper dt_bounded ..."]
+    python -m reports.ddpo_ablation [--dataset crowdnav] [--seeds "0 1 2"] [--jobs 2] [--variants "..."]
 
 Each variant is the base fine-tune config plus overlays from ``conf/finetune/ablation/`` (cumulative:
-every variant adds one concern to the one before it), all under ``protocol.yaml``. Finished runs are
-reused (keyed by the hash of their configs); missing backbones are trained first. Then
-``python -m reports.ddpo_diagnosis`` plots the curves.
+every variant adds one concern to the one before it), all under ``protocol.yaml``. A dataset may replace
+an overlay with its own (``conf/finetune/ablation/<dataset>/<name>.yaml``: thresholds and batch shapes
+differ). ``--dataset eth_ucy_goal`` is ETH-UCY planning toward its endpoint (Table 1's "(goal)" rows).
+Finished runs are reused (keyed by the hash of their configs); missing backbones are trained first.
+Then ``python -m reports.ddpo_diagnosis`` plots the curves.
 """
 
 from __future__ import annotations
@@ -15,33 +17,58 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
-from reports.pipeline import Run, log, train
+from reports.pipeline import REPO, Run, goal_substitutions, log, train
 
 DATASET = "crowdnav"
+#: Ablation datasets: (Run dataset, goal variant or ""); eth_ucy_goal = eth_ucy with use_goal: true.
+DATASETS = {"crowdnav": ("crowdnav", ""), "eth_ucy": ("eth_ucy", ""), "eth_ucy_goal": ("eth_ucy", "goal")}
 OVERLAYS = "conf/finetune/ablation"
-#: (variant, overlays added on top of the protocol), cumulative in this order.
+#: (variant, overlays added on top of the protocol), cumulative in this order. "paper" restores Algorithm 1
+#: and DDPO as written where a dataset's base config holds the settings chosen on validation (CrowdNav);
+#: a dataset without ``<dataset>/paper.yaml`` has Algorithm 1 as its base, and skips it.
 LADDER: list[tuple[str, tuple[str, ...]]] = [
-    ("paper", ()),
-    ("dt_bounded", ("dt_bounded",)),
-    ("groups", ("dt_bounded", "groups")),
-    ("updates", ("dt_bounded", "groups", "updates")),
-    ("timesteps", ("dt_bounded", "groups", "updates", "timesteps")),
+    ("paper", ("paper",)),
+    ("dt_bounded", ("paper", "dt_bounded")),
+    ("groups", ("paper", "dt_bounded", "groups")),
+    ("updates", ("paper", "dt_bounded", "groups", "updates")),
+    ("timesteps", ("paper", "dt_bounded", "groups", "updates", "timesteps")),
 ]
 
 
-def ablation_run(variant: str, seed: int) -> Run:
-    """The fine-tune run of one ladder variant under one seed (folder ``runs/finetune/crowdnav_abl_<v>``)."""
-    overlays = dict(LADDER)[variant]
-    args: list[str] = ["-c", f"{OVERLAYS}/protocol.yaml"]
-    for name in overlays:
-        args += ["-c", f"{OVERLAYS}/{name}.yaml"]
-    return Run("finetune", DATASET, seed, extra_args=tuple(args), variant=f"abl_{variant}")
+def overlay(name: str, dataset: str) -> str | None:
+    """The dataset's own version of an ablation overlay where it has one, else the shared one (None
+    where neither exists: only ``paper`` may be missing)."""
+    for path in (f"{OVERLAYS}/{dataset}/{name}.yaml", f"{OVERLAYS}/{name}.yaml"):
+        if (REPO / path).exists():
+            return path
+    if name != "paper":
+        raise FileNotFoundError(f"no ablation overlay {name!r}: expected {OVERLAYS}/{name}.yaml")
+    return None
+
+
+def ablation_run(variant: str, seed: int, dataset: str = DATASET) -> Run:
+    """The fine-tune run of one ladder variant under one seed (folder ``runs/finetune/<ds>_abl_<v>``)."""
+    base, goal = DATASETS[dataset]
+    args: list[str] = []
+    for name in ("protocol", *dict(LADDER)[variant]):
+        path = overlay(name, base)
+        args += ["-c", path] if path else []
+    name = f"{goal}_abl_{variant}" if goal else f"abl_{variant}"
+    subs = goal_substitutions(base, goal) if goal else ()
+    return Run("finetune", base, seed, extra_args=tuple(args), variant=name, substitutions=subs)
+
+
+def backbone_run(dataset: str, seed: int) -> Run:
+    """The pretrain run an ablation dataset fine-tunes."""
+    base, goal = DATASETS[dataset]
+    return Run("pretrain", base, seed, variant=goal, substitutions=goal_substitutions(base, goal)[:1])
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
+    parser.add_argument("--dataset", default=DATASET, choices=sorted(DATASETS), help="default crowdnav")
     parser.add_argument("--seeds", default=os.environ.get("SEEDS", "0 1 2"))
     parser.add_argument("--jobs", type=int, default=2, help="runs in parallel, 1 thread each (default 2)")
     parser.add_argument("--variants", default=" ".join(v for v, _ in LADDER), help="subset of the ladder")
@@ -53,15 +80,16 @@ def main(argv: list[str] | None = None) -> None:
     unknown = set(variants) - {v for v, _ in LADDER}
     if unknown:
         parser.error(f"unknown variants {sorted(unknown)}; the ladder is {[v for v, _ in LADDER]}")
-    train(Run("forecaster", DATASET))
-    jobs = [Run("pretrain", DATASET, s) for s in seeds]  # reused when trained; else first in the queue
-    jobs += [ablation_run(v, s) for s in seeds for v in variants]
+    ds = args.dataset
+    train(Run("forecaster", DATASETS[ds][0]))
+    jobs = [backbone_run(ds, s) for s in seeds]  # reused when trained; else first in the queue
+    jobs += [ablation_run(v, s, ds) for s in seeds for v in variants]
     start, done, walls = time.perf_counter(), 0, []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futures = {}
         for run in jobs:
             if run.stage == "finetune":  # its backbone first (waits for another worker training it)
-                futures[pool.submit(_timed, _after_backbone, run, args.force)] = run
+                futures[pool.submit(_timed, _after_backbone, ds, run, args.force)] = run
             else:
                 futures[pool.submit(_timed, train, run)] = run
         for fut in as_completed(futures):
@@ -80,8 +108,8 @@ def _timed(fn, *args) -> float:
     return time.perf_counter() - start
 
 
-def _after_backbone(run: Run, force: bool) -> dict:
-    train(Run("pretrain", DATASET, run.seed))
+def _after_backbone(dataset: str, run: Run, force: bool) -> dict:
+    train(backbone_run(dataset, run.seed))
     return train(run, force=force)
 
 

@@ -15,6 +15,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from reports.resolved import same_as_saved, saved_fit_config
+
 REPO = Path(__file__).resolve().parents[1]
 RUNS = REPO / "runs"
 
@@ -103,6 +105,18 @@ class Run:
         return text
 
 
+#: The goal-conditioned variant of a config (Table 1's ETH-UCY "(goal)" rows).
+USE_GOAL = ("use_goal: false", "use_goal: true")
+
+
+def goal_substitutions(dataset: str, variant: str) -> tuple[tuple[str, str], ...]:
+    """Config substitutions that turn a run into its goal variant: ``use_goal: true`` and, for stages on
+    top of a backbone, that variant's backbone. Empty for ``variant == ""``."""
+    if not variant:
+        return ()
+    return (USE_GOAL, (f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"))
+
+
 def config_digest(run: Run, config_text: str) -> str:
     """Hash of what a run's result depends on in its configs: the rendered base, its extra arguments and
     the contents of every overlay (``-c FILE``) among them."""
@@ -156,6 +170,12 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
         if info.get("config_sha256") in (None, digest):
             log(f"{run.name}: reusing trained run ({run.checkpoint().relative_to(REPO)})")
             return info
+        config = run.write_config(substitutions)
+        if same_as_saved("fit", ["-c", str(config), *run.extra_args], saved_fit_config(run.folder)):
+            log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
+            info["config_sha256"] = digest
+            done.write_text(json.dumps(info, indent=2) + "\n")
+            return info
         log(f"{run.name}: config changed since it was trained; retraining")
     config = run.write_config(substitutions)
     lock.write_text(json.dumps({"pid": os.getpid()}))
@@ -188,18 +208,23 @@ def test(run: Run, force: bool = False) -> dict:
         if results.get("config_sha256") == digest:
             log(f"{run.name}: reusing test results")
             return results
-        log(f"{run.name}: config changed since it was tested; re-testing")
     run.write_config()
-    args = ["test", "-c", str(run.config), *run.extra_args, *run.test_args]
-    args += ["--results_path", str(run.results)]
-    args += ["--trainer.logger", "false"]
+    args = ["-c", str(run.config), *run.extra_args, *run.test_args]
+    args += ["--results_path", str(run.results), "--trainer.logger", "false"]
     if run.trains:
-        ckpt = run.checkpoint()
-        args += ["--ckpt_path", str(ckpt)]
-        log(f"{run.name}: testing {ckpt.relative_to(REPO)} ...")
+        args += ["--ckpt_path", str(run.checkpoint())]
+    if run.results.exists() and not force:
+        if same_as_saved("test", args, run.folder / "config.yaml"):
+            log(f"{run.name}: config files changed, resolved test config did not; reusing test results")
+            results["config_sha256"] = digest
+            run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
+            return results
+        log(f"{run.name}: config changed since it was tested; re-testing")
+    if run.trains:
+        log(f"{run.name}: testing {run.checkpoint().relative_to(REPO)} ...")
     else:
         log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
-    wall = run_cli(args, run.folder / "test.log")
+    wall = run_cli(["test", *args], run.folder / "test.log")
     results = json.loads(run.results.read_text())
     results["test_wall_s"] = round(wall, 1)
     results["config_sha256"] = digest

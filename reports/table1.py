@@ -18,7 +18,7 @@ import pandas as pd
 import yaml
 
 from reports.ddpo_ablation import ablation_run
-from reports.pipeline import REPO, Run, log, test, train
+from reports.pipeline import REPO, USE_GOAL, Run, goal_substitutions, log, test, train
 from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
 from sweeps.guidance_scale import file_sha256, sweep, sweep_path
@@ -30,7 +30,6 @@ OUT = REPO / "reports" / "out"
 #: the goal-conditioned planner (``use_goal: true``), the goal-directed setting that the paper's ETH-UCY
 #: ADE suggests; CrowdNav always plans toward its fixed goal, so it has no such variant.
 GOAL_VARIANT = {"eth_ucy": "goal"}
-_USE_GOAL = ("use_goal: false", "use_goal: true")
 #: The guidance configs' placeholder scale, replaced by the validation sweep's choice.
 _SCALE_DEFAULT = "guidance_scale: 1.0"
 
@@ -70,9 +69,9 @@ def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed)))
     variant = GOAL_VARIANT.get(dataset)
     if variant:
-        on_goal_backbone = (_USE_GOAL, (f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"))
+        on_goal_backbone = goal_substitutions(dataset, variant)
         rows += [
-            ("Backbone (goal)", Run("pretrain", dataset, seed, variant=variant, substitutions=(_USE_GOAL,))),
+            ("Backbone (goal)", Run("pretrain", dataset, seed, variant=variant, substitutions=(USE_GOAL,))),
             (
                 "Backbone + Ours (goal)",
                 Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
@@ -215,11 +214,12 @@ def main(argv: list[str] | None = None) -> None:
         "the endpoint 4.8 s ahead.",
         "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
         "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
-        f"CrowdNav Ours = DDPO with the settings chosen on validation: conf/finetune/crowdnav.yaml plus the "
-        f"overlays of the ablation rung '{OURS_RUNG['crowdnav']}' (conf/finetune/ablation/, "
+        "CrowdNav Ours = DDPO with the settings chosen on validation, conf/finetune/crowdnav.yaml (the run "
+        f"of the DDPO ablation's rung '{OURS_RUNG['crowdnav']}', whose resolved config is the same; "
         "reports/out/ddpo_diagnosis.md), best-on-validation checkpoint; 'Algorithm 1 as written' = the "
-        "ablation's first rung (today's DDPO + DT settings under the same protocol). ETH-UCY Ours = "
-        "Algorithm 1 as written, 400 iterations, last checkpoint. Provenance: table1_provenance.json.",
+        "ablation's first rung (+ conf/finetune/ablation/crowdnav/paper.yaml: DDPO and DT as the paper "
+        "writes them, under the same DDIM-20 protocol). ETH-UCY Ours = Algorithm 1 as written, 400 "
+        "iterations, last checkpoint. Provenance: table1_provenance.json.",
     ]
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     provenance = {

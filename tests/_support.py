@@ -93,11 +93,26 @@ class DumpThresholds(L.Callback):
             fh.write(json.dumps(record) + "\n")
 
 
-def ddpo_args(backbone: dict[str, Path], root: Path, epochs: int, configs: tuple[str, ...] = ()) -> list[str]:
-    """CLI arguments of a tiny DDPO run from the tiny backbone, with extra ``-c`` configs after the base."""
+#: The tiny backbone has K = 8 steps, too few for the shipped DDIM-20; DDPM over all 8, as the paper.
+_TINY_DDPM = ["--model.init_args.rollout_sampler", "null", "--model.init_args.sampler", "null"]
+_TINY_DDIM = ["--model.init_args.rollout_sampler.steps", "4", "--model.init_args.sampler.steps", "4"]
+_TINY_DDIM += ["--model.init_args.t_min", "2"]  # t_min 10 of K = 100, scaled to K = 8
+
+
+def ddpo_args(
+    backbone: dict[str, Path], root: Path, epochs: int, configs: tuple[str, ...] = (), shipped: bool = False
+) -> list[str]:
+    """CLI arguments of a tiny DDPO run from the tiny backbone, with extra ``-c`` configs after the base.
+
+    By default the base is Algorithm 1 and DDPO as the paper writes them (``ablation/crowdnav/paper.yaml``
+    on top of the shipped config) with DDPM sampling; ``shipped=True`` keeps the settings chosen on
+    validation, with DDIM-4 in place of DDIM-20."""
     extra = [arg for path in configs for arg in ("-c", str(path))]
+    paper = [] if shipped else ["-c", cfg("finetune/ablation/crowdnav/paper.yaml")]
+    samplers = _TINY_DDIM if shipped else _TINY_DDPM
     return [
-        "-c", cfg("finetune/crowdnav.yaml"), *extra, *TINY_CROWDNAV, *TINY_MODEL, *tiny_trainer(root, epochs),
+        "-c", cfg("finetune/crowdnav.yaml"), *paper, *samplers, *extra, *TINY_CROWDNAV, *TINY_MODEL,
+        *tiny_trainer(root, epochs),
         "--data.forecast_ckpt", str(backbone["forecaster"]),
         "--model.init_args.init_ckpt", str(backbone["backbone"]),
         "--trainer.limit_train_batches", "1", "--trainer.check_val_every_n_epoch", "1",

@@ -6,28 +6,61 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 
 from planrl.cli import main as cli_main
 from reports import ddpo_ablation, ddpo_diagnosis
 from reports.pipeline import REPO, config_digest
 
 
-def test_every_ladder_variant_composes_into_one_config(capsys: pytest.CaptureFixture) -> None:
+def _resolved(capsys: pytest.CaptureFixture, *configs: str) -> dict:
+    with pytest.raises(SystemExit):
+        cli_main(["fit", *[x for c in configs for x in ("-c", str(REPO / c))], "--print_config"])
+    return yaml.safe_load(capsys.readouterr().out)
+
+
+def _overlays(run) -> list[str]:
+    return [a for a in run.extra_args if a != "-c"]
+
+
+def test_ladder_rungs_compose_and_the_top_rung_is_the_shipped_config(capsys: pytest.CaptureFixture) -> None:
+    base = "conf/finetune/crowdnav.yaml"
     run = ddpo_ablation.ablation_run("timesteps", 1)
     assert run.folder.name == "seed1" and run.folder.parent.name == "crowdnav_abl_timesteps"
-    args = [a if a == "-c" else str(REPO / a) for a in run.extra_args]
-    with pytest.raises(SystemExit):
-        cli_main(["fit", "-c", str(REPO / "conf/finetune/crowdnav.yaml"), *args, "--print_config"])
-    printed = capsys.readouterr().out
-    for expected in ("mode: sparse_only", "group_size: 8", "num_minibatches: 4", "t_min: 10", "kind: ddim"):
-        assert expected in printed
+    # conf/finetune/crowdnav.yaml holds the settings chosen on validation: the ladder's top rung.
+    shipped, top = _resolved(capsys, base), _resolved(capsys, base, *_overlays(run))
+    assert top == shipped
+    args = shipped["model"]["init_args"]
+    assert (args["group_size"], args["num_minibatches"], args["t_min"]) == (8, 4, 10)
+    assert args["thresholding"]["mode"] == "sparse_only" and args["sampler"]["kind"] == "ddim"
+    # The first rung restores Algorithm 1 and DDPO as the paper writes them, under the same protocol.
+    paper = _resolved(capsys, base, *_overlays(ddpo_ablation.ablation_run("paper", 1)))
+    args = paper["model"]["init_args"]
+    assert (args["group_size"], args["num_minibatches"], args["t_min"], args["lr"]) == (1, 1, 0, 1e-4)
+    assert args["step_weighting"] == "uniform" and not args["per_sample_timesteps"]
+    assert args["thresholding"]["mode"] == "paper" and "comfort" in args["thresholding"]["eps_init"]
+    assert paper["data"]["batch_size"] == 128 and args["rollout_sampler"]["kind"] == "ddim"
     # Each rung adds exactly one overlay to the one before it.
     overlays = [o for _, o in ddpo_ablation.LADDER]
     for a, b in zip(overlays, overlays[1:], strict=False):
         assert len(b) == len(a) + 1 and b[: len(a)] == a
     # A run's key follows its overlays' contents, not only their names.
-    base = ddpo_ablation.ablation_run("paper", 0)
-    assert config_digest(base, "x") != config_digest(run, "x")
+    first = ddpo_ablation.ablation_run("paper", 0)
+    assert config_digest(first, "x") != config_digest(run, "x")
+
+
+def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -> None:
+    run = ddpo_ablation.ablation_run("timesteps", 0, "eth_ucy_goal")
+    assert run.folder.parent.name == "eth_ucy_goal_abl_timesteps"
+    assert "conf/finetune/ablation/eth_ucy/dt_bounded.yaml" in run.extra_args
+    assert ddpo_ablation.ablation_run("paper", 0, "eth_ucy").extra_args == (
+        "-c",
+        "conf/finetune/ablation/protocol.yaml",
+    )  # its base is Algorithm 1 as written: no paper overlay
+    config = _resolved(capsys, "conf/finetune/eth_ucy.yaml", *_overlays(run))
+    bounds = config["model"]["init_args"]["thresholding"]["bounds"]
+    assert bounds == {"collision": [0.2, 0.3], "success": [0.5, 1.0]}
+    assert config["data"]["batch_size"] == 16 and config["trainer"]["max_epochs"] == 150
 
 
 def _fake_run(folder: Path, seed: int, drift: float) -> None:

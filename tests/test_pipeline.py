@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
+import yaml
 
 from planrl.cli import main
 from planrl.data.datamodule import PlanningDataModule
@@ -142,6 +143,18 @@ def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(
     assert (tmp_path / "ckpt" / "last.ckpt").exists()
 
 
+def test_shipped_finetune_config_trains_with_its_chosen_options(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 2, shipped=True)])
+    df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
+    assert set(df["train/opt_steps"].dropna()) == {4.0}  # num_minibatches: 4
+    assert df["train/first_ratio_error"].dropna().max() == 0.0
+    assert df["thresholds/collision"].dropna().between(0.6 - 1e-6, 0.8 + 1e-6).all()
+    assert df["thresholds/success"].dropna().between(0.2 - 1e-6, 0.4 + 1e-6).all()
+    assert "thresholds/comfort" not in df.columns  # comfort keeps the evaluation's threshold
+
+
 @pytest.mark.parametrize("variant", ["no_dt", "collision_only", "collision_cost"])
 def test_finetune_variants_by_config_alone(
     crowdnav_backbone: dict[str, Path], variant: str, tmp_path: Path
@@ -156,3 +169,20 @@ def test_finetune_variants_by_config_alone(
     assert {
         c.removeprefix("train/reward_") for c in df.columns if c.startswith("train/reward_")
     } == expected | {"mean"}
+
+
+def test_resolved_config_decides_reuse_when_config_files_change_shape(tmp_path: Path) -> None:
+    from reports.resolved import normalise, resolve, same_as_saved
+
+    assert normalise({"a": None, "b": {"c": None, "d": [1, {"e": None}]}}) == {"b": {"d": [1, {}]}}
+    args = ["-c", "conf/forecaster/crowdnav.yaml"]
+    saved = tmp_path / "config.yaml"
+    resolved = resolve("fit", args)
+    saved.write_text(yaml.safe_dump(resolved))
+    # The same settings spread over a base file and an overlay resolve to the same config...
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(f"trainer:\n  max_epochs: {resolved['trainer']['max_epochs']}\n")
+    assert same_as_saved("fit", [*args, "-c", str(overlay)], saved)
+    # ...while a changed setting does not, and a run that saved nothing is never reused.
+    assert not same_as_saved("fit", [*args, "--trainer.max_epochs", "999"], saved)
+    assert not same_as_saved("fit", args, tmp_path / "missing.yaml")

@@ -40,6 +40,18 @@ model:
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: 0
+    # --- dynamic thresholding (Algorithm 1), held by the module and saved in its checkpoints ---
+    thresholding:
+      eps_init: {collision: 0.2, success: 0.5}
+      max_iter: 10
+      delta: 0.0               # with B = 8, |Σr − 4| ≤ 0 means exactly half
+      schedule: inverse
+      schedule_kwargs: {alpha0: 0.5}
+      mode: paper
+    # --- validation: the best checkpoint by a declared objective, beside the last ---
+    objective_weights: {success: 1.0, collision: -1.0}
+    ade_guard: 0.02            # −10 per unit of relative val ADE above 1.02 × the backbone's
+    reference_validation: true # the backbone's val metrics at epoch −1 (the curves' dotted line)
 data:
   dataset: eth_ucy
   split: eth
@@ -52,20 +64,15 @@ trainer:
   max_epochs: 400
   limit_train_batches: 1
   check_val_every_n_epoch: 100
-  limit_val_batches: 2
+  limit_val_batches: 1.0  # the whole val split (5,422 windows)
   num_sanity_val_steps: 0
   log_every_n_steps: 1
   default_root_dir: runs/finetune/eth_ucy/seed0
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
     init_args: {save_dir: runs/finetune/eth_ucy/seed0, name: logs}
-  callbacks:
-    - class_path: planrl.callbacks.DynamicThresholding
-      init_args:
-        eps_init: {collision: 0.2, success: 0.5}
-        max_iter: 10
-        delta: 0.0               # with B = 8, |Σr − 4| ≤ 0 means exactly half
-        schedule: inverse
-        schedule_kwargs: {alpha0: 0.5}
+  callbacks:   # best first: a CLI `--trainer.callbacks.init_args.dirpath` sets the last one's
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/finetune/eth_ucy/seed0/checkpoints, filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args: {dirpath: runs/finetune/eth_ucy/seed0/checkpoints, filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}

@@ -1,0 +1,57 @@
+"""A run's resolved config: what LightningCLI actually ran, after every ``-c`` file and override.
+
+Runs are keyed first by the hash of their config files (cheap). When those files change shape but not
+meaning (a config split into overlays, a comment edited, an option moved into a base file), the hash
+changes while the run would be the same. Before retraining, :func:`same_as_saved` asks the CLI for the
+resolved config (``--print_config``) and compares it with the one the run saved, so a reshaped config
+reuses its runs and a changed one does not.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def resolve(subcommand: str, args: list[str]) -> dict:
+    """The config ``planrl <subcommand> <args>`` would run with, as LightningCLI resolves it."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "planrl.cli", subcommand, *args, "--print_config"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode != 0:
+        tail = "\n".join(proc.stderr.strip().splitlines()[-5:])
+        raise RuntimeError(f"planrl {subcommand} {' '.join(args)} --print_config failed:\n{tail}")
+    return normalise(yaml.safe_load(proc.stdout))
+
+
+def normalise(config: object) -> object:
+    """Drop null-valued keys at every depth: an option added to the code after a run was made, with a
+    null default, is the behaviour the run had without it."""
+    if isinstance(config, dict):
+        return {k: normalise(v) for k, v in config.items() if v is not None}
+    if isinstance(config, list):
+        return [normalise(v) for v in config]
+    return config
+
+
+def saved_fit_config(folder: Path) -> Path | None:
+    """The resolved config LightningCLI saved at the run's last fit (``logs/version_<n>/config.yaml``)."""
+    versions = sorted(
+        folder.glob("logs/version_*/config.yaml"), key=lambda p: int(p.parent.name.split("_")[-1])
+    )
+    return versions[-1] if versions else None
+
+
+def same_as_saved(subcommand: str, args: list[str], saved: Path | None) -> bool:
+    """Whether ``planrl <subcommand> <args>`` resolves to the config saved at ``saved``."""
+    if saved is None or not saved.exists():
+        return False
+    return resolve(subcommand, args) == normalise(yaml.safe_load(saved.read_text()))
