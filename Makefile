@@ -10,7 +10,7 @@ FORCE ?= 0
 .PHONY: setup test lint table1 bench ddpo-diagnosis clean-runs help
 
 help:
-	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[dev]')"
+	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
 	@echo "make test    - run the test suite"
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
 	@echo "make lint    - ruff"
@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q -e '.[all]'
 	touch $(STAMP)
 
 test: $(STAMP)

@@ -1,4 +1,10 @@
-"""The ``planrl`` command: LightningCLI (``fit``/``validate``/``test``/``predict``) plus ``planrl data ...``.
+"""The ``planrl`` command: ``fit``, ``validate`` and ``test`` (LightningCLI) plus ``data``.
+
+Commands:
+    fit / validate / test   train or evaluate a model from composed configs (-c FILE ... --key value)
+    data                    generate CrowdNav with ORCA, inspect ETH-UCY (planrl data --help)
+
+Bad input ends in one line, ``planrl: error: ...``, and exit status 2; add ``--debug`` for the traceback.
 
 Examples:
     planrl fit -c conf/pretrain/crowdnav.yaml
@@ -9,17 +15,31 @@ Examples:
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
+from pathlib import Path
 from typing import Any
 
 from lightning.pytorch.cli import LightningCLI
 
 from planrl.data.datamodule import PlanningDataModule
+from planrl.errors import MissingFileError, find_planrl_error
 
 
 class PlanRLCLI(LightningCLI):
     """LightningCLI with planrl's defaults: modules chosen by ``class_path`` in ``conf/`` YAML."""
+
+    @staticmethod
+    def subcommands() -> dict[str, set[str]]:  # noqa: D102
+        # No module has a predict_step: offering `predict` would only fail later.
+        return {k: v for k, v in LightningCLI.subcommands().items() if k != "predict"}
+
+    def before_instantiate_classes(self) -> None:
+        """Check the paths a run reads before any data loads: a typo fails in a second, not after setup."""
+        ckpt = self.config[self.subcommand].get("ckpt_path")
+        if ckpt and ckpt not in ("last", "best", "hpc") and not Path(ckpt).exists():
+            raise MissingFileError(f"--ckpt_path {ckpt} does not exist")
 
     def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
         parser.add_argument(
@@ -57,20 +77,35 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``planrl`` console script."""
     given = argv is not None
     argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    if not given:  # LightningCLI reads sys.argv itself (and warns when also given args)
+        sys.argv = [sys.argv[0], *argv]
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if argv and argv[0] == "data":
         from planrl.data.cli import data_main
 
         raise SystemExit(data_main(argv[1:]))
-    PlanRLCLI(
-        model_class=None,
-        datamodule_class=PlanningDataModule,
-        subclass_mode_model=True,
-        save_config_kwargs={"overwrite": True},
-        seed_everything_default=0,
-        args=argv if given else None,
-        parser_kwargs={"description": __doc__},
-    )
+    try:
+        PlanRLCLI(
+            model_class=None,
+            datamodule_class=PlanningDataModule,
+            subclass_mode_model=True,
+            save_config_kwargs={"overwrite": True},
+            seed_everything_default=0,
+            args=argv if given else None,
+            parser_kwargs={
+                "prog": "planrl",
+                "description": __doc__,
+                "formatter_class": argparse.RawDescriptionHelpFormatter,
+            },
+        )
+    except Exception as err:
+        found = find_planrl_error(err)
+        if found is None or debug:
+            raise
+        print(f"planrl: error: {found}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

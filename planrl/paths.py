@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from planrl.errors import MissingFileError
+
 ENV_VAR = "PLANRL_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_DATA_ROOT = REPO_ROOT.parent / "shared" / "data"
@@ -16,7 +18,7 @@ HOW_TO_GET_DATA = (
 )
 
 
-class DataRootError(FileNotFoundError):
+class DataRootError(MissingFileError):
     """The data root could not be found; the message says how to get the data."""
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import torch
 from planrl.lit.ddpo_update import advantages, ppo_clip_loss
 from planrl.models.guidance import collision_guidance
 from planrl.models.planner import DiffusionPlanner
+from planrl.provenance import machine
 
 OUT = Path(__file__).resolve().parent / "out"
 SIZES = {
@@ -113,12 +113,7 @@ def main(argv: list[str] | None = None) -> None:
     rows = [bench_size(s, SIZES[s], args.repeats) for s in args.sizes.split()]
     OUT.mkdir(parents=True, exist_ok=True)
     info = {
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "torch": torch.__version__,
-            "threads": torch.get_num_threads(),
-        },
+        "machine": machine(),
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "results": rows,
     }

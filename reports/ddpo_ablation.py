@@ -17,7 +17,7 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
-from reports.pipeline import REPO, Run, goal_substitutions, log, train
+from planrl.experiments.runner import REPO, Run, goal_substitutions, log, train
 
 DATASET = "crowdnav"
 #: Ablation datasets: (Run dataset, goal variant or ""); eth_ucy_goal = eth_ucy with use_goal: true.

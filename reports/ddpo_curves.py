@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from reports.pipeline import REPO, RUNS  # noqa: E402
+from planrl.experiments.runner import REPO, RUNS  # noqa: E402
 
 OUT = REPO / "reports" / "out"
 PANELS = [

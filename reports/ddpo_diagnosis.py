@@ -19,10 +19,11 @@ import numpy as np
 import pandas as pd
 import torch
 
-from planrl.lit.evaluation import forecast_inputs, git_commit, metric_inputs
+from planrl.experiments.runner import REPO, Run, log
+from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
+from planrl.provenance import git_commit
 from reports.ddpo_ablation import LADDER, ablation_run
-from reports.pipeline import REPO, Run, log
 
 OUT = REPO / "reports" / "out"
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)

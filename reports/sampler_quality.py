@@ -15,8 +15,8 @@ from pathlib import Path
 
 import torch
 
-from planrl.lit.evaluation import git_commit
-from reports.pipeline import REPO, log
+from planrl.experiments.runner import REPO, log
+from planrl.provenance import git_commit
 from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
 
 OUT = REPO / "reports" / "out"

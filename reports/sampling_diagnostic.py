@@ -14,17 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import time
 
 import torch
 
 from planrl.data.datamodule import PlanningDataModule
-from planrl.lit.evaluation import git_commit
+from planrl.experiments.runner import REPO, Run, log
 from planrl.lit.pretrain import PretrainModule
 from planrl.models.forecaster import constant_velocity
-from reports.pipeline import REPO, Run, log
+from planrl.provenance import git_commit, machine
 from reports.table1 import GOAL_VARIANT
 
 OUT = REPO / "reports" / "out"
@@ -115,11 +113,7 @@ def main(argv: list[str] | None = None) -> None:
         "checkpoints": sorted({r["checkpoint"] for r in rows}),
         "evaluation_seeds": [1234 + k for k in range(args.samples)],
         "wall_s": round(time.perf_counter() - start, 1),
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "threads": torch.get_num_threads(),
-        },
+        "machine": machine(),
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
     lines += [

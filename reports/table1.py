@@ -10,18 +10,19 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import yaml
 
+from planrl.experiments.guidance_scale import file_sha256, sweep, sweep_path
+from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, log, test, train
+from planrl.provenance import machine
 from reports.ddpo_ablation import ablation_run
-from reports.pipeline import REPO, USE_GOAL, Run, goal_substitutions, log, test, train
 from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
-from sweeps.guidance_scale import file_sha256, sweep, sweep_path
 
 DATASETS = ("crowdnav", "eth_ucy")
 OUT = REPO / "reports" / "out"
@@ -141,6 +142,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="train nothing: tabulate the finished runs' results and say which are missing",
     )
+    parser.add_argument(
+        "--allow-fewer-rows",
+        action="store_true",
+        help="overwrite reports/out/table1.* even where it loses rows or seeds (refused by default)",
+    )
     return parser.parse_args(argv)
 
 
@@ -159,15 +165,36 @@ def collect_finished(seeds: list[int], datasets: list[str], results: dict, timin
         timings[f"forecaster/{ds}"] = json.loads(done.read_text()) if done.exists() else {}
 
 
-def keep_other_datasets(
-    rows: pd.DataFrame, previous: object, datasets: list[str]
-) -> tuple[pd.DataFrame, list]:
-    """``rows`` plus the previous table's rows of the datasets this call did not run (never fewer rows)."""
+def keep_missing_cells(rows: pd.DataFrame, previous: Path) -> tuple[pd.DataFrame, list[str]]:
+    """``rows`` plus the previous table's (method, dataset) cells this call did not produce (never fewer
+    rows): other datasets, or rows whose runs were not made this time. Returns the kept cells' names."""
     if not previous.exists():
         return rows, []
     old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
-    other = old[~old.dataset.isin(datasets)]
-    return pd.concat([rows, other], ignore_index=True), sorted(set(other.dataset))
+    have = set(zip(rows.method, rows.dataset, strict=True)) if not rows.empty else set()
+    missing = [(m, d) not in have for m, d in zip(old.method, old.dataset, strict=True)]
+    other = old[missing]
+    cells = sorted({f"{m} / {d}" for m, d in zip(other.method, other.dataset, strict=True)})
+    return pd.concat([rows, other], ignore_index=True), cells
+
+
+def fewer_rows(rows: pd.DataFrame, previous: Path) -> list[str]:
+    """The (method, dataset) cells that ``previous`` holds over more seeds than ``rows`` does."""
+    if not previous.exists():
+        return []
+    old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
+
+    def seeds(df: pd.DataFrame) -> dict:
+        if df.empty or "n_seeds" not in df:
+            return {}
+        return df.groupby(["method", "dataset"])["n_seeds"].max().to_dict()
+
+    now = seeds(rows)
+    return [
+        f"{method} / {ds} ({n} seeds there, {now.get((method, ds), 0)} now)"
+        for (method, ds), n in seeds(old).items()
+        if now.get((method, ds), 0) < n
+    ]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -197,9 +224,17 @@ def main(argv: list[str] | None = None) -> None:
         for name, res in reference_results(ds).items():
             results[(name, ds)] = [res]
     rows = collect_rows(results)
-    rows, kept = keep_other_datasets(rows, OUT / "table1.csv", datasets)
+    rows, kept = keep_missing_cells(rows, OUT / "table1.csv")
+    lost = fewer_rows(rows, OUT / "table1.csv")
+    if lost and not args.allow_fewer_rows:
+        print(
+            f"table1: error: refusing to overwrite {OUT / 'table1.csv'}, which holds results this call "
+            f"lacks: {'; '.join(lost)}. Finish those runs (make table1) or pass --allow-fewer-rows.",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
     if kept:
-        log(f"kept the committed rows of {', '.join(kept)} (not rerun by this call)")
+        log(f"kept the committed rows of {'; '.join(kept)} (not rerun by this call)")
         datasets = [d for d in DATASETS if d in set(rows.dataset)]
     OUT.mkdir(parents=True, exist_ok=True)
     notes = [
@@ -246,7 +281,7 @@ def main(argv: list[str] | None = None) -> None:
         },
         "config_rendering": "the base config with runs/<stage>/<dataset>/seed0 -> seed<k> and "
         "seed_everything, "
-        "train_seed set to k (reports/pipeline.py Run.render_config)",
+        "train_seed set to k (planrl/experiments/runner.py Run.render_config)",
         "notes": [n for info in timings.values() for n in [info.get("note")] if n],
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
@@ -255,24 +290,19 @@ def main(argv: list[str] | None = None) -> None:
             "eth_ucy": "none (use_goal: false); '(goal)' rows: the ground-truth endpoint (use_goal: true)",
         },
         "total_wall_s_this_call": round(time.perf_counter() - start, 1),
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-        },
+        "machine": machine(),
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
     if kept:
         notes.append(
-            f"{', '.join(kept)}: rows kept from the previous table, not rerun by this call; their provenance "
+            f"Rows kept from the previous table, not rerun by this call: {'; '.join(kept)}. Their provenance "
             "is under `kept_from_previous_call` in table1_provenance.json."
         )
         write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
         old = OUT / "table1_provenance.json"
         previous = json.loads(old.read_text()) if old.exists() else {}
         provenance["kept_from_previous_call"] = {
-            "datasets": kept,
+            "cells": kept,
             "provenance": previous.get("kept_from_previous_call", {}).get("provenance", previous),
         }
     (OUT / "table1_provenance.json").write_text(json.dumps(provenance, indent=2, default=str) + "\n")

@@ -94,9 +94,9 @@ class DumpThresholds(L.Callback):
 
 
 #: The tiny backbone has K = 8 steps, too few for the shipped DDIM-20; DDPM over all 8, as the paper.
-_TINY_DDPM = ["--model.init_args.rollout_sampler", "null", "--model.init_args.sampler", "null"]
-_TINY_DDIM = ["--model.init_args.rollout_sampler.steps", "4", "--model.init_args.sampler.steps", "4"]
-_TINY_DDIM += ["--model.init_args.t_min", "2"]  # t_min 10 of K = 100, scaled to K = 8
+TINY_DDPM = ["--model.init_args.rollout_sampler", "null", "--model.init_args.sampler", "null"]
+TINY_DDIM = ["--model.init_args.rollout_sampler.steps", "4", "--model.init_args.sampler.steps", "4"]
+TINY_DDIM += ["--model.init_args.t_min", "2"]  # t_min 10 of K = 100, scaled to K = 8
 
 
 def ddpo_args(
@@ -109,7 +109,7 @@ def ddpo_args(
     validation, with DDIM-4 in place of DDIM-20."""
     extra = [arg for path in configs for arg in ("-c", str(path))]
     paper = [] if shipped else ["-c", cfg("finetune/ablation/crowdnav/paper.yaml")]
-    samplers = _TINY_DDIM if shipped else _TINY_DDPM
+    samplers = TINY_DDIM if shipped else TINY_DDPM
     return [
         "-c", cfg("finetune/crowdnav.yaml"), *paper, *samplers, *extra, *TINY_CROWDNAV, *TINY_MODEL,
         *tiny_trainer(root, epochs),

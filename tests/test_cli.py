@@ -27,11 +27,10 @@ def test_data_help(capsys: pytest.CaptureFixture) -> None:
 
 def test_data_crowdnav_writes_manifest(tmp_path: Path) -> None:
     out = tmp_path / "cn"
-    assert (
-        data_main(["crowdnav", "--episodes", "6", "--seed", "2000", "--workers", "1", "--out", str(out)]) == 0
-    )
+    args = ["crowdnav", "--episodes", "12", "--seed", "2000", "--workers", "1", "--out", str(out)]
+    assert data_main(args) == 0
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["counts"]["episodes"] == 6 and manifest["params"]["seed"] == 2000
+    assert manifest["counts"]["episodes"] == 12 and manifest["params"]["seed"] == 2000
     assert (out / "train" / "windows.json").exists()
 
 

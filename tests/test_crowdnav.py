@@ -158,7 +158,7 @@ def test_manifest_matching_and_tamper_detection(small_dataset: tuple, tmp_path) 
         load_generated(out, "training")
 
     copy = tmp_path / "copy"
-    generate(copy, episodes=5, progress=False)
+    generate(copy, episodes=12, progress=False)
     ego = np.load(copy / "train" / "ego_fut.npy")
     ego[0, 0, 0] += 1.0
     np.save(copy / "train" / "ego_fut.npy", ego)

@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from planrl.cli import main as cli_main
+from planrl.experiments.runner import REPO, config_digest
 from reports import ddpo_ablation, ddpo_diagnosis
-from reports.pipeline import REPO, config_digest
 
 
 def _resolved(capsys: pytest.CaptureFixture, *configs: str) -> dict:
@@ -81,7 +81,7 @@ def test_diagnosis_renders_curves_and_tables(tmp_path: Path, monkeypatch: pytest
     runs = tmp_path / "runs"
     for seed in (0, 1):
         _fake_run(runs / "finetune" / "crowdnav_abl_paper" / f"seed{seed}", seed, 0.001)
-    monkeypatch.setattr("reports.pipeline.RUNS", runs)
+    monkeypatch.setattr("planrl.experiments.runner.RUNS", runs)
     monkeypatch.setattr(ddpo_diagnosis, "OUT", tmp_path / "out")
     (tmp_path / "out").mkdir()
     ddpo_diagnosis.main(["--seeds", "0 1"])

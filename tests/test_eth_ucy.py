@@ -183,6 +183,15 @@ def test_other_frame_spacing_uses_gcd_and_warns(tmp_path: Path) -> None:
     assert stats_table(stats).splitlines()[2].split()[:3] == ["sparse.txt", "20", "21"]
 
 
+def test_one_stray_frame_id_stops_with_its_line_instead_of_losing_the_file(tmp_path: Path) -> None:
+    rows = [(10 * s, 1, float(s), 0.0) for s in range(40)]
+    rows[17] = (175, 1, 17.0, 0.0)  # frame ids advancing by 5 would halve the step: 0 windows
+    path = tmp_path / "stray.txt"
+    path.write_text("".join(f"{f}\t{p}\t{x}\t{y}\n" for f, p, x, y in rows))
+    with pytest.raises(EthUcyFormatError, match=r"stray\.txt:18: field 'frame_id' is 175.*advance by 10"):
+        read_file(path)
+
+
 def test_load_split_orders_files_and_sets_meta(tmp_path: Path) -> None:
     phase = tmp_path / "eth_ucy" / "hotel" / "val"
     phase.mkdir(parents=True)

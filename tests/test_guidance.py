@@ -9,10 +9,11 @@ import pytest
 import torch
 
 from planrl.cli import main
+from planrl.errors import ConfigError
+from planrl.experiments.guidance_scale import choose
 from planrl.lit.guidance import GuidedPlannerModule
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.guidance import collision_guidance
-from sweeps.guidance_scale import choose
 from tests._support import TINY_CROWDNAV, TINY_MODEL, cfg
 from tests.test_models import make_batch, small_planner
 
@@ -53,7 +54,7 @@ def test_bad_scale_and_missing_forecast_are_clear_errors() -> None:
     with pytest.raises(ValueError, match="guidance_scale"):
         GuidedPlannerModule(guidance_scale=-1.0)
     module = GuidedPlannerModule(t_obs=5, t_fut=8, hidden=16, d_model=32, dim_feedforward=64, num_layers=1)
-    with pytest.raises(KeyError, match="forecast_ckpt"):
+    with pytest.raises(ConfigError, match="forecast_ckpt"):  # never the others' ground truth instead
         module.plan(make_batch(2))
 
 

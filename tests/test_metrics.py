@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import pickle
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -320,3 +321,15 @@ def test_public_names_are_the_callables_not_modules() -> None:
     for name in pm.__all__:
         obj = getattr(pm, name)
         assert callable(obj) and not isinstance(obj, types.ModuleType), name
+
+
+def test_core_dependencies_are_what_the_metrics_need() -> None:
+    """`pip install planrl` must stay enough for `import planrl.metrics`; the rest lives in extras."""
+    import tomllib
+
+    project = tomllib.loads((Path(pm.__file__).parents[2] / "pyproject.toml").read_text())["project"]
+    core = {re.split(r"[<>=\[ ]", dep, maxsplit=1)[0] for dep in project["dependencies"]}
+    assert core == {"torch", "torchmetrics", "numpy"}
+    extras = project["optional-dependencies"]
+    assert {"train", "sim", "sweeps", "dev"} <= set(extras)
+    assert any(dep.startswith("lightning") for dep in extras["train"])

@@ -342,3 +342,23 @@ def test_diffusion_forecaster_loss_is_planner_loss() -> None:
     a = model.loss(batch, generator=torch.Generator().manual_seed(0))
     b = model.planner.ddpm_loss(batch, generator=torch.Generator().manual_seed(0))
     assert torch.isfinite(a) and torch.equal(a, b)
+
+
+def test_forecaster_loads_without_the_lightning_layer_and_matches_it(tmp_path) -> None:
+    """The data layer caches F̂ with models.forecaster_io; it must give the LightningModule's network."""
+    import lightning as L
+
+    from planrl.lit.forecaster import ForecasterModule
+    from planrl.models.forecaster_io import load_forecaster
+
+    for kind in ("gametheoretic", "diffusion"):
+        options = {"hidden": 8, "d_model": 8, "dim_feedforward": 16, "num_layers": 1, "num_steps": 8}
+        module = ForecasterModule(kind=kind, sample_steps=4, **options)
+        trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False)
+        trainer.strategy.connect(module)
+        path = tmp_path / f"{kind}.ckpt"
+        trainer.save_checkpoint(path)
+        net = load_forecaster(path)
+        assert not net.training and not any(p.requires_grad for p in net.parameters())
+        for (name, a), (_, b) in zip(module.net.state_dict().items(), net.state_dict().items(), strict=True):
+            assert torch.equal(a, b), name

@@ -25,7 +25,8 @@ from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, cfg, ddpo_args
     ],
 )
 def test_fast_dev_run_of_each_config(config: str, data: list[str], tmp_path: Path) -> None:
-    extra = [] if config.startswith("forecaster") else [*TINY_MODEL, "--data.forecast_ckpt", "null"]
+    no_forecaster = ["--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]
+    extra = [] if config.startswith("forecaster") else [*TINY_MODEL, *no_forecaster]
     if config == "forecaster/eth_ucy.yaml":
         extra = [
             "--model.init_args.d_model",
@@ -172,7 +173,7 @@ def test_finetune_variants_by_config_alone(
 
 
 def test_resolved_config_decides_reuse_when_config_files_change_shape(tmp_path: Path) -> None:
-    from reports.resolved import normalise, resolve, same_as_saved
+    from planrl.experiments.resolved import normalise, resolve, same_as_saved
 
     assert normalise({"a": None, "b": {"c": None, "d": [1, {"e": None}]}}) == {"b": {"d": [1, {}]}}
     args = ["-c", "conf/forecaster/crowdnav.yaml"]

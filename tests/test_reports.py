@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reports.pipeline import Run
+from planrl.experiments.runner import Run
 from reports.render import collect_rows, paper_rows, write_table
 from reports.table1 import runs_of
 
@@ -84,7 +84,7 @@ def test_untrained_runs_are_retested_when_their_config_changes(
 ) -> None:
     import json
 
-    import reports.pipeline as pipeline
+    import planrl.experiments.runner as pipeline
 
     calls: list[list[str]] = []
 

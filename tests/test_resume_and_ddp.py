@@ -128,6 +128,8 @@ def test_ddp_pretraining_smoke(tmp_path: Path) -> None:
             *tiny_trainer(tmp_path, 1),
             "--data.forecast_ckpt",
             "null",
+            "--model.init_args.use_forecast",
+            "false",
             "--trainer.callbacks.init_args.dirpath",
             str(tmp_path / "ckpt"),
             *DDP_2_CPU,

@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from sweeps.reward_weights import main
-from tests._support import TINY_CROWDNAV, TINY_MODEL
+from tests._support import TINY_CROWDNAV, TINY_DDIM, TINY_MODEL
 
 
 def test_one_trial_sweep(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
@@ -23,6 +23,7 @@ def test_one_trial_sweep(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> 
             str(tmp_path),
             *TINY_CROWDNAV,
             *TINY_MODEL,
+            *TINY_DDIM,  # the shipped DDIM-20 rollouts, shortened for the tiny K = 8 backbone
             "--data.forecast_ckpt",
             str(crowdnav_backbone["forecaster"]),
             "--model.init_args.init_ckpt",

@@ -6,7 +6,7 @@ model:
   class_path: planrl.lit.guidance.GuidedPlannerModule
   init_args:
     init_ckpt: runs/pretrain/eth_ucy/seed0/checkpoints/best.ckpt
-    guidance_scale: 1.0     # make table1 substitutes the scale chosen on validation (sweeps/guidance_scale.py)
+    guidance_scale: 1.0     # make table1 substitutes the scale chosen on validation (planrl/experiments/guidance_scale.py)
     guidance_eps: 0.2       # the cost's band (Kedia et al.); its distance is collision_threshold
     # The network options below must be the backbone's (conf/pretrain/eth_ucy.yaml).
     t_obs: 8

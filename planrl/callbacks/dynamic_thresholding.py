@@ -8,6 +8,7 @@ from typing import Any
 import lightning as L
 import torch
 
+from planrl.errors import ConfigError
 from planrl.rewards import THRESHOLDED, dynamic_threshold_info, make_schedule
 
 
@@ -57,11 +58,13 @@ class DynamicThresholding(L.Callback):
     ) -> None:
         super().__init__()
         if max_iter < 1:
-            raise ValueError(f"DynamicThresholding: max_iter must be >= 1, got {max_iter}")
+            raise ConfigError(f"DynamicThresholding: max_iter must be >= 1, got {max_iter}")
         if delta < 0:
-            raise ValueError(f"DynamicThresholding: delta must be >= 0, got {delta}")
+            raise ConfigError(f"DynamicThresholding: delta must be >= 0, got {delta}")
         if not 0.0 < target_fraction < 1.0:
-            raise ValueError(f"DynamicThresholding: target_fraction must be in (0, 1), got {target_fraction}")
+            raise ConfigError(
+                f"DynamicThresholding: target_fraction must be in (0, 1), got {target_fraction}"
+            )
         self.eps_init = {k: float(v) for k, v in eps_init.items()}
         self.max_iter = int(max_iter)
         self.delta = float(delta)
@@ -137,17 +140,17 @@ def _check_policy(
 ) -> None:
     for name, value in mode.items():
         if value not in ("paper", "sparse_only"):
-            raise ValueError(
+            raise ConfigError(
                 f"DynamicThresholding: mode of {name!r} must be 'paper' or 'sparse_only', got {value!r}"
             )
     for name, share in min_share.items():
         if not 0.0 < share <= 0.5:
-            raise ValueError(f"DynamicThresholding: min_share of {name!r} must lie in (0, 0.5], got {share}")
+            raise ConfigError(f"DynamicThresholding: min_share of {name!r} must lie in (0, 0.5], got {share}")
     for name, (low, high) in bounds.items():
         if name not in eps_init:
-            raise ValueError(f"DynamicThresholding: bounds given for {name!r}, which is not in eps_init")
+            raise ConfigError(f"DynamicThresholding: bounds given for {name!r}, which is not in eps_init")
         if not 0 < low <= eps_init[name] <= high:
-            raise ValueError(
+            raise ConfigError(
                 f"DynamicThresholding: bounds of {name!r} must satisfy 0 < low <= eps_init <= high; "
                 f"got [{low}, {high}] with eps_init {eps_init[name]}"
             )

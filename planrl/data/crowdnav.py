@@ -28,6 +28,7 @@ import dataclasses
 import functools
 import hashlib
 import json
+import math
 import multiprocessing
 from collections.abc import Iterator
 from pathlib import Path
@@ -42,6 +43,7 @@ from planrl.data.crowdnav_sim import (
     swept_min_distance,
 )
 from planrl.data.windows import ARRAY_FIELDS, TrajectoryWindows
+from planrl.errors import ConfigError, DataError, MissingFileError
 
 __all__ = [
     "CrowdNavParams",
@@ -61,6 +63,8 @@ __all__ = [
 GENERATOR_VERSION = 1
 PHASES = ("train", "val", "test")
 SPLIT_FRACTIONS = (0.70, 0.15, 0.15)
+#: The fewest episodes that give every split at least one, if all succeed.
+MIN_EPISODES = math.ceil(1 / min(SPLIT_FRACTIONS))
 MANIFEST = "manifest.json"
 DEFAULTS = {"episodes": 10000, "seed": 2000, "dt": 0.4, "t_obs": 8, "t_fut": 8}
 
@@ -73,15 +77,20 @@ def generation_params(**overrides: float | int) -> dict:
     """
     unknown = set(overrides) - set(DEFAULTS)
     if unknown:
-        raise ValueError(
+        raise ConfigError(
             f"unknown CrowdNav generation parameters {sorted(unknown)}; known: {sorted(DEFAULTS)}"
         )
     params = {**DEFAULTS, **overrides}
     for name in ("episodes", "seed", "t_obs", "t_fut"):
         params[name] = int(params[name])
     params["dt"] = float(params["dt"])
-    if params["episodes"] < 1 or params["t_obs"] < 1 or params["t_fut"] < 1:
-        raise ValueError(f"episodes, t_obs and t_fut must be >= 1, got {params}")
+    if params["t_obs"] < 1 or params["t_fut"] < 1:
+        raise ConfigError(f"t_obs and t_fut must be >= 1, got {params}")
+    if params["episodes"] < MIN_EPISODES:
+        raise ConfigError(
+            f"episodes={params['episodes']}: with split fractions {SPLIT_FRACTIONS} the val and test splits "
+            f"need at least {MIN_EPISODES} successful episodes; simulate more (--episodes / data.episodes)"
+        )
     return params
 
 
@@ -169,6 +178,10 @@ def generate(out_dir: str | Path, *, episodes: int = 10000, seed: int = 2000, dt
         the split hashes, which cover every array byte).
     """
     params = generation_params(episodes=episodes, seed=seed, dt=dt, t_obs=t_obs, t_fut=t_fut)
+    if int(workers) < 1:
+        raise ConfigError(
+            f"workers={workers}: simulation needs at least 1 process (--workers / data.gen_workers)"
+        )
     sim = CrowdNavParams(dt=params["dt"])
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -187,6 +200,12 @@ def generate(out_dir: str | Path, *, episodes: int = 10000, seed: int = 2000, dt
     n_success = len(successes)
     n_train, n_val = int(n_success * SPLIT_FRACTIONS[0]), int(n_success * SPLIT_FRACTIONS[1])
     bounds = {"train": (0, n_train), "val": (n_train, n_train + n_val), "test": (n_train + n_val, n_success)}
+    empty = [phase for phase, (lo, hi) in bounds.items() if hi <= lo]
+    if empty:
+        raise DataError(
+            f"only {n_success} of {params['episodes']} episodes succeeded, which leaves the "
+            f"{' and '.join(empty)} split(s) with no episode; simulate more (--episodes / data.episodes)"
+        )
     splits = {}
     for phase, (lo, hi) in bounds.items():
         parts = successes[lo:hi] or [_empty_arrays(params["t_obs"], params["t_fut"], sim.n_humans)]
@@ -227,23 +246,29 @@ def _combined_hash(splits: dict) -> str:
 def _read_manifest(out_dir: Path) -> dict:
     path = out_dir / MANIFEST
     if not path.exists():
-        raise FileNotFoundError(f"{path} not found: generate it first (planrl.data.crowdnav.generate)")
+        raise MissingFileError(f"{path} not found: generate it first (planrl data crowdnav --out {out_dir})")
+    return _read_json(path)
+
+
+def _read_json(path: Path) -> dict:
     try:
         return json.loads(path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: line {err.lineno}: not valid JSON ({err.msg})") from err
+        raise DataError(
+            f"{path}:{err.lineno}: not valid JSON ({err.msg}); delete the folder and regenerate it"
+        ) from None
 
 
 def load_generated(out_dir: str | Path, phase: str) -> TrajectoryWindows:
     """Load split ``phase`` of a generated dataset, checking it against the manifest's hash."""
     if phase not in PHASES:
-        raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
+        raise ConfigError(f"phase must be one of {PHASES}, got {phase!r}")
     out_dir = Path(out_dir)
     manifest = _read_manifest(out_dir)
     windows = TrajectoryWindows.load(out_dir / phase)
     expected = manifest["splits"][phase]["content_hash"]
     if windows.content_hash() != expected:
-        raise ValueError(f"{out_dir / phase}: content hash differs from {out_dir / MANIFEST} "
+        raise DataError(f"{out_dir / phase}: content hash differs from {out_dir / MANIFEST} "
                          f"(splits.{phase}.content_hash); the files were modified, regenerate the dataset")
     return windows
 
@@ -266,7 +291,7 @@ def manifest_matches(out_dir: str | Path, params: dict) -> bool:
         info_path = out_dir / phase / "windows.json"
         if not info_path.exists():
             return False
-        info = json.loads(info_path.read_text())
+        info = _read_json(info_path)
         if info.get("content_hash") != manifest["splits"][phase]["content_hash"]:
             return False
     return True

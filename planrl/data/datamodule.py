@@ -11,8 +11,10 @@ import lightning as L
 import numpy as np
 from torch.utils.data import DataLoader
 
+from planrl.data.eth_ucy_parse import SPLITS as ETH_UCY_SPLITS
 from planrl.data.sampler import EpochShuffleSampler
 from planrl.data.windows import TrajectoryWindows, WindowDataset
+from planrl.errors import ConfigError, DataError, MissingFileError
 from planrl.paths import cache_root, resolve_data_root
 
 log = logging.getLogger(__name__)
@@ -61,7 +63,16 @@ class PlanningDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         if dataset not in ("crowdnav", "eth_ucy"):
-            raise ValueError(f"dataset must be 'crowdnav' or 'eth_ucy', got {dataset!r}")
+            raise ConfigError(f"data.dataset must be 'crowdnav' or 'eth_ucy', got {dataset!r}")
+        if dataset == "eth_ucy" and split not in ETH_UCY_SPLITS:
+            raise ConfigError(f"data.split: unknown ETH-UCY split {split!r}; choose one of {ETH_UCY_SPLITS}")
+        if gen_workers < 1:
+            raise ConfigError(f"data.gen_workers={gen_workers}: CrowdNav simulation needs at least 1 process")
+        if forecast_ckpt and not Path(forecast_ckpt).exists():
+            raise MissingFileError(
+                f"data.forecast_ckpt {forecast_ckpt} does not exist; train the forecaster first: "
+                f"planrl fit -c conf/forecaster/{dataset}.yaml"
+            )
         self.save_hyperparameters()
         self.seed = int(os.environ.get("PL_GLOBAL_SEED", 0)) if seed is None else int(seed)
         self.windows: dict[str, TrajectoryWindows] = {}
@@ -103,7 +114,7 @@ class PlanningDataModule(L.LightningDataModule):
         else:
             split_dir = self.data_root / "eth_ucy" / self.hparams.split
             if not split_dir.is_dir():
-                raise FileNotFoundError(
+                raise MissingFileError(
                     f"ETH-UCY split {self.hparams.split!r} not found at {split_dir}; expected "
                     f"{self.data_root / 'eth_ucy'}/<split>/{{train,val,test}}/*.txt with split one of "
                     "eth, hotel, univ, zara1, zara2"
@@ -131,6 +142,9 @@ class PlanningDataModule(L.LightningDataModule):
             windows = self.load_phase(phase)
             if limit is not None and len(windows) > limit:
                 windows = windows.subset(np.arange(limit))
+            if len(windows) == 0:
+                where = self.crowdnav_dir() if self.hparams.dataset == "crowdnav" else self.hparams.split
+                raise DataError(f"the {phase} split of {self.hparams.dataset} ({where}) has no windows")
             self.windows[phase] = windows
             extra = {}
             if self.hparams.forecast_ckpt:

@@ -25,6 +25,7 @@ from planrl.data.eth_ucy_parse import (
     split_files,
 )
 from planrl.data.windows import TrajectoryWindows
+from planrl.errors import DataError
 
 __all__ = [
     "DT",
@@ -88,9 +89,9 @@ class FileStats:
 def _dense_grid(tracks: np.ndarray, file: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Scatter rows onto a (pedestrian, step) grid: ``(ped_ids, present, pos, first_step)``."""
     if tracks.ndim != 2 or tracks.shape[1] != 4 or len(tracks) == 0:
-        raise ValueError(f"{file}: tracks must be a non-empty (R, 4) array (frame_step, ped, x, y)")
+        raise DataError(f"{file}: tracks must be a non-empty (R, 4) array (frame_step, ped, x, y)")
     if not np.all(np.isfinite(tracks)):
-        raise ValueError(f"{file}: tracks contain NaN or inf")
+        raise DataError(f"{file}: tracks contain NaN or inf")
     steps = tracks[:, 0].astype(np.int64)
     ped_ids, ped_index = np.unique(tracks[:, 1].astype(np.int64), return_inverse=True)
     first_step = int(steps.min())
@@ -98,7 +99,7 @@ def _dense_grid(tracks: np.ndarray, file: str) -> tuple[np.ndarray, np.ndarray, 
     present = np.zeros((len(ped_ids), int(cols.max()) + 1), dtype=bool)
     present[ped_index, cols] = True
     if int(present.sum()) != len(tracks):
-        raise ValueError(f"{file}: tracks repeat a (frame_step, ped) pair; each must appear once")
+        raise DataError(f"{file}: tracks repeat a (frame_step, ped) pair; each must appear once")
     pos = np.zeros(present.shape + (2,), dtype=np.float64)
     pos[ped_index, cols] = tracks[:, 2:4]
     return ped_ids, present, pos, first_step
@@ -152,7 +153,7 @@ def windows_from_tracks(
         The windows (ordered by current step, then pedestrian id) and the file's statistics.
     """
     if t_obs < 1 or t_fut < 1 or max_neighbors < 0:
-        raise ValueError(
+        raise DataError(
             f"need t_obs >= 1, t_fut >= 1, max_neighbors >= 0; got {t_obs}, {t_fut}, {max_neighbors}"
         )
     _, present, pos, first_step = _dense_grid(np.asarray(tracks, dtype=np.float64), file)

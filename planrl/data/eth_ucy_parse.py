@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from planrl.errors import ConfigError, DataError, MissingFileError
 from planrl.paths import HOW_TO_GET_DATA, DataRootError
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")  #: held-out scenes; ``eth`` is the paper's
@@ -28,7 +29,7 @@ _INTEGER_COLUMNS = ("frame_id", "ped_id")
 FORMAT_HINT = "expected one observation per line: `frame_id<TAB>ped_id<TAB>x<TAB>y` (four numbers)"
 
 
-class EthUcyFormatError(ValueError):
+class EthUcyFormatError(DataError):
     """A raw ETH-UCY file is malformed; the message names the file, line and field."""
 
 
@@ -39,7 +40,7 @@ class ParsedFile:
     Attributes:
         path: the file read.
         tracks: (R, 4) float64 rows ``(frame_step, ped_id, x, y)`` with ``frame_step = frame_id // spacing``.
-        frame_spacing: the gcd of the differences between distinct frame ids (10 in every standard file).
+        frame_spacing: the step between distinct frame ids (10 in every standard file).
         line_numbers: (R,) 1-based line number of each row, for error messages further down.
     """
 
@@ -64,11 +65,30 @@ def _parse_field(text: str, column: str, path: Path, line_no: int) -> float:
 
 
 def frame_spacing(frame_ids: np.ndarray) -> int:
-    """The gcd of the differences between distinct frame ids (the standard spacing when fewer than two)."""
+    """The step between frame ids: the most common difference between consecutive distinct frame ids
+    (the standard spacing when fewer than two). :func:`read_file` checks that every id lies on its grid."""
     distinct = np.unique(frame_ids.astype(np.int64))
     if len(distinct) < 2:
         return STANDARD_FRAME_SPACING
-    return int(np.gcd.reduce(np.diff(distinct)))
+    steps, counts = np.unique(np.diff(distinct), return_counts=True)
+    return int(steps[np.argmax(counts)])
+
+
+def _check_frame_grid(frame_ids: np.ndarray, lines: np.ndarray, spacing: int, path: Path) -> None:
+    """Raise on the first frame id off the file's grid: one stray id would otherwise halve the step
+    (a gcd) and silently cut every track into pieces too short for a window."""
+    ids = frame_ids.astype(np.int64)
+    remainders = ids % spacing
+    values, counts = np.unique(remainders, return_counts=True)
+    off = np.flatnonzero(remainders != values[np.argmax(counts)])
+    if len(off) == 0:
+        return
+    first = off[np.argmin(lines[off])]
+    raise EthUcyFormatError(
+        f"{path}:{lines[first]}: field 'frame_id' is {ids[first]}, off the grid of the file's other frame "
+        f"ids, which advance by {spacing} ({len(off)} of {len(ids)} rows are off it); fix or remove "
+        "those lines"
+    )
 
 
 def read_file(path: str | Path) -> ParsedFile:
@@ -86,7 +106,7 @@ def read_file(path: str | Path) -> ParsedFile:
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist or is not a file")
+        raise MissingFileError(f"{path} does not exist or is not a file")
     values: list[list[float]] = []
     line_numbers: list[int] = []
     with path.open("r", encoding="utf-8", errors="strict") as handle:
@@ -115,8 +135,9 @@ def read_file(path: str | Path) -> ParsedFile:
     lines = np.asarray(line_numbers, dtype=np.int64)
     _check_duplicates(raw, lines, path)
     spacing = frame_spacing(raw[:, 0])
+    _check_frame_grid(raw[:, 0], lines, spacing, path)
     tracks = raw.copy()
-    # All frame ids share one remainder modulo the gcd of their differences, so floor division
+    # All frame ids share one remainder modulo the spacing (checked above), so floor division
     # maps them onto consecutive integer steps (frame_id // 10 for the standard files).
     tracks[:, 0] = np.floor_divide(raw[:, 0].astype(np.int64), spacing)
     return ParsedFile(path=path, tracks=tracks, frame_spacing=spacing, line_numbers=lines)
@@ -144,7 +165,7 @@ def _check_duplicates(raw: np.ndarray, lines: np.ndarray, path: Path) -> None:
 def parse_file(path: str | Path) -> np.ndarray:
     """Parse one raw file into (R, 4) float64 rows ``(frame_step, ped_id, x, y)``.
 
-    ``frame_step = frame_id // spacing`` where spacing is the gcd of frame-id differences
+    ``frame_step = frame_id // spacing`` where spacing is the step between frame ids
     (10, i.e. 0.4 s per step, in every standard file). See :func:`read_file` for the errors.
     """
     return read_file(path).tracks
@@ -165,20 +186,20 @@ def eth_ucy_dir(data_root: str | Path) -> Path:
 def split_files(data_root: str | Path, split: str, phase: str) -> list[Path]:
     """The sorted ``.txt`` files of ``<data_root>/eth_ucy/<split>/<phase>``, with helpful errors."""
     if split not in SPLITS:
-        raise ValueError(f"unknown ETH-UCY split {split!r}; choose one of {', '.join(SPLITS)}")
+        raise ConfigError(f"data.split: unknown ETH-UCY split {split!r}; choose one of {', '.join(SPLITS)}")
     if phase not in PHASES:
-        raise ValueError(f"unknown phase {phase!r}; choose one of {', '.join(PHASES)}")
+        raise ConfigError(f"unknown phase {phase!r}; choose one of {', '.join(PHASES)}")
     base = eth_ucy_dir(data_root)
     phase_dir = base / split / phase
     if not phase_dir.is_dir():
         found = sorted(p.name for p in base.iterdir() if p.is_dir())
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"split directory {phase_dir} is missing (splits found: {found or 'none'}); check --data_root "
             f"(or PLANRL_DATA_DIR). {HOW_TO_GET_DATA}"
         )
     files = sorted(phase_dir.glob("*.txt"))
     if not files:
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"{phase_dir} holds no .txt files; restore the {split}/{phase} files or point --data_root "
             f"(or PLANRL_DATA_DIR) elsewhere. {HOW_TO_GET_DATA}"
         )

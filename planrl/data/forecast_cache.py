@@ -15,6 +15,7 @@ import torch
 
 from planrl.data.windows import TrajectoryWindows
 from planrl.models.context import forecast_presence
+from planrl.models.forecaster_io import load_forecaster
 
 log = logging.getLogger(__name__)
 
@@ -29,17 +30,6 @@ def file_digest(path: str | Path, length: int = 12) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()[:length]
-
-
-def load_forecaster(ckpt_path: str | Path) -> torch.nn.Module:
-    """Load a forecaster LightningModule checkpoint and return its frozen network (eval mode)."""
-    from planrl.lit.forecaster import ForecasterModule
-
-    module = ForecasterModule.load_from_checkpoint(str(ckpt_path), map_location="cpu")
-    net = module.net.eval()
-    for p in net.parameters():
-        p.requires_grad_(False)
-    return net
 
 
 @torch.no_grad()

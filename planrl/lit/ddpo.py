@@ -7,6 +7,7 @@ from typing import Any
 
 import torch
 
+from planrl.errors import ConfigError
 from planrl.lit.ddpo_ppo import PPOUpdateMixin
 from planrl.lit.ddpo_update import advantages
 from planrl.lit.ddpo_validation import ValidationObjectiveMixin
@@ -92,27 +93,27 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         super().__init__(**kwargs)
         self.automatic_optimization = False
         if collision_target not in ("forecast", "ground_truth"):
-            raise ValueError(
+            raise ConfigError(
                 f"collision_target must be 'forecast' or 'ground_truth', got {collision_target!r}"
             )
         if not 0.0 < timestep_fraction <= 1.0:
-            raise ValueError(f"timestep_fraction must be in (0, 1], got {timestep_fraction}")
+            raise ConfigError(f"timestep_fraction must be in (0, 1], got {timestep_fraction}")
         if min(group_size, inner_epochs, timestep_chunk, num_minibatches) < 1:
-            raise ValueError("group_size, inner_epochs, num_minibatches and timestep_chunk must be >= 1")
+            raise ConfigError("group_size, inner_epochs, num_minibatches and timestep_chunk must be >= 1")
         if group_std not in ("batch", "group") or step_weighting not in ("uniform", "std"):
-            raise ValueError(
+            raise ConfigError(
                 f"group_std must be 'batch' or 'group' (got {group_std!r}); step_weighting 'uniform' or "
                 f"'std' (got {step_weighting!r})"
             )
         if not 0 <= t_min < self.hparams.num_steps:
-            raise ValueError(f"t_min must lie in [0, {self.hparams.num_steps - 1}], got {t_min}")
+            raise ConfigError(f"t_min must lie in [0, {self.hparams.num_steps - 1}], got {t_min}")
         self.init_objective(objective_weights)
         from planrl.callbacks import DynamicThresholding
 
         self.thresholding = DynamicThresholding(**thresholding) if thresholding is not None else None
         spec = dict(rollout_sampler or {})
         if spec.get("kind") == "ddim" and float(spec.get("eta", 1.0)) <= 0.0:
-            raise ValueError(
+            raise ConfigError(
                 "rollout_sampler: DDIM with eta = 0 is deterministic, so its steps have no log-prob and "
                 "DDPO cannot train on them; use eta > 0 (1.0 matches DDPM's noise)"
             )
@@ -143,7 +144,7 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
             if isinstance(cb, DynamicThresholding)
         ]  # fmt: skip
         if self.thresholding is not None and found:
-            raise ValueError(
+            raise ConfigError(
                 "dynamic thresholding is configured twice: as model.init_args.thresholding and as a "
                 "DynamicThresholding callback; keep one"
             )
@@ -200,8 +201,13 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
 
     def reward_inputs(self, plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """What the reward functions see: forecasts F̂ (or GT) for collision, the GT endpoint for success."""
-        if self.hparams.collision_target == "forecast" and "forecast" in batch:
-            return forecast_inputs(plan, batch)
+        if self.hparams.collision_target == "forecast":
+            if "forecast" in batch:
+                return forecast_inputs(plan, batch)
+            # Never the ground-truth futures in F̂'s place: a reward that needs the others says so.
+            inputs = metric_inputs(plan, batch)
+            inputs["others"] = inputs["others_mask"] = None
+            return inputs
         return metric_inputs(plan, batch)  # ground-truth futures of the others
 
     def _gather(self, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

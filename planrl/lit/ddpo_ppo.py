@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from planrl.errors import ConfigError
 from planrl.lit.ddpo_update import ppo_clip_loss, step_weights, trained_steps
 
 
@@ -18,7 +19,7 @@ class PPOUpdateMixin:
     def minibatch_slices(self, batch_size: int) -> list[slice]:
         m = int(self.hparams.num_minibatches)
         if batch_size % m:
-            raise ValueError(
+            raise ConfigError(
                 f"num_minibatches={m} does not divide the rollout of {batch_size} plans "
                 "(data.batch_size × group_size per process)"
             )

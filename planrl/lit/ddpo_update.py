@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from planrl.errors import ConfigError
+
 
 def advantages(
     rewards: torch.Tensor, group_size: int = 1, clip: float = 5.0, group_std: str = "batch"
@@ -20,10 +22,10 @@ def advantages(
         never NaN).
     """
     if group_std not in ("batch", "group"):
-        raise ValueError(f"advantages: group_std must be 'batch' or 'group', got {group_std!r}")
+        raise ConfigError(f"advantages: group_std must be 'batch' or 'group', got {group_std!r}")
     r = rewards.double()
     if group_size > 1 and r.numel() % group_size:
-        raise ValueError(f"advantages: {r.numel()} rewards do not split into groups of {group_size}")
+        raise ConfigError(f"advantages: {r.numel()} rewards do not split into groups of {group_size}")
     groups = r.view(-1, group_size) if group_size > 1 else r.view(1, -1)
     mean = groups.mean(dim=1, keepdim=True)
     if group_size > 1 and group_std == "batch":
@@ -69,7 +71,7 @@ def trained_steps(
     """
     allowed = torch.nonzero(timesteps >= t_min).flatten()
     if allowed.numel() == 0:
-        raise ValueError(f"t_min={t_min} leaves no denoising step to train on (K={timesteps.numel()})")
+        raise ConfigError(f"t_min={t_min} leaves no denoising step to train on (K={timesteps.numel()})")
     n_train = max(1, int(round(allowed.numel() * fraction)))
     device = timesteps.device
     if per_sample:
@@ -91,4 +93,4 @@ def step_weights(std: torch.Tensor, mode: str) -> torch.Tensor:
         return torch.ones_like(std)
     if mode == "std":
         return std / std.mean()
-    raise ValueError(f"step_weighting must be 'uniform' or 'std', got {mode!r}")
+    raise ConfigError(f"step_weighting must be 'uniform' or 'std', got {mode!r}")

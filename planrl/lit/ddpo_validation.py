@@ -6,6 +6,7 @@ import math
 
 import torch
 
+from planrl.errors import ConfigError
 from planrl.lit.evaluation import metric_inputs
 
 #: Validation metric names the objective may weight (logged as ``val/<name>``).
@@ -29,7 +30,7 @@ class ValidationObjectiveMixin:
         for name, w in weights.items():
             key = _ALIASES.get(name, name)
             if key not in OBJECTIVE_METRICS:
-                raise ValueError(
+                raise ConfigError(
                     f"objective_weights: unknown metric {name!r}; use one of {sorted(_ALIASES)} or "
                     f"{list(OBJECTIVE_METRICS)}"
                 )

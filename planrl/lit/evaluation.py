@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from pathlib import Path
 
@@ -12,6 +11,7 @@ from torchmetrics import MetricCollection
 
 from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
 from planrl.models.context import forecast_presence
+from planrl.provenance import git_commit
 
 
 def planning_metrics(
@@ -61,21 +61,6 @@ def forecast_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[
     inputs["others"] = batch["forecast"]
     inputs["others_mask"] = forecast_presence(batch["nbr_mask"], batch["ego_hist"].shape[1])
     return inputs
-
-
-def git_commit() -> str:
-    """The current commit (with ``-dirty`` when the tree has changes), or ``unknown``."""
-    root = Path(__file__).resolve().parents[2]
-    try:
-        sha = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True
-        ).stdout.strip()
-        return sha + ("-dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def write_results(path: Path, metrics: dict[str, float], **info) -> Path:

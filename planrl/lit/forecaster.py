@@ -8,6 +8,7 @@ import lightning as L
 import torch
 
 from planrl.metrics import ADE, FDE
+from planrl.models.forecaster_io import build_forecaster
 
 log = logging.getLogger(__name__)
 
@@ -51,26 +52,11 @@ class ForecasterModule(L.LightningModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
-        from planrl.models.forecaster import DiffusionForecaster, GameTheoreticForecaster
-
-        if kind == "gametheoretic":
-            self.net = GameTheoreticForecaster(t_obs=t_obs, t_fut=t_fut, hidden=hidden)
-        elif kind == "diffusion":
-            self.net = DiffusionForecaster(
-                t_obs=t_obs,
-                t_fut=t_fut,
-                dt=dt,
-                hidden=hidden,
-                d_model=d_model,
-                num_layers=num_layers,
-                dim_feedforward=dim_feedforward,
-                num_steps=num_steps,
-                sample_steps=sample_steps,
-                heading_frame=heading_frame,
-                residual=residual,
-            )
-        else:
-            raise ValueError(f"kind must be 'gametheoretic' or 'diffusion', got {kind!r}")
+        self.net = build_forecaster(
+            kind, t_obs=t_obs, t_fut=t_fut, dt=dt, hidden=hidden, d_model=d_model, num_layers=num_layers,
+            dim_feedforward=dim_feedforward, num_steps=num_steps, sample_steps=sample_steps,
+            heading_frame=heading_frame, residual=residual,
+        )  # fmt: skip
         self.register_buffer("normalizer_fitted", torch.tensor(False))
         self.val_ade = ADE()
         self.val_fde = FDE()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import torch
 
+from planrl.errors import ConfigError
 from planrl.lit.evaluation import forecast_inputs
 from planrl.lit.planner_base import PlannerModule
 from planrl.models.guidance import Guidance, collision_guidance
@@ -34,7 +35,7 @@ class GuidedPlannerModule(PlannerModule):
     ) -> None:
         super().__init__(**kwargs)
         if guidance_scale < 0:
-            raise ValueError(f"guidance_scale must be >= 0, got {guidance_scale}")
+            raise ConfigError(f"guidance_scale must be >= 0, got {guidance_scale}")
         if init_ckpt:
             self.load_backbone(init_ckpt)
 

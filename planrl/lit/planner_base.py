@@ -9,6 +9,7 @@ from typing import Any
 import lightning as L
 import torch
 
+from planrl.errors import ConfigError, MissingFileError
 from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
 from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
@@ -133,8 +134,8 @@ class PlannerModule(L.LightningModule):
     def load_backbone(self, path: str) -> None:
         """Copy a pretrained backbone's network weights and normaliser (not its optimiser or metrics)."""
         if not Path(path).exists():
-            raise FileNotFoundError(
-                f"init_ckpt {path} does not exist: pretrain the backbone first "
+            raise MissingFileError(
+                f"model.init_args.init_ckpt {path} does not exist: pretrain the backbone first "
                 "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its "
                 "checkpoint"
             )
@@ -143,7 +144,7 @@ class PlannerModule(L.LightningModule):
         missing, unexpected = self.load_state_dict(keep, strict=False)
         missing = [k for k in missing if k.startswith("net.")]
         if missing or unexpected:
-            raise ValueError(
+            raise ConfigError(
                 f"backbone checkpoint {path} does not match this planner (missing {missing[:5]}, unexpected "
                 f"{unexpected[:5]}): use the same network options as its pretraining config"
             )
@@ -153,8 +154,19 @@ class PlannerModule(L.LightningModule):
         self.fit_normalizer_from_datamodule()
 
     def forecast_of(self, batch: dict[str, torch.Tensor]) -> torch.Tensor | None:
-        """F̂ for the batch: the cached frozen-forecaster output when present."""
-        return batch.get("forecast")
+        """F̂ for the batch: the cached frozen-forecaster output (None for a planner without use_forecast).
+
+        Raises:
+            ConfigError: the planner reads forecasts but the batch has none. Falling back to the others'
+                ground-truth futures would make it an oracle without a word.
+        """
+        if "forecast" in batch or not self.hparams.use_forecast:
+            return batch.get("forecast")
+        raise ConfigError(
+            "the planner reads forecasts F̂ (use_forecast: true) but the data has none: set "
+            "data.forecast_ckpt to the frozen forecaster (planrl fit -c conf/forecaster/<dataset>.yaml), "
+            "or plan without them (model.init_args.use_forecast: false)"
+        )
 
     def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
         """One plan per scene (no best-of-N), sampled in eval mode so dropout is off."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from planrl.errors import ConfigError
+
 
 def forecast_presence(nbr_mask: Tensor, t_obs: int) -> Tensor:
     """(..., T_fut) presence of the forecasts F̂: every neighbour present now, over the whole horizon.
@@ -72,9 +74,9 @@ class PlanningContextEncoder(nn.Module):
     ) -> None:
         super().__init__()
         if t_obs < 2:
-            raise ValueError(f"PlanningContextEncoder: t_obs must be >= 2 to have a velocity, got {t_obs}")
+            raise ConfigError(f"PlanningContextEncoder: t_obs must be >= 2 to have a velocity, got {t_obs}")
         if hidden % nhead:
-            raise ValueError(f"PlanningContextEncoder: hidden={hidden} must be divisible by nhead={nhead}")
+            raise ConfigError(f"PlanningContextEncoder: hidden={hidden} must be divisible by nhead={nhead}")
         self.t_obs, self.t_fut, self.hidden = t_obs, t_fut, hidden
         self.use_goal, self.use_forecast = use_goal, use_forecast
         self.ego_lstm = nn.LSTM(4, hidden, batch_first=True)  # (position, velocity) per step
@@ -96,7 +98,7 @@ class PlanningContextEncoder(nn.Module):
             s is not None and s != d for s, d in zip(shape, x.shape, strict=True)
         ):
             want = tuple("*" if s is None else s for s in shape)
-            raise ValueError(f"PlanningContextEncoder: {name} must have shape {want}, got {tuple(x.shape)}")
+            raise ConfigError(f"PlanningContextEncoder: {name} must have shape {want}, got {tuple(x.shape)}")
 
     def forward(
         self,
@@ -141,7 +143,7 @@ class PlanningContextEncoder(nn.Module):
         parts = [ego_feat, social]
         if self.task_mlp is not None:
             if nav_goal is None:
-                raise ValueError("PlanningContextEncoder: use_goal=True needs nav_goal (B, 2), got None")
+                raise ConfigError("PlanningContextEncoder: use_goal=True needs nav_goal (B, 2), got None")
             self._check("nav_goal", nav_goal, (b, 2))
             current = ego_hist[:, -1]
             velocity = ego_hist[:, -1] - ego_hist[:, -2]

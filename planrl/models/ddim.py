@@ -19,6 +19,7 @@ import math
 import torch
 from torch import Tensor
 
+from planrl.errors import ConfigError
 from planrl.models.scheduler import DDPMScheduler, StepOutput
 
 
@@ -35,7 +36,7 @@ class DDIMScheduler(DDPMScheduler):
     def __init__(self, *args, inference_steps: int = 20, eta: float = 1.0, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         if not (math.isfinite(eta) and 0.0 <= eta <= 1.0):
-            raise ValueError(f"DDIMScheduler: eta must lie in [0, 1], got {eta}")
+            raise ConfigError(f"DDIMScheduler: eta must lie in [0, 1], got {eta}")
         self.eta = float(eta)
         self.register_buffer("_timesteps", torch.zeros(0, dtype=torch.long), persistent=False)
         self.register_buffer("prev_timestep", torch.zeros(self.num_steps, dtype=torch.long), persistent=False)
@@ -45,7 +46,7 @@ class DDIMScheduler(DDPMScheduler):
         """Visit ``n`` evenly spaced steps from K-1 down to 0 (both included)."""
         k = self.num_steps
         if not 1 <= int(n) <= k:
-            raise ValueError(f"DDIMScheduler.set_timesteps: n must lie in [1, {k}], got {n}")
+            raise ConfigError(f"DDIMScheduler.set_timesteps: n must lie in [1, {k}], got {n}")
         taus = torch.linspace(k - 1, 0, int(n), dtype=torch.float64).round().long().unique_consecutive()
         prev = torch.full((k,), -2, dtype=torch.long)  # -2: not on the chain
         prev[taus] = torch.cat([taus[1:], torch.tensor([-1])])  # -1: the clean sample
@@ -58,7 +59,7 @@ class DDIMScheduler(DDPMScheduler):
     def _coefficients(self, idx: Tensor, like: Tensor | None) -> tuple[Tensor, Tensor, Tensor]:
         prev = self.prev_timestep[idx]
         if bool((prev == -2).any()):
-            raise ValueError(
+            raise ConfigError(
                 f"DDIMScheduler: timestep(s) {idx[prev == -2].tolist()[:4]} are not on the chain"
             )
         abar = self.alpha_bars[idx]
@@ -83,7 +84,7 @@ class DDIMScheduler(DDPMScheduler):
     ) -> StepOutput:
         """One DDIM step ``x_t -> x_prev``; samples it, or with ``prev_sample`` only scores it."""
         if model_out.shape != x_t.shape:
-            raise ValueError(
+            raise ConfigError(
                 f"DDIMScheduler.step: model_out {tuple(model_out.shape)} != x_t {tuple(x_t.shape)}"
             )
         idx = self.as_index(t, x_t.shape[0])
@@ -92,7 +93,7 @@ class DDIMScheduler(DDPMScheduler):
         mean = abar_prev.sqrt() * x0 + (1.0 - abar_prev - var).clamp_min(0.0).sqrt() * model_out
         if self.eta == 0.0:
             if prev_sample is not None:
-                raise ValueError("DDIMScheduler: eta = 0 is deterministic; it cannot score a prev_sample")
+                raise ConfigError("DDIMScheduler: eta = 0 is deterministic; it cannot score a prev_sample")
             nan = torch.full((x_t.shape[0],), float("nan"), device=x_t.device, dtype=x_t.dtype)
             return StepOutput(mean, nan, mean, torch.zeros_like(var), pred_original_sample=x0)
         std = var.sqrt().clamp_min(self.min_std)
@@ -104,10 +105,10 @@ def make_scheduler(base: DDPMScheduler, kind: str = "ddpm", steps: int | None = 
     """A sampler over ``base``'s training schedule: ``ddpm`` (base itself) or ``ddim`` (steps, η)."""
     if kind == "ddpm":
         if steps not in (None, base.num_steps):
-            raise ValueError(f"sampler ddpm runs all K={base.num_steps} steps; got steps={steps}")
+            raise ConfigError(f"sampler ddpm runs all K={base.num_steps} steps; got steps={steps}")
         return base
     if kind != "ddim":
-        raise ValueError(f"sampler kind must be 'ddpm' or 'ddim', got {kind!r}")
+        raise ConfigError(f"sampler kind must be 'ddpm' or 'ddim', got {kind!r}")
     betas = base.betas.double()
     sched = DDIMScheduler(
         base.num_steps, float(betas[0]), float(betas[-1]), logprob_reduction=base.logprob_reduction,

@@ -7,6 +7,8 @@ import math
 import torch
 from torch import Tensor, nn
 
+from planrl.errors import ConfigError
+
 
 class ConcatSquashLinear(nn.Module):
     """``Linear(x) * sigmoid(W_g c + b_g) + W_b c``: a context-gated, context-shifted linear layer.
@@ -49,7 +51,7 @@ class PositionalEncoding(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         if x.shape[1] > self.pe.shape[1]:
-            raise ValueError(
+            raise ConfigError(
                 f"PositionalEncoding: sequence of {x.shape[1]} steps > max_len {self.pe.shape[1]}"
             )
         return self.dropout(x + self.pe[:, : x.shape[1]])
@@ -86,7 +88,7 @@ class TransformerConcatLinear(nn.Module):
     ) -> None:
         super().__init__()
         if d_model % nhead or d_model % 4:
-            raise ValueError(
+            raise ConfigError(
                 f"TransformerConcatLinear: d_model={d_model} must be divisible by nhead={nhead} and 4"
             )
         self.context_dim = context_dim
@@ -118,11 +120,11 @@ class TransformerConcatLinear(nn.Module):
         """
         batch = x.shape[0]
         if x.dim() != 3 or x.shape[2] != self.point_dim:
-            raise ValueError(
+            raise ConfigError(
                 f"TransformerConcatLinear: x must be (B, T, {self.point_dim}), got {tuple(x.shape)}"
             )
         if context.shape != (batch, self.context_dim):
-            raise ValueError(
+            raise ConfigError(
                 f"TransformerConcatLinear: context must be ({batch}, {self.context_dim}), "
                 f"got {tuple(context.shape)}"
             )

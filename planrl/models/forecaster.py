@@ -9,6 +9,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from planrl.errors import ConfigError
 from planrl.models.context import masked_attention_pool, positions_and_steps
 from planrl.models.planner import DiffusionPlanner
 
@@ -19,7 +20,7 @@ def constant_velocity(hist: Tensor, t_fut: int, hist_mask: Tensor | None = None)
     With ``hist_mask`` (..., T_obs), agents whose previous step is absent keep a constant position.
     """
     if hist.shape[-2] < 2:
-        raise ValueError(f"constant_velocity: need >= 2 history steps, got shape {tuple(hist.shape)}")
+        raise ConfigError(f"constant_velocity: need >= 2 history steps, got shape {tuple(hist.shape)}")
     velocity = hist[..., -1, :] - hist[..., -2, :]
     if hist_mask is not None:
         valid = hist_mask[..., -1] & hist_mask[..., -2]
@@ -83,7 +84,7 @@ class GameTheoreticForecaster(nn.Module):
         """
         b, n = nbr_hist.shape[:2]
         if nbr_hist.shape[2:] != (self.t_obs, 2) or hist_mask.shape != (b, n, self.t_obs):
-            raise ValueError(
+            raise ConfigError(
                 f"GameTheoreticForecaster: nbr_hist (B, N, {self.t_obs}, 2) and hist_mask "
                 f"(B, N, {self.t_obs}) expected, got {tuple(nbr_hist.shape)} and {tuple(hist_mask.shape)}"
             )
@@ -140,7 +141,7 @@ class DiffusionForecaster(nn.Module):
         super().__init__()
         for fixed in ("use_goal", "use_forecast"):
             if fixed in planner_kwargs:
-                raise ValueError(f"DiffusionForecaster: {fixed} is fixed to False, do not pass it")
+                raise ConfigError(f"DiffusionForecaster: {fixed} is fixed to False, do not pass it")
         self.t_obs, self.t_fut = t_obs, t_fut
         self.max_subjects = max_subjects
         self.sample_steps = sample_steps

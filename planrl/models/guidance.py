@@ -15,6 +15,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
+from planrl.errors import ConfigError
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.planner import DiffusionPlanner
 
@@ -42,7 +43,7 @@ def collision_guidance(
         eps_band: width of the cost's quadratic band beyond ``threshold``.
     """
     if scale < 0:
-        raise ValueError(f"collision_guidance: scale must be >= 0, got {scale}")
+        raise ConfigError(f"collision_guidance: scale must be >= 0, got {scale}")
     abar = planner.scheduler.alpha_bars
     context = context.detach()
 

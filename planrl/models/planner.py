@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from planrl.errors import ConfigError
 from planrl.models.context import PlanningContextEncoder, forecast_presence
 from planrl.models.denoiser import TransformerConcatLinear
 from planrl.models.frame import FRAME_DIM, frame_of, rotate, to_canonical
@@ -40,9 +41,9 @@ def fit_displacement_stats(ego_fut: Tensor) -> tuple[Tensor, Tensor]:
     """
     ego_fut = torch.as_tensor(ego_fut, dtype=torch.float32)
     if ego_fut.dim() != 3 or ego_fut.shape[-1] != 2 or ego_fut.shape[0] == 0:
-        raise ValueError(f"fit_displacement_stats: ego_fut must be (W>0, T, 2), got {tuple(ego_fut.shape)}")
+        raise ConfigError(f"fit_displacement_stats: ego_fut must be (W>0, T, 2), got {tuple(ego_fut.shape)}")
     if not torch.isfinite(ego_fut).all():
-        raise ValueError("fit_displacement_stats: ego_fut contains NaN or inf")
+        raise ConfigError("fit_displacement_stats: ego_fut contains NaN or inf")
     disp = _displacements(ego_fut).reshape(-1, 2).double()
     return disp.mean(0).float(), disp.std(0, unbiased=False).clamp_min(_MIN_DISP_STD).float()
 
@@ -130,11 +131,11 @@ class DiffusionPlanner(nn.Module):
         mean = torch.as_tensor(mean, dtype=torch.float32).reshape(-1)
         std = torch.as_tensor(std, dtype=torch.float32).reshape(-1)
         if mean.shape != (2,) or std.shape != (2,):
-            raise ValueError(
+            raise ConfigError(
                 f"set_normalizer: mean and std must have 2 entries, got {mean.shape}, {std.shape}"
             )
         if not (torch.isfinite(mean).all() and torch.isfinite(std).all() and (std > 0).all()):
-            raise ValueError(f"set_normalizer: need finite mean and positive std, got {mean}, {std}")
+            raise ConfigError(f"set_normalizer: need finite mean and positive std, got {mean}, {std}")
         self.disp_mean.copy_(mean)
         self.disp_std.copy_(std)
 
@@ -267,7 +268,7 @@ class DiffusionPlanner(nn.Module):
         """
         k = self.scheduler.num_steps
         if not 1 <= steps <= k:
-            raise ValueError(f"sample_ddim: steps must be in [1, {k}], got {steps}")
+            raise ConfigError(f"sample_ddim: steps must be in [1, {k}], got {steps}")
         taus = torch.linspace(k - 1, 0, steps, dtype=torch.float64).round().long().unique_consecutive()
         abar = self.scheduler.alpha_bars.to(context.dtype)
         x = torch.randn(

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from planrl.errors import ConfigError
+
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
@@ -65,21 +67,21 @@ class DDPMScheduler(nn.Module):
     ) -> None:
         super().__init__()
         if num_steps < 1:
-            raise ValueError(f"DDPMScheduler: num_steps must be >= 1, got {num_steps}")
+            raise ConfigError(f"DDPMScheduler: num_steps must be >= 1, got {num_steps}")
         if not 0.0 < beta_start <= beta_end < 1.0:
-            raise ValueError(
+            raise ConfigError(
                 f"DDPMScheduler: need 0 < beta_start <= beta_end < 1, got beta_start={beta_start}, "
                 f"beta_end={beta_end}"
             )
         if logprob_reduction not in ("mean", "sum"):
-            raise ValueError(
+            raise ConfigError(
                 f"DDPMScheduler: logprob_reduction must be 'mean' or 'sum', got {logprob_reduction!r}"
             )
         self.num_steps = int(num_steps)
         self.logprob_reduction = logprob_reduction
         self.min_std = math.sqrt(beta_start) if min_std is None else float(min_std)
         if self.min_std <= 0.0:
-            raise ValueError(f"DDPMScheduler: min_std must be > 0 to keep log-probs finite, got {min_std}")
+            raise ConfigError(f"DDPMScheduler: min_std must be > 0 to keep log-probs finite, got {min_std}")
 
         betas = torch.linspace(beta_start, beta_end, self.num_steps, dtype=torch.float64)
         alphas = 1.0 - betas
@@ -104,7 +106,7 @@ class DDPMScheduler(nn.Module):
     def set_timesteps(self, n: int) -> None:
         """DDPM's ancestral chain visits every step; only ``n = K`` is accepted (DDIM strides)."""
         if int(n) != self.num_steps:
-            raise ValueError(
+            raise ConfigError(
                 f"DDPMScheduler.set_timesteps: DDPM runs all K={self.num_steps} steps, got {n}; "
                 "use DDIMScheduler for fewer"
             )
@@ -125,11 +127,11 @@ class DDPMScheduler(nn.Module):
             if idx.numel() == 1 and batch != 1:
                 idx = idx.expand(batch)
             if idx.numel() != batch:
-                raise ValueError(f"DDPMScheduler: t has {idx.numel()} entries but the batch has {batch}")
+                raise ConfigError(f"DDPMScheduler: t has {idx.numel()} entries but the batch has {batch}")
         else:
             idx = torch.full((batch,), int(t), device=self.betas.device, dtype=torch.long)
         if idx.numel() and (int(idx.min()) < 0 or int(idx.max()) >= self.num_steps):
-            raise ValueError(
+            raise ConfigError(
                 f"DDPMScheduler: t must lie in [0, {self.num_steps - 1}], got {idx.tolist()[:8]}"
             )
         return idx
@@ -167,7 +169,7 @@ class DDPMScheduler(nn.Module):
         detached ``prev_sample`` so its gradient is the score-function (DDPO) gradient through ``mean``.
         """
         if model_out.shape != x_t.shape:
-            raise ValueError(
+            raise ConfigError(
                 f"DDPMScheduler.step: model_out {tuple(model_out.shape)} != x_t {tuple(x_t.shape)}"
             )
         idx = self.as_index(t, x_t.shape[0])
@@ -198,6 +200,6 @@ class DDPMScheduler(nn.Module):
             prev_sample = mean + std * noise
         elif prev_sample.shape != mean.shape:
             got, want = tuple(prev_sample.shape), tuple(mean.shape)
-            raise ValueError(f"{type(self).__name__}.step: prev_sample {got} != x_t {want}")
+            raise ConfigError(f"{type(self).__name__}.step: prev_sample {got} != x_t {want}")
         per_coord = -((prev_sample.detach() - mean) ** 2) / (2.0 * std**2) - std.log() - _LOG_SQRT_2PI
         return prev_sample, self._reduce(per_coord)

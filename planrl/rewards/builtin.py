@@ -9,6 +9,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from planrl.errors import ConfigError
 from planrl.metrics.functional import (
     ade_per_sample,
     collision_cost_per_sample,
@@ -21,9 +22,17 @@ from planrl.metrics.functional import (
 from planrl.rewards.registry import register_reward
 
 
+_HINTS = {
+    "others": " (the other agents' futures: with collision_target forecast, the forecasts F̂, which need "
+    "data.forecast_ckpt; planrl fit -c conf/forecaster/<dataset>.yaml trains the forecaster)"
+}
+
+
 def _require(value: object, field: str, reward: str) -> None:
     if value is None:
-        raise ValueError(f"reward {reward!r} needs `{field}=`; it was not given (or was None)")
+        raise ConfigError(
+            f"reward {reward!r} needs `{field}=`{_HINTS.get(field, '')}; it was not given (or was None)"
+        )
 
 
 @register_reward("collision", thresholded=True, direction=-1, default_threshold=0.6)

@@ -9,6 +9,7 @@ from collections.abc import Callable, Mapping
 import torch
 from torch import Tensor
 
+from planrl.errors import ConfigError
 from planrl.rewards.registry import REWARDS, THRESHOLDED, get_reward
 
 
@@ -31,11 +32,11 @@ class MultiReward:
         dt: float | None = None,
     ) -> None:
         if not weights:
-            raise ValueError("MultiReward: `weights` must name at least one reward")
+            raise ConfigError("MultiReward: `weights` must name at least one reward")
         for name, weight in weights.items():
             get_reward(name)  # ValueError listing the available names
             if isinstance(weight, bool) or not isinstance(weight, numbers.Real) or not math.isfinite(weight):
-                raise ValueError(f"MultiReward: weight of {name!r} must be a finite number; got {weight!r}")
+                raise ConfigError(f"MultiReward: weight of {name!r} must be a finite number; got {weight!r}")
         self.weights = {name: float(weight) for name, weight in weights.items()}
         self.dt = dt
         self.thresholds: dict[str, float] = {}
@@ -46,7 +47,7 @@ class MultiReward:
         self.thresholds.update(self._checked_thresholds(thresholds or {}, "thresholds"))
         missing = [name for name in self.thresholded_names if name not in self.thresholds]
         if missing:
-            raise ValueError(
+            raise ConfigError(
                 f"MultiReward: rewards {missing} have no default threshold; pass thresholds={{name: value}}"
             )
 
@@ -63,23 +64,23 @@ class MultiReward:
     def _checked_thresholds(self, thresholds: Mapping[str, float], field: str) -> dict[str, float]:
         for name, value in thresholds.items():
             if name not in self.weights:
-                raise ValueError(
+                raise ConfigError(
                     f"MultiReward: `{field}` names {name!r}, which is not in weights {self.names}"
                 )
             if name not in THRESHOLDED:
-                raise ValueError(
+                raise ConfigError(
                     f"MultiReward: `{field}` names {name!r}, which takes no threshold; thresholded rewards "
                     f"here: {self.thresholded_names}"
                 )
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
-                raise ValueError(f"MultiReward: `{field}[{name!r}]` must be a number > 0; got {value!r}")
+                raise ConfigError(f"MultiReward: `{field}[{name!r}]` must be a number > 0; got {value!r}")
         return {name: float(value) for name, value in thresholds.items()}
 
     def _batch_kwargs(self, batch: dict[str, object]) -> dict[str, object]:
         if "threshold" in batch:
-            raise ValueError("MultiReward: pass thresholds={name: value}, not threshold=")
+            raise ConfigError("MultiReward: pass thresholds={name: value}, not threshold=")
         if "dt" in batch and self.dt is not None and batch["dt"] != self.dt:
-            raise ValueError(
+            raise ConfigError(
                 f"MultiReward: batch dt={batch['dt']!r} disagrees with MultiReward dt={self.dt!r}"
             )
         return {"dt": self.dt, **batch}
@@ -87,13 +88,13 @@ class MultiReward:
     def reward(self, name: str, plan: Tensor, *, threshold: float | None = None, **batch: object) -> Tensor:
         """(B,) unweighted reward ``name`` at ``threshold`` (default: this instance's threshold)."""
         if name not in self.weights:
-            raise ValueError(f"MultiReward: {name!r} is not one of its rewards {self.names}")
+            raise ConfigError(f"MultiReward: {name!r} is not one of its rewards {self.names}")
         kwargs = self._batch_kwargs(batch)
         if name in THRESHOLDED:
             value = self.thresholds[name] if threshold is None else threshold
             kwargs["threshold"] = self._checked_thresholds({name: value}, "threshold")[name]
         elif threshold is not None:
-            raise ValueError(f"MultiReward: reward {name!r} takes no threshold")
+            raise ConfigError(f"MultiReward: reward {name!r} takes no threshold")
         return REWARDS[name](plan, **kwargs)
 
     def reward_at(self, name: str, plan: Tensor, **batch: object) -> Callable[[float], Tensor]:

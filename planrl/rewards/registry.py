@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 from torch import Tensor
 
+from planrl.errors import ConfigError
+
 RewardFn = Callable[..., Tensor]
 
 #: Every registered reward by name.
@@ -49,15 +51,15 @@ def register_reward(
         overwrite: allow replacing an existing registration (otherwise ``ValueError``).
     """
     if not isinstance(name, str) or not name:
-        raise ValueError(f"register_reward: `name` must be a non-empty string; got {name!r}")
+        raise ConfigError(f"register_reward: `name` must be a non-empty string; got {name!r}")
     if thresholded and direction not in (-1, 1):
-        raise ValueError(f"register_reward({name!r}): a thresholded reward needs direction +1 or -1")
+        raise ConfigError(f"register_reward({name!r}): a thresholded reward needs direction +1 or -1")
     if not thresholded and (direction != 0 or default_threshold is not None):
-        raise ValueError(f"register_reward({name!r}): direction/default_threshold need thresholded=True")
+        raise ConfigError(f"register_reward({name!r}): direction/default_threshold need thresholded=True")
 
     def decorator(fn: RewardFn) -> RewardFn:
         if name in REWARDS and not overwrite:
-            raise ValueError(f"register_reward: a reward named {name!r} is already registered")
+            raise ConfigError(f"register_reward: a reward named {name!r} is already registered")
         REWARDS[name] = fn
         THRESHOLDED.pop(name, None)
         if thresholded:
@@ -74,7 +76,7 @@ def get_reward(name: str) -> RewardFn:
     try:
         return REWARDS[name]
     except KeyError:
-        raise ValueError(f"unknown reward {name!r}; available rewards: {sorted(REWARDS)}") from None
+        raise ConfigError(f"unknown reward {name!r}; available rewards: {sorted(REWARDS)}") from None
 
 
 def is_thresholded(name: str) -> bool:

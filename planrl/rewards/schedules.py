@@ -5,17 +5,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from planrl.errors import ConfigError
+
 
 def _check_rate(value: float, name: str, cls: str, *, allow_zero: bool = True) -> None:
     ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0) and value < 1
     if not ok:
         bound = "[0, 1)" if allow_zero else "(0, 1)"
-        raise ValueError(f"{cls}: `{name}` must lie in {bound} (so eps - alpha*eps stays > 0); got {value!r}")
+        raise ConfigError(
+            f"{cls}: `{name}` must lie in {bound} (so eps - alpha*eps stays > 0); got {value!r}"
+        )
 
 
 def _check_step(j: int) -> None:
     if isinstance(j, bool) or not isinstance(j, int) or j < 1:
-        raise ValueError(f"alpha schedules are indexed by iteration j = 1, 2, ...; got {j!r}")
+        raise ConfigError(f"alpha schedules are indexed by iteration j = 1, 2, ...; got {j!r}")
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,7 @@ class LinearSchedule:
         _check_rate(self.alpha0, "alpha0", "LinearSchedule", allow_zero=False)
         _check_rate(self.final, "final", "LinearSchedule")
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise ValueError(f"LinearSchedule: `max_iter` must be an int >= 1; got {self.max_iter!r}")
+            raise ConfigError(f"LinearSchedule: `max_iter` must be an int >= 1; got {self.max_iter!r}")
 
     def __call__(self, j: int) -> float:
         _check_step(j)
@@ -64,7 +68,7 @@ class ExponentialSchedule:
     def __post_init__(self) -> None:
         _check_rate(self.alpha0, "alpha0", "ExponentialSchedule", allow_zero=False)
         if not (math.isfinite(self.gamma) and 0 < self.gamma <= 1):
-            raise ValueError(f"ExponentialSchedule: `gamma` must lie in (0, 1]; got {self.gamma!r}")
+            raise ConfigError(f"ExponentialSchedule: `gamma` must lie in (0, 1]; got {self.gamma!r}")
 
     def __call__(self, j: int) -> float:
         _check_step(j)
@@ -107,5 +111,5 @@ def make_schedule(name: str, **kwargs: float) -> Schedule:
     try:
         cls = SCHEDULES[name]
     except KeyError:
-        raise ValueError(f"unknown alpha schedule {name!r}; available: {sorted(SCHEDULES)}") from None
+        raise ConfigError(f"unknown alpha schedule {name!r}; available: {sorted(SCHEDULES)}") from None
     return cls(**kwargs)

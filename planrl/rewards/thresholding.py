@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 from torch import Tensor
 
+from planrl.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class DynamicThresholdResult:
@@ -38,7 +40,7 @@ def _check_alpha(alpha: float, j: int) -> float:
     alpha = float(alpha)
     # alpha >= 1 would make the reversed step eps - alpha*eps non-positive.
     if not (math.isfinite(alpha) and 0 <= alpha < 1):
-        raise ValueError(f"dynamic_threshold: alpha({j}) must lie in [0, 1); got {alpha!r}")
+        raise ConfigError(f"dynamic_threshold: alpha({j}) must lie in [0, 1); got {alpha!r}")
     return alpha
 
 
@@ -47,18 +49,18 @@ def _check_bounds(bounds: tuple[float, float] | None, eps_init: float) -> tuple[
         return -math.inf, math.inf
     low, high = (float(b) for b in bounds)
     if not (0 < low <= high and math.isfinite(high)):
-        raise ValueError(
+        raise ConfigError(
             f"dynamic_threshold: `bounds` must be (low, high) with 0 < low <= high; got {bounds!r}"
         )
     if not low <= eps_init <= high:
-        raise ValueError(f"dynamic_threshold: eps_init {eps_init} lies outside bounds ({low}, {high})")
+        raise ConfigError(f"dynamic_threshold: eps_init {eps_init} lies outside bounds ({low}, {high})")
     return low, high
 
 
 def _minority_share(rewards: Tensor) -> float:
     """Share of the smaller class of a 0/1 reward batch; refuses rewards that are not 0/1."""
     if not bool(((rewards == 0) | (rewards == 1)).all()):
-        raise ValueError("dynamic_threshold: `stop_share` (sparse_only) needs a 0/1 reward")
+        raise ConfigError("dynamic_threshold: `stop_share` (sparse_only) needs a 0/1 reward")
     share = float(rewards.float().mean())
     return min(share, 1.0 - share)
 
@@ -93,16 +95,16 @@ def dynamic_threshold_info(
             of the target. Steps still go toward the target. None is the paper's rule.
     """
     if direction not in (None, 1, -1):
-        raise ValueError(f"dynamic_threshold: `direction` must be None, 1 or -1; got {direction!r}")
+        raise ConfigError(f"dynamic_threshold: `direction` must be None, 1 or -1; got {direction!r}")
     if not (math.isfinite(eps_init) and eps_init > 0):
-        raise ValueError(f"dynamic_threshold: `eps_init` must be a finite number > 0; got {eps_init!r}")
+        raise ConfigError(f"dynamic_threshold: `eps_init` must be a finite number > 0; got {eps_init!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
-        raise ValueError(f"dynamic_threshold: `max_iter` must be an int >= 0; got {max_iter!r}")
+        raise ConfigError(f"dynamic_threshold: `max_iter` must be an int >= 0; got {max_iter!r}")
     if not (math.isfinite(delta) and delta >= 0):
-        raise ValueError(f"dynamic_threshold: `delta` must be a finite number >= 0; got {delta!r}")
+        raise ConfigError(f"dynamic_threshold: `delta` must be a finite number >= 0; got {delta!r}")
     low, high = _check_bounds(bounds, eps_init)
     if stop_share is not None and not 0.0 < float(stop_share) <= 0.5:
-        raise ValueError(f"dynamic_threshold: `stop_share` must lie in (0, 0.5]; got {stop_share!r}")
+        raise ConfigError(f"dynamic_threshold: `stop_share` must lie in (0, 0.5]; got {stop_share!r}")
 
     n_evals = 0
     batch_size: int | None = None
@@ -113,11 +115,11 @@ def dynamic_threshold_info(
         n_evals += 1
         if not isinstance(rewards, Tensor) or rewards.ndim != 1:
             got = tuple(rewards.shape) if isinstance(rewards, Tensor) else type(rewards).__name__
-            raise ValueError(f"dynamic_threshold: reward_at({eps}) must return a (B,) tensor; got {got}")
+            raise ConfigError(f"dynamic_threshold: reward_at({eps}) must return a (B,) tensor; got {got}")
         if batch_size is None:
             batch_size = rewards.shape[0]
         elif rewards.shape[0] != batch_size:
-            raise ValueError(
+            raise ConfigError(
                 f"dynamic_threshold: reward_at({eps}) returned B={rewards.shape[0]}, earlier B={batch_size}"
             )
         return rewards, float(rewards.sum())

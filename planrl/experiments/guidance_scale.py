@@ -7,8 +7,8 @@ forecasts without giving up the plan's accuracy. The test split is never looked 
 
 ``make table1`` runs it once per backbone (dataset, variant, seed) before testing that seed's guided
 planner, and writes ``reports/out/guidance_scale/<dataset>[_<variant>]_seed<k>.{csv,json}``. Examples:
-    python -m sweeps.guidance_scale --dataset crowdnav --seed 0
-    python -m sweeps.guidance_scale --dataset eth_ucy --variant goal --scales "0.3 1 3 10 30 100"
+    python -m planrl.experiments.guidance_scale --dataset crowdnav --seed 0
+    python -m planrl.experiments.guidance_scale --dataset eth_ucy --variant goal --scales "0.3 1 3 10 30 100"
 """
 
 from __future__ import annotations
@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
-import platform
 import time
 from pathlib import Path
 
@@ -25,9 +23,10 @@ import pandas as pd
 import torch
 
 from planrl.data.datamodule import PlanningDataModule
-from planrl.lit.evaluation import git_commit, metric_inputs
+from planrl.experiments.runner import REPO, Run, log
+from planrl.lit.evaluation import metric_inputs
 from planrl.lit.guidance import GuidedPlannerModule
-from reports.pipeline import REPO, Run, log
+from planrl.provenance import git_commit, machine
 
 OUT = REPO / "reports" / "out"
 #: Training-only hyperparameters of a PretrainModule checkpoint, not options of the guided planner.
@@ -96,7 +95,8 @@ def sweep(
     info = {
         "chosen_scale": chosen,
         "rule": f"lowest val collision rate with val ADE <= (1 + {max_ade_increase}) x unguided ADE",
-        "command": f"python -m sweeps.guidance_scale --dataset {dataset} --variant '{variant}' --seed {seed} "
+        "command": f"python -m planrl.experiments.guidance_scale --dataset {dataset} --variant '{variant}' "
+        f"--seed {seed} "
         f"--scales '{scales}' --windows {windows} --max-ade-increase {max_ade_increase}"
         + (f" --sampler ddim{sampler['steps']}" if sampler else ""),
         "checkpoint": ckpt.relative_to(REPO).as_posix(),
@@ -106,11 +106,7 @@ def sweep(
         "evaluation_seed": 1234,
         "git_commit": git_commit(),
         "wall_s": round(time.perf_counter() - start, 1),
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "threads": torch.get_num_threads(),
-        },
+        "machine": machine(),
         "rows": rows,
     }
     stem.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")

@@ -15,9 +15,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from reports.resolved import same_as_saved, saved_fit_config
+from planrl.experiments.resolved import same_as_saved, saved_fit_config
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
 
 

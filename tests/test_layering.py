@@ -1,0 +1,80 @@
+"""Layers only import downward: metrics ← rewards ← models ← data ← lit ← experiments ← reports / sweeps.
+
+Read from the source (every ``import``, function-level ones included), so a violation fails here before it
+becomes a cycle or drags Lightning into a reusable layer.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: Rank of each top-level part of planrl; a module may import its own rank and below.
+RANK = {
+    "errors": 0, "paths": 0, "provenance": 0,
+    "metrics": 1,
+    "rewards": 2,
+    "models": 3,
+    "data": 4,  # nothing above models: F̂ is cached without the Lightning layer
+    "callbacks": 5, "lit": 5,
+    "experiments": 6, "cli": 6,
+}  # fmt: skip
+
+
+def _part(module: str) -> str:
+    return module.split(".")[1] if module.startswith("planrl.") else module.split(".")[0]
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.append((node.lineno, node.module))
+    return [(line, m) for line, m in found if m.split(".")[0] in ("planrl", "reports", "sweeps")]
+
+
+def _violations(repo: Path = REPO) -> list[str]:
+    bad = []
+    for path in sorted((repo / "planrl").rglob("*.py")):
+        rel = path.relative_to(repo / "planrl")
+        own = rel.parts[0].removesuffix(".py")
+        if own == "__init__":
+            continue
+        for line, module in _imports(path):
+            where = f"planrl/{rel.as_posix()}:{line} imports {module}"
+            if not module.startswith("planrl."):
+                bad.append(f"{where}: planrl never imports reports/ or sweeps/")
+            elif RANK.get(_part(module), 99) > RANK[own]:
+                bad.append(f"{where}: {own} (rank {RANK[own]}) may not import {_part(module)}")
+    for top, other in (("reports", "sweeps"), ("sweeps", "reports")):
+        for path in sorted((repo / top).rglob("*.py")):
+            for line, module in _imports(path):
+                if module.split(".")[0] == other:
+                    rel = path.relative_to(repo)
+                    bad.append(f"{rel}:{line} imports {module}: {top}/ and {other}/ are siblings")
+    return bad
+
+
+def test_every_planrl_part_has_a_rank() -> None:
+    parts = {p.name.removesuffix(".py") for p in (REPO / "planrl").iterdir()}
+    parts -= {"__init__", "__pycache__"}
+    assert parts <= set(RANK), sorted(parts - set(RANK))
+
+
+def test_layers_only_import_downward() -> None:
+    assert _violations() == []
+
+
+def test_the_check_catches_an_upward_import(tmp_path: Path) -> None:
+    (tmp_path / "planrl" / "metrics").mkdir(parents=True)
+    (tmp_path / "planrl" / "metrics" / "bad.py").write_text("from planrl.lit.ddpo import DDPOModule\n")
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "reports" / "x.py").write_text("def f():\n    from sweeps import y\n")
+    (tmp_path / "sweeps").mkdir()
+    found = _violations(tmp_path)
+    assert any("metrics (rank 1) may not import lit" in v for v in found)
+    assert any("reports/x.py:2 imports sweeps" in v for v in found)
