@@ -23,7 +23,7 @@ from planrl.experiments.runner import REPO, Run, log
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.provenance import git_commit
-from reports.ddpo_ablation import LADDER, ablation_run
+from reports.ddpo_ablation import DATASETS, LADDER, ablation_run
 
 OUT = REPO / "reports" / "out"
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
@@ -71,13 +71,13 @@ def measure(windows: int) -> dict:
     return {"val_windows": sum(len(b["ego_hist"]) for b in data), "sampler": "ddim20", "rows": rows}
 
 
-def curves(seeds: list[int]) -> dict[str, pd.DataFrame]:
+def curves(seeds: list[int], dataset: str = "crowdnav") -> dict[str, pd.DataFrame]:
     """Per variant, one row per (seed, iteration) with val metrics and ε (iteration 0: the backbone)."""
     out = {}
     for variant, _ in LADDER:
         frames = []
         for seed in seeds:
-            csvs = sorted(ablation_run(variant, seed).folder.glob("logs/version_*/metrics.csv"))
+            csvs = sorted(ablation_run(variant, seed, dataset).folder.glob("logs/version_*/metrics.csv"))
             if not csvs:
                 continue
             df = pd.concat([pd.read_csv(c) for c in csvs])
@@ -149,31 +149,45 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--measure", action="store_true", help="recompute the behaviour quantiles (slow)")
     parser.add_argument("--windows", type=int, default=8192)
     parser.add_argument("--seeds", default="0 1 2")
+    parser.add_argument("--dataset", default="crowdnav", choices=sorted(DATASETS), help="default crowdnav")
     args = parser.parse_args(argv)
+    if args.measure and args.dataset != "crowdnav":
+        parser.error("--measure is CrowdNav's threshold study; on other datasets only the curves are drawn")
+    stem = "ddpo_diagnosis" + ("" if args.dataset == "crowdnav" else f"_{args.dataset}")
     torch.set_num_threads(1)
-    record_path = OUT / "ddpo_diagnosis.json"
+    record_path = OUT / f"{stem}.json"
     record = json.loads(record_path.read_text()) if record_path.exists() else {}
     if args.measure:
         record["behaviour"] = measure(args.windows)
-    data = curves([int(s) for s in args.seeds.split()])
+    data = curves([int(s) for s in args.seeds.split()], args.dataset)
     if not data:
-        raise SystemExit("no ablation runs found: run `python -m reports.ddpo_ablation` first")
-    plot(data, OUT / "ddpo_diagnosis.png")
+        raise SystemExit(
+            f"no ablation runs found: run `python -m reports.ddpo_ablation --dataset {args.dataset}` first"
+        )
+    plot(data, OUT / f"{stem}.png")
     record["curves"] = {v: df.to_dict(orient="list") for v, df in data.items()}
     record["git_commit"] = git_commit()
     record_path.write_text(json.dumps(record, indent=1, default=float) + "\n")
-    lines = ["# DDPO diagnosis (CrowdNav)", "", *render_behaviour(record.get("behaviour")), "",
+    name, windows = {"crowdnav": ("CrowdNav", "8,192 fixed"), "eth_ucy": ("ETH-UCY", "all 5,422"),
+                     "eth_ucy_goal": ("ETH-UCY, goal-conditioned", "all 5,422")}[args.dataset]  # fmt: skip
+    behaviour = render_behaviour(record.get("behaviour")) if args.dataset == "crowdnav" else []
+    measure_flag = " --measure" if args.dataset == "crowdnav" else ""
+    budget = ("150 DDPO iterations of 128 plans" if args.dataset == "crowdnav" else
+              "'paper': 400 DDPO iterations of the paper's B = 8 plans; the other rungs 150 iterations of "
+              "16 scenes x G = 8 plans (conf/finetune/ablation/eth_ucy/)")  # fmt: skip
+    lines = [f"# DDPO diagnosis ({name})", "", *behaviour, "",
              "## Ablation (validation; one change added per row)", "",
-             "Protocol (conf/finetune/ablation/protocol.yaml): 150 DDPO iterations of 128 plans, DDIM-20 "
-             "(η = 1) rollouts and evaluation, 8,192 fixed val windows every 25 iterations; 'best val "
+             f"Protocol (conf/finetune/ablation/protocol.yaml): {budget}, DDIM-20 "
+             f"(η = 1) rollouts and evaluation, {windows} val windows every 25 iterations; 'best val "
              "objective' is the check with the highest success − collision − 10·max(0, ADE/ADE₀ − 1.02) "
              "(ADE₀: the backbone's), 'last' the final check. Seeds: the backbone seed k is fine-tuned "
              "with seed k; a row with fewer seeds did not run the others.", "", *summary(data), "",
-             "![curves](ddpo_diagnosis.png)", "",
-             f"Regenerate: `python -m reports.ddpo_ablation && python -m reports.ddpo_diagnosis --measure`; "
+             f"![curves]({stem}.png)", "",
+             f"Regenerate: `python -m reports.ddpo_ablation --dataset {args.dataset} && python -m "
+             f"reports.ddpo_diagnosis --dataset {args.dataset}{measure_flag}`; "
              f"commit {record['git_commit']}."]  # fmt: skip
-    (OUT / "ddpo_diagnosis.md").write_text("\n".join(lines) + "\n")
-    log(f"wrote {OUT / 'ddpo_diagnosis.md'} and .png")
+    (OUT / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    log(f"wrote {OUT / stem}.md and .png")
 
 
 def _q(row: dict, key: str, names: tuple[str, ...]) -> str:

@@ -1,9 +1,11 @@
 """Reference rows that need no training: the ground-truth future and constant-velocity extrapolation.
 
-They are evaluated with exactly the metrics and thresholds of the planners (``planrl.lit.evaluation``),
-so they bound the table: ground truth shows what the data itself scores (its collision rate is not 0:
-the ORCA expert and real pedestrians pass closer than the thresholds), and constant velocity is the
-floor that a learned planner's ADE must beat.
+They are the registered planners ``ground_truth`` and ``constant_velocity`` (``planrl.planners``),
+evaluated with exactly the metrics and thresholds of the other rows (``planrl.lit.evaluation``), on the
+data of the dataset's backbone config; ``planrl test -c conf/planners/<name>.yaml -c conf/data/<ds>.yaml
+-c conf/eval/<ds>.yaml`` makes the same row as a run. They bound the table: ground truth shows what the
+data itself scores (its collision rate is not 0: the ORCA expert and real pedestrians pass closer than the
+thresholds), and constant velocity is the floor that a learned planner's ADE must beat.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import yaml
 
 from planrl.data.datamodule import PlanningDataModule
 from planrl.lit.evaluation import metric_inputs, planning_metrics
-from planrl.models.forecaster import constant_velocity
+from planrl.planners import build_planner
 
 REPO = Path(__file__).resolve().parents[1]
 DATASETS = ("crowdnav", "eth_ucy")
@@ -38,12 +40,13 @@ def reference_results(dataset: str, phase: str = "test") -> dict[str, dict]:
     dm.setup()
     batch = dict(dm.datasets[phase].tensors)
     t_fut = batch["ego_fut"].shape[1]
-    plans = {
-        "Ground truth": batch["ego_fut"],
-        "Constant velocity": constant_velocity(batch["ego_hist"], t_fut),
+    planners = {
+        "Ground truth": build_planner("ground_truth"),
+        "Constant velocity": build_planner("constant_velocity", t_fut=t_fut),
     }
     out = {}
-    for name, plan in plans.items():
+    for name, planner in planners.items():
+        plan = planner.plan(batch)
         metrics = planning_metrics(f"{phase}/", **evaluation)
         metrics.update(**metric_inputs(plan, batch))
         out[name] = {

@@ -1,4 +1,5 @@
-"""Layers only import downward: metrics ← rewards ← models ← data ← lit ← experiments ← reports / sweeps.
+"""Layers only import downward: metrics ← rewards ← models ← data, planners ← lit ← experiments ←
+reports, sweeps.
 
 Read from the source (every ``import``, function-level ones included), so a violation fails here before it
 becomes a cycle or drags Lightning into a reusable layer.
@@ -18,6 +19,7 @@ RANK = {
     "rewards": 2,
     "models": 3,
     "data": 4,  # nothing above models: F̂ is cached without the Lightning layer
+    "planners": 4,
     "callbacks": 5, "lit": 5,
     "experiments": 6, "cli": 6,
 }  # fmt: skip

@@ -1,4 +1,4 @@
-"""What every diffusion-planner LightningModule shares: the network, sampling, and evaluation."""
+"""What every diffusion-planner LightningModule shares: the network and sampling (evaluation: eval_loop)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import lightning as L
 import torch
 
 from planrl.errors import ConfigError, MissingFileError
-from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
+from planrl.lit.eval_loop import EvaluationLoop
+from planrl.lit.evaluation import planning_metrics
 from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
 from planrl.models.planner import DiffusionPlanner
@@ -18,7 +19,7 @@ from planrl.models.planner import DiffusionPlanner
 log = logging.getLogger(__name__)
 
 
-class PlannerModule(L.LightningModule):
+class PlannerModule(EvaluationLoop, L.LightningModule):
     """Holds a :class:`DiffusionPlanner` and evaluates one committed plan per scene.
 
     Args:
@@ -185,58 +186,3 @@ class PlannerModule(L.LightningModule):
     def guidance_for(self, batch: dict[str, torch.Tensor], context: torch.Tensor) -> Guidance | None:
         """The ``guidance`` that :meth:`plan` passes to ``DiffusionPlanner.sample`` (None: unguided)."""
         return None
-
-    def _eval_generator(self, batch_idx: int) -> torch.Generator:
-        return torch.Generator(device=self.device).manual_seed(int(self.hparams.eval_seed) + batch_idx)
-
-    # ------------------------------------------------------------------ evaluation
-    def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
-        plan = self.plan(batch, self._eval_generator(batch_idx))
-        self.val_metrics.update(**metric_inputs(plan, batch))
-
-    def on_validation_epoch_end(self) -> None:
-        self.log_dict(self.val_metrics.compute(), prog_bar=False, sync_dist=False)
-        self.val_metrics.reset()
-
-    def on_test_epoch_start(self) -> None:
-        self._test_scenes = 0
-
-    def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
-        plan = self.plan(batch, self._eval_generator(batch_idx))
-        self.test_metrics.update(**metric_inputs(plan, batch))
-        self._test_scenes += len(plan)
-
-    def on_test_epoch_end(self) -> None:
-        values = {k: float(v) for k, v in self.test_metrics.compute().items()}
-        self.log_dict(values)
-        self.test_metrics.reset()
-        scenes = int(self.all_gather(torch.tensor(self._test_scenes, device=self.device)).sum())
-        if self.trainer.is_global_zero:
-            path = self._results_path()
-            dm = getattr(self.trainer, "datamodule", None)
-            write_results(
-                path,
-                values,
-                n_test_scenes=scenes,
-                seed=_seed_of(self.trainer),
-                model_config=dict(self.hparams),
-                data_config=dict(dm.hparams) if dm is not None else None,
-                ckpt_path=getattr(self.trainer, "ckpt_path", None),
-                eval_sampler=self.eval_sampler_spec,
-            )
-            log.info("wrote %s", path)
-
-    def _results_path(self) -> Path:
-        if self.results_path_override:
-            return Path(self.results_path_override)
-        if self.hparams.results_path:
-            return Path(self.hparams.results_path)
-        base = self.trainer.log_dir or self.trainer.default_root_dir
-        return Path(base) / "results.json"
-
-
-def _seed_of(trainer: L.Trainer) -> int | None:
-    import os
-
-    value = os.environ.get("PL_GLOBAL_SEED")
-    return int(value) if value is not None else None
