@@ -1,141 +1,180 @@
 """``make bench``: timings of the planner's hot paths, written to ``reports/out/bench.{json,md}``.
 
-Measures, on this machine: one DDPM-100 plan (batch 1 and per plan at batch 128, plain and with
-collision-cost guidance), a DDPM training step,
-and one DDPO iteration (rollout + PPO update) at the CPU default size and at MID's paper size.
+    python -m reports.bench [--repeats 5] [--tiny --out DIR]
+
+Every figure is a median over repeats, on this machine, with the thread count recorded:
+1. latency of one plan at batch 1 on 1 thread: DDPM-100, DDIM-20 and DDIM-10 (CPU default size);
+2. throughput in plans/s at batch 1024 on 2 threads, same samplers;
+3. the DDPO iteration training runs (reports/bench_ddpo.py): rollout, reward with DT, update, total, and
+   the overhead ratio over its model passes timed alone; 1 thread, as each training job runs;
+4. pretraining throughput in samples/s (batch 256, 1 thread);
+5. the anchor: MID's paper-size denoiser (context 256, d 512, 3 layers) at batch 1, same samplers.
+``--tiny`` runs every measurement on a toy network with small batches, so the test suite can check the
+output's shape (never its timings).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
+import statistics
 import time
 from pathlib import Path
 
 import torch
 
-from planrl.lit.ddpo_update import advantages, ppo_clip_loss
-from planrl.models.guidance import collision_guidance
+from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
-from planrl.provenance import machine
+from planrl.provenance import git_commit, machine
+from reports.bench_ddpo import ddpo_iteration
 
 OUT = Path(__file__).resolve().parent / "out"
 SIZES = {
     "cpu-default": dict(hidden=64, d_model=128, nhead=4, dim_feedforward=256, num_layers=2),
     "mid-paper": dict(hidden=128, d_model=512, nhead=4, dim_feedforward=1024, num_layers=3),
+    "tiny": dict(hidden=16, d_model=16, nhead=4, dim_feedforward=32, num_layers=1),
+}
+SAMPLERS = {
+    "ddpm100": {"kind": "ddpm"},
+    "ddim20": {"kind": "ddim", "steps": 20},
+    "ddim10": {"kind": "ddim", "steps": 10},
 }
 
 
 def fake_batch(b: int, t_obs: int = 8, t_fut: int = 8, n: int = 5) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(0)
     hist = torch.cumsum(torch.randn(b, t_obs, 2, generator=g) * 0.3, dim=1)
-    hist = hist - hist[:, -1:]
     return {
-        "ego_hist": hist,
+        "ego_hist": hist - hist[:, -1:],
         "ego_fut": torch.cumsum(torch.randn(b, t_fut, 2, generator=g) * 0.3, dim=1),
         "nbr_hist": torch.randn(b, n, t_obs, 2, generator=g),
         "nbr_fut": torch.randn(b, n, t_fut, 2, generator=g),
         "nbr_mask": torch.ones(b, n, t_obs + t_fut, dtype=torch.bool),
         "nav_goal": torch.randn(b, 2, generator=g),
+        "forecast": torch.randn(b, n, t_fut, 2, generator=g),
     }
 
 
-def timed(fn, repeats: int) -> float:
+def median_s(fn, repeats: int) -> float:
     fn()  # warm-up
-    start = time.perf_counter()
+    times = []
     for _ in range(repeats):
+        start = time.perf_counter()
         fn()
-    return (time.perf_counter() - start) / repeats
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
 
 
-def bench_size(name: str, kw: dict, repeats: int) -> dict:
+def planner(size: str) -> DiffusionPlanner:
     torch.manual_seed(0)
-    net = DiffusionPlanner(8, 8, 0.4, dropout=0.0, logprob_reduction="sum", **kw).eval()
-    params = sum(p.numel() for p in net.parameters())
-    one, many = fake_batch(1), fake_batch(128)
+    return DiffusionPlanner(8, 8, 0.4, dropout=0.0, logprob_reduction="sum", **SIZES[size]).eval()
 
-    def plan(batch, guided: bool = False):
-        with torch.no_grad():
-            context = net.encode(batch)
-            guide = None
-            if guided:
-                others, mask = batch["nbr_fut"], batch["nbr_mask"][..., -batch["nbr_fut"].shape[2] :]
-                guide = collision_guidance(net, context, others, mask, scale=10.0)
-            net.sample(context, generator=torch.Generator().manual_seed(0), guidance=guide)
 
+def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int) -> float:
+    """Median wall seconds of one plan per scene (encode once, then the sampler's chain)."""
+    sched = make_scheduler(net.scheduler, **sampler)
+
+    def plan() -> None:
+        with torch.inference_mode():
+            net.sample(
+                net.encode(batch, batch["forecast"]), torch.Generator().manual_seed(0), scheduler=sched
+            )
+
+    return median_s(plan, repeats)
+
+
+def pretrain_samples_per_s(net: DiffusionPlanner, batch: dict, repeats: int) -> float:
+    net.train()
     opt = torch.optim.AdamW(net.parameters(), lr=1e-5)
 
-    def train_step():
-        loss = net.ddpm_loss(fake_batch(256))
+    def step() -> None:
+        loss = net.ddpm_loss(batch, batch["forecast"])
         opt.zero_grad()
         loss.backward()
         opt.step()
 
-    def ddpo_iteration():
-        with torch.no_grad():
-            chain = net.sample(net.encode(many), torch.Generator().manual_seed(0), return_chain=True)
-        adv, _ = advantages(torch.rand(128))
-        opt.zero_grad()
-        k = chain.log_probs.shape[0]
-        for chunk in torch.randperm(k)[: k // 2].split(25):
-            ctx = net.encode(many)
-            c = len(chunk)
-            logp = net.step_log_prob(
-                ctx.repeat(c, 1),
-                chain.latents[chunk].flatten(0, 1),
-                chain.timesteps[chunk].repeat_interleave(128),
-                chain.latents[chunk + 1].flatten(0, 1),
-            )
-            loss, _ = ppo_clip_loss(logp, chain.log_probs[chunk].flatten(0, 1), adv.repeat(c), 0.2)
-            (loss * c / (k // 2)).backward()
-        opt.step()
+    seconds = median_s(step, repeats)
+    net.eval()
+    return len(batch["ego_hist"]) / seconds
 
+
+def run(tiny: bool, repeats: int) -> dict:
+    size, anchor = ("tiny", "tiny") if tiny else ("cpu-default", "mid-paper")
+    big, train_b, scenes, iterations = (64, 32, 2, 1) if tiny else (1024, 256, 16, 3)
+    net, one = planner(size), fake_batch(1)
+    torch.set_num_threads(1)
+    latency = {k: 1000 * plan_seconds(net, one, s, repeats) for k, s in SAMPLERS.items()}
+    anchor_net = planner(anchor)
+    anchor_latency = {k: 1000 * plan_seconds(anchor_net, one, s, repeats) for k, s in SAMPLERS.items()}
+    pretrain = pretrain_samples_per_s(net, fake_batch(train_b), repeats)
+    ddpo = ddpo_iteration(fake_batch(scenes), SIZES[size], iterations, repeats)
+    torch.set_num_threads(2)
+    many = fake_batch(big)
+    throughput = {k: big / plan_seconds(net, many, s, max(1, repeats // 2)) for k, s in SAMPLERS.items()}
     return {
-        "size": name,
-        "params": params,
-        **kw,
-        "plan_batch1_ms": 1000 * timed(lambda: plan(one), repeats),
-        "plan_per_scene_at_b128_ms": 1000 * timed(lambda: plan(many), max(1, repeats // 2)) / 128,
-        "guided_plan_per_scene_at_b128_ms": 1000
-        * timed(lambda: plan(many, True), max(1, repeats // 2))
-        / 128,
-        "ddpm_train_step_b256_ms": 1000 * timed(train_step, repeats),
-        "ddpo_iteration_b128_s": timed(ddpo_iteration, 1),
+        "latency_ms_batch1": latency,
+        "throughput_plans_per_s_batch1024": throughput,
+        **ddpo,
+        "pretrain_samples_per_s": pretrain,
+        "mid_paper_latency_ms_batch1": anchor_latency,
+        "threads": {"latency": 1, "ddpo": 1, "pretrain": 1, "throughput": 2},
+        "sizes": {"planner": {size: SIZES[size]}, "anchor": {anchor: SIZES[anchor]}},
+        "batches": {
+            "throughput": big,
+            "pretrain": train_b,
+            "ddpo_scenes": scenes,
+            "ddpo_iterations": iterations,
+        },
+        "repeats": repeats,
+        "tiny": tiny,
     }
+
+
+def render(info: dict) -> str:
+    lat, thr, anc = (
+        info["latency_ms_batch1"],
+        info["throughput_plans_per_s_batch1024"],
+        info["mid_paper_latency_ms_batch1"],
+    )
+    it = info["ddpo_iteration_s"]
+    lines = [
+        f"# make bench ({info['machine']['platform']}, {info['machine']['cpus']} CPUs, torch "
+        f"{info['machine']['torch']}; commit {info['git_commit']})",
+        "",
+        "| sampler | latency, batch 1, 1 thread (ms) | throughput, batch 1024, 2 threads (plans/s) "
+        "| MID paper size, batch 1 (ms) |",
+        "|---|---|---|---|",
+        *(f"| {k} | {lat[k]:.1f} | {thr[k]:.0f} | {anc[k]:.1f} |" for k in SAMPLERS),
+        "",
+        "| DDPO iteration (shipped config, 1 thread) | rollout | reward + DT | update | total "
+        "| overhead ratio |",
+        "|---|---|---|---|---|---|",
+        f"| seconds | {it['rollout']:.2f} | {it['reward']:.3f} | {it['update']:.2f} | {it['total']:.2f} | "
+        f"{info['ddpo_overhead_ratio']:.2f} |",
+        "",
+        f"Pretraining: {info['pretrain_samples_per_s']:.0f} samples/s (batch {info['batches']['pretrain']}, "
+        "1 thread). Medians of "
+        f"{info['repeats']} repeats; `python -m reports.bench` regenerates this file and bench.json.",
+    ]  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--sizes", default="cpu-default mid-paper")
-    args = parser.parse_args(argv)
-    rows = [bench_size(s, SIZES[s], args.repeats) for s in args.sizes.split()]
-    OUT.mkdir(parents=True, exist_ok=True)
-    info = {
-        "machine": machine(),
-        "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
-        "results": rows,
-    }
-    (OUT / "bench.json").write_text(json.dumps(info, indent=2) + "\n")
-    keys = [
-        "size",
-        "params",
-        "plan_batch1_ms",
-        "plan_per_scene_at_b128_ms",
-        "guided_plan_per_scene_at_b128_ms",
-        "ddpm_train_step_b256_ms",
-        "ddpo_iteration_b128_s",
-    ]
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    for r in rows:
-        lines.append(
-            "| " + " | ".join(f"{r[k]:.1f}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |"
-        )
-    (OUT / "bench.md").write_text(
-        f"# make bench ({info['machine']['platform']}, {os.cpu_count()} CPUs)\n\n" + "\n".join(lines) + "\n"
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    print("\n".join(lines))
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per figure (median); default 5")
+    parser.add_argument("--tiny", action="store_true", help="toy sizes: checks the output, not the speed")
+    parser.add_argument("--out", type=Path, default=OUT, help="output folder (default reports/out)")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    info = {"machine": machine(), "git_commit": git_commit(), **run(args.tiny, args.repeats)}
+    info["wall_s"] = round(time.perf_counter() - start, 1)
+    info["written_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "bench.json").write_text(json.dumps(info, indent=2) + "\n")
+    (args.out / "bench.md").write_text(render(info))
+    print(render(info))
 
 
 if __name__ == "__main__":

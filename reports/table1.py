@@ -35,17 +35,18 @@ GOAL_VARIANT = {"eth_ucy": "goal"}
 _SCALE_DEFAULT = "guidance_scale: 1.0"
 
 
-#: The evaluation sampler per dataset, as a test overlay (conf/eval/); none: DDPM, all K steps. CrowdNav
-#: plans with DDIM-20, chosen on validation (reports/out/sampler_quality_pretrain_crowdnav_seed0.md);
-#: its fine-tuned planners roll out and are evaluated with the same sampler (their config sets it).
-EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml"}
+#: The evaluation sampler per dataset, as a test overlay (conf/eval/); none: DDPM, all K steps. Both
+#: datasets plan with DDIM-20, chosen on validation (reports/out/sampler_quality_pretrain_<ds>_seed0.md:
+#: no worse than DDPM-100 on collision, success or ADE); the fine-tuned planners roll out and are
+#: evaluated with the same sampler (their configs set it).
+EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml", "eth_ucy": "conf/eval/ddim20.yaml"}
 
 
 #: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/ddpo_ablation.py): the
 #: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
 #: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
 OURS_RUNG = {"crowdnav": "timesteps"}
-OURS = {ds: (lambda seed, rung=rung: ablation_run(rung, seed)) for ds, rung in OURS_RUNG.items()}
+OURS = {ds: (lambda seed, rung=rung, ds=ds: ablation_run(rung, seed, ds)) for ds, rung in OURS_RUNG.items()}
 
 
 def eval_args(dataset: str) -> tuple[str, ...]:
@@ -66,20 +67,23 @@ def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
         ("Backbone + Ours", OURS[dataset](seed) if dataset in OURS else Run("finetune", dataset, seed)),
         ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
     ]
-    if dataset == "crowdnav":  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
-        rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed)))
+    if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
+        rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
     variant = GOAL_VARIANT.get(dataset)
     if variant:
         on_goal_backbone = goal_substitutions(dataset, variant)
         rows += [
-            ("Backbone (goal)", Run("pretrain", dataset, seed, variant=variant, substitutions=(USE_GOAL,))),
+            (
+                "Backbone (goal)",
+                Run("pretrain", dataset, seed, variant=variant, substitutions=(USE_GOAL,), test_args=ev),
+            ),
             (
                 "Backbone + Ours (goal)",
                 Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
             ),
             (
                 "Backbone + guidance (goal)",
-                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone),
+                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone, test_args=ev),
             ),
         ]
     return rows

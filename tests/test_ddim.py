@@ -77,3 +77,16 @@ def test_first_ppo_ratio_is_exactly_one_under_ddim(tiny_dm, tmp_path) -> None:  
     _fit(module, tiny_dm, tmp_path)
     assert module.minibatch_ratio_errors[0] == 0.0 and module.minibatch_ratio_errors[1] > 0
     assert module.rollout_scheduler.timesteps().numel() == 4
+
+
+def test_forecaster_uses_the_shared_ddim_with_eta_zero() -> None:
+    """The forecaster's deterministic strided sampler is planrl.models.ddim at η = 0, not its own loop."""
+    from planrl.models.ddim import DDIMScheduler
+    from planrl.models.forecaster import DiffusionForecaster
+
+    small = {"t_obs": 8, "t_fut": 8, "dt": 0.4, "hidden": 8, "d_model": 8, "num_layers": 1}
+    small["dim_feedforward"] = 16
+    small["num_steps"] = 20
+    sched = DiffusionForecaster(**small, sample_steps=5).sampler()
+    assert isinstance(sched, DDIMScheduler) and sched.eta == 0.0 and len(sched.timesteps()) == 5
+    assert type(DiffusionForecaster(**small, sample_steps=None).sampler()).__name__ == "DDPMScheduler"

@@ -11,6 +11,7 @@ from torch import Tensor, nn
 
 from planrl.errors import ConfigError
 from planrl.models.context import masked_attention_pool, positions_and_steps
+from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
 
 
@@ -192,6 +193,13 @@ class DiffusionForecaster(nn.Module):
         return sub_batch, b_idx, n_idx, current
 
     @torch.no_grad()
+    def sampler(self):
+        """Deterministic DDIM (η = 0) over ``sample_steps`` strided steps, else the full DDPM chain. F̂ is
+        data, never a policy: nothing needs its log-prob, so the cheap deterministic chain is right."""
+        if not self.sample_steps:
+            return self.planner.scheduler
+        return make_scheduler(self.planner.scheduler, "ddim", int(self.sample_steps), eta=0.0)
+
     def forecast(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
         """(B, N, T_fut, 2) ego-frame forecasts, one DDPM sample per present neighbour, zero elsewhere."""
         sub_batch, b_idx, n_idx, current = self.recentre(batch)
@@ -200,9 +208,6 @@ class DiffusionForecaster(nn.Module):
         for start in range(0, b_idx.numel(), self.max_subjects):
             chunk = slice(start, start + self.max_subjects)
             context = self.planner.encode({k: v[chunk] for k, v in sub_batch.items()})
-            if self.sample_steps:
-                plan = self.planner.sample_ddim(context, self.sample_steps, generator=generator)
-            else:
-                plan = self.planner.sample(context, generator=generator).plan
+            plan = self.planner.sample(context, generator=generator, scheduler=self.sampler()).plan
             out[b_idx[chunk], n_idx[chunk]] = plan + current[chunk, None]
         return out

@@ -260,27 +260,6 @@ class DiffusionPlanner(nn.Module):
             timesteps=timesteps,
         )
 
-    def sample_ddim(self, context: Tensor, steps: int, generator: torch.Generator | None = None) -> Tensor:
-        """Deterministic DDIM (eta = 0) over ``steps`` strided timesteps; returns plans (B, T, 2).
-
-        Only for the frozen forecaster, whose predictions are data: it makes forecasting a whole split
-        ~K/steps times cheaper. The planner's policy always uses the full DDPM chain (DDPO needs it).
-        """
-        k = self.scheduler.num_steps
-        if not 1 <= steps <= k:
-            raise ConfigError(f"sample_ddim: steps must be in [1, {k}], got {steps}")
-        taus = torch.linspace(k - 1, 0, steps, dtype=torch.float64).round().long().unique_consecutive()
-        abar = self.scheduler.alpha_bars.to(context.dtype)
-        x = torch.randn(
-            (context.shape[0], self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype
-        )
-        for i, t in enumerate(taus.tolist()):
-            eps = self.eps(x, t, context)
-            x0 = (x - torch.sqrt(1 - abar[t]) * eps) / torch.sqrt(abar[t])
-            abar_prev = abar[taus[i + 1]] if i + 1 < len(taus) else abar.new_tensor(1.0)
-            x = torch.sqrt(abar_prev) * x0 + torch.sqrt(1 - abar_prev) * eps
-        return self.to_positions(x, context)
-
     def step_log_prob(
         self,
         context: Tensor,
