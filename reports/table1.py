@@ -17,7 +17,8 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from planrl.experiments.guidance_scale import file_sha256, sweep, sweep_path
+from planrl.experiments.guidance_scale import sweep, sweep_path
+from planrl.experiments.inputs import file_sha256
 from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, log, test, train
 from planrl.provenance import machine
 from reports.ddpo_ablation import ablation_run

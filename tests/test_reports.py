@@ -104,3 +104,49 @@ def test_untrained_runs_are_retested_when_their_config_changes(
     assert len(calls) == 2  # the chosen scale changed: re-tested
     assert "guidance_scale: 10.0" in (tmp_path / "guidance/crowdnav/seed0/run_config.yaml").read_text()
 
+
+def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """Runs are keyed by the checkpoints they read, by content, not only by their config text."""
+    import json
+
+    import planrl.experiments.inputs as inputs
+    import planrl.experiments.runner as runner
+
+    calls: list[str] = []
+
+    def fake_cli(args: list[str], log_file: Path) -> float:
+        calls.append(f"{args[0]} {log_file.parent.relative_to(tmp_path).as_posix()}")
+        if args[0] == "fit":
+            ckpt = log_file.parent / "checkpoints" / "best.ckpt"
+            ckpt.parent.mkdir(parents=True, exist_ok=True)
+            ckpt.write_text(f"weights #{len(calls)}")  # every fit makes different weights
+        else:
+            Path(args[args.index("--results_path") + 1]).write_text(
+                json.dumps({"metrics": {"test/ade": 1.0}})
+            )
+        return 0.1
+
+    monkeypatch.setattr(runner, "RUNS", tmp_path / "runs")
+    monkeypatch.setattr(inputs, "REPO", tmp_path)
+    monkeypatch.setattr(runner, "run_cli", fake_cli)
+    monkeypatch.setattr(runner, "same_as_saved", lambda *a: False)
+    forecaster, backbone = Run("forecaster", "crowdnav"), Run("pretrain", "crowdnav", 0)
+    for _ in range(2):  # the second round reuses everything
+        runner.train(forecaster)
+        runner.train(backbone)
+        runner.test(backbone)
+    assert calls == ["fit runs/forecaster/crowdnav", "fit runs/pretrain/crowdnav/seed0",
+                     "test runs/pretrain/crowdnav/seed0"]  # fmt: skip
+    assert "reusing trained run" in capsys.readouterr().out
+    runner.train(forecaster, force=True)  # new forecaster weights: the backbone trained on old F̂
+    runner.train(backbone)
+    runner.test(backbone)
+    assert calls[3:] == ["fit runs/forecaster/crowdnav", "fit runs/pretrain/crowdnav/seed0",
+                         "test runs/pretrain/crowdnav/seed0"]  # fmt: skip
+    out = capsys.readouterr().out
+    assert "runs/forecaster/crowdnav/checkpoints/best.ckpt changed since it was trained; retraining" in out
+    recorded = json.loads((backbone.folder / "fit_done.json").read_text())["inputs"]
+    assert recorded == {"runs/forecaster/crowdnav/checkpoints/best.ckpt": inputs.file_sha256(
+        tmp_path / "runs/forecaster/crowdnav/checkpoints/best.ckpt")}  # fmt: skip

@@ -14,7 +14,6 @@ planner, and writes ``reports/out/guidance_scale/<dataset>[_<variant>]_seed<k>.{
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ import pandas as pd
 import torch
 
 from planrl.data.datamodule import PlanningDataModule
+from planrl.experiments.inputs import file_sha256
 from planrl.experiments.runner import REPO, Run, log
 from planrl.lit.evaluation import metric_inputs
 from planrl.lit.guidance import GuidedPlannerModule
@@ -40,11 +40,6 @@ def guided_module(ckpt: str, scale: float, sampler: dict | None = None) -> Guide
     options = {k: v for k, v in hparams.items() if not k.startswith("_") and k not in _TRAIN_ONLY}
     options["sampler"] = sampler
     return GuidedPlannerModule(init_ckpt=ckpt, guidance_scale=scale, **options)
-
-
-def file_sha256(path: Path) -> str:
-    """Content hash of a checkpoint: a sweep record is only valid for the exact weights it swept."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def choose(rows: pd.DataFrame, max_ade_increase: float) -> float:

@@ -15,10 +15,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
 
 REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
+
+
+def _rel(path: Path) -> Path:
+    """``path`` relative to the repository where it lies inside it (log lines and records)."""
+    return path.relative_to(REPO) if path.is_relative_to(REPO) else path
 
 
 def log(msg: str) -> None:
@@ -90,7 +96,7 @@ class Run:
         text = self.base_config.read_text()
         if self.stage != "forecaster":
             folder = self.folder
-            rel_folder = (folder.relative_to(REPO) if folder.is_relative_to(REPO) else folder).as_posix()
+            rel_folder = (_rel(folder) if folder.is_relative_to(REPO) else folder).as_posix()
             default = f"runs/{self.stage}/{self.dataset}/seed0"
             text = text.replace(default, rel_folder)
             text = text.replace(
@@ -165,31 +171,41 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     _wait_for_other_process(lock, run.name)
     config_text = run.render_config(substitutions)
     digest = config_digest(run, config_text)
+    inputs = input_checkpoints(config_text)
     if done.exists() and not force and run.checkpoint().exists():
         info = json.loads(done.read_text())
-        if info.get("config_sha256") in (None, digest):
-            log(f"{run.name}: reusing trained run ({run.checkpoint().relative_to(REPO)})")
+        changed = changed_inputs(info, inputs, done)
+        if changed:
+            log(f"{run.name}: {', '.join(changed)} changed since it was trained; retraining")
+        elif info.get("config_sha256") in (None, digest):
+            log(f"{run.name}: reusing trained run ({_rel(run.checkpoint())})")
+            if "inputs" not in info:  # a record from before inputs were kept: keep them from now on
+                info["inputs"] = inputs
+                done.write_text(json.dumps(info, indent=2) + "\n")
             return info
-        config = run.write_config(substitutions)
-        if same_as_saved("fit", ["-c", str(config), *run.extra_args], saved_fit_config(run.folder)):
+        elif same_as_saved(
+            "fit", ["-c", str(run.write_config(substitutions)), *run.extra_args], saved_fit_config(run.folder)
+        ):
             log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
-            info["config_sha256"] = digest
+            info |= {"config_sha256": digest, "inputs": inputs}
             done.write_text(json.dumps(info, indent=2) + "\n")
             return info
-        log(f"{run.name}: config changed since it was trained; retraining")
+        else:
+            log(f"{run.name}: config changed since it was trained; retraining")
     config = run.write_config(substitutions)
     lock.write_text(json.dumps({"pid": os.getpid()}))
     try:
-        log(f"{run.name}: training ({config.relative_to(REPO)}) ...")
+        log(f"{run.name}: training ({_rel(config)}) ...")
         wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
     finally:
         lock.unlink(missing_ok=True)
     info = {
         "wall_s": round(wall, 1),
-        "config": config.relative_to(REPO).as_posix(),
+        "config": _rel(config).as_posix(),
         "config_sha256": digest,
-        "base": run.base_config.relative_to(REPO).as_posix(),
+        "base": _rel(run.base_config).as_posix(),
         "substitutions": [list(pair) for pair in run.substitutions],
+        "inputs": inputs,
     }
     done.write_text(json.dumps(info, indent=2) + "\n")
     run.results.unlink(missing_ok=True)  # results of an older model are stale
@@ -199,13 +215,20 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
 
 def test(run: Run, force: bool = False) -> dict:
     """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
-    digest = config_digest(run, run.render_config())
+    config_text = run.render_config()
+    digest = config_digest(run, config_text)
     if run.test_args:
         digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
+    inputs = input_checkpoints(config_text, *([run.checkpoint()] if run.trains else []))
+    stale = False
     if run.results.exists() and not force:
         results = json.loads(run.results.read_text())
-        # A trained run's results are dropped when it retrains; every result follows its test config.
-        if results.get("config_sha256") == digest:
+        # Every result follows its test config and the checkpoints it read.
+        changed = changed_inputs(results, inputs, run.results)
+        if changed:
+            log(f"{run.name}: {', '.join(changed)} changed since it was tested; re-testing")
+            stale = True
+        elif results.get("config_sha256") == digest:
             log(f"{run.name}: reusing test results")
             return results
     run.write_config()
@@ -213,21 +236,22 @@ def test(run: Run, force: bool = False) -> dict:
     args += ["--results_path", str(run.results), "--trainer.logger", "false"]
     if run.trains:
         args += ["--ckpt_path", str(run.checkpoint())]
-    if run.results.exists() and not force:
+    if run.results.exists() and not force and not stale:
         if same_as_saved("test", args, run.folder / "config.yaml"):
             log(f"{run.name}: config files changed, resolved test config did not; reusing test results")
-            results["config_sha256"] = digest
+            results |= {"config_sha256": digest, "inputs": inputs}
             run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
             return results
         log(f"{run.name}: config changed since it was tested; re-testing")
     if run.trains:
-        log(f"{run.name}: testing {run.checkpoint().relative_to(REPO)} ...")
+        log(f"{run.name}: testing {_rel(run.checkpoint())} ...")
     else:
         log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
     wall = run_cli(["test", *args], run.folder / "test.log")
     results = json.loads(run.results.read_text())
     results["test_wall_s"] = round(wall, 1)
     results["config_sha256"] = digest
+    results["inputs"] = inputs
     run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
     log(
         f"{run.name}: tested in {wall:.0f} s: "
