@@ -85,6 +85,11 @@ class DynamicThresholding(L.Callback):
         self.last_iterations: dict[str, int] = {}
         self.batches_seen = 0
 
+    def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
+        """Hand this thresholding to the module that uses it (it does not look for callbacks)."""
+        if hasattr(pl_module, "use_thresholding"):
+            pl_module.use_thresholding(self)
+
     def thresholds_for(
         self, reward_at: dict[str, Callable[[float], torch.Tensor]], batch_size: int
     ) -> dict[str, float]:

@@ -15,7 +15,7 @@ from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.lit.planner_base import PlannerModule
 from planrl.models.ddim import make_scheduler
 from planrl.models.planner import SampleOutput
-from planrl.rewards import get_reward
+from planrl.rewards import MultiReward, get_reward
 
 log = logging.getLogger(__name__)
 
@@ -130,25 +130,23 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         }
         defaults.update(reward_thresholds or {})
         self.fixed_thresholds = {k: float(v) for k, v in defaults.items() if k in self.reward_weights}
+        dt = float(self.hparams.dt)
+        self.rewards = MultiReward(self.reward_weights, thresholds=self.fixed_thresholds, dt=dt)
         self.first_ratio_error = float("nan")
         if init_ckpt:
             self.load_backbone(init_ckpt)
 
     # ------------------------------------------------------------------ setup
-    def _dt_callback(self):
-        """The dynamic thresholding in use: the module's own (``thresholding``) or a configured callback."""
-        from planrl.callbacks import DynamicThresholding
-
-        found = [
-            cb for cb in (self.trainer.callbacks if self._trainer is not None else [])
-            if isinstance(cb, DynamicThresholding)
-        ]  # fmt: skip
-        if self.thresholding is not None and found:
+    def use_thresholding(self, thresholding) -> None:
+        """Take the dynamic thresholding to use (a ``DynamicThresholding`` callback hands itself over in
+        its ``setup`` hook); configured both as ``model.init_args.thresholding`` and as a callback is an
+        error."""
+        if self.thresholding is not None and self.thresholding is not thresholding:
             raise ConfigError(
                 "dynamic thresholding is configured twice: as model.init_args.thresholding and as a "
                 "DynamicThresholding callback; keep one"
             )
-        return self.thresholding if self.thresholding is not None else (found[0] if found else None)
+        self.thresholding = thresholding
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         if self.thresholding is not None:
@@ -219,29 +217,17 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
     def compute_rewards(
         self, inputs: dict[str, torch.Tensor]
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """R = Σ λ_m r_m(ε_m) with ε from the DT callback (when configured) or the fixed thresholds."""
-        dt = float(self.hparams.dt)
-
-        def reward_at(name: str):
-            fn = get_reward(name)
-            return lambda eps: fn(**inputs, dt=dt, threshold=float(eps))
-
+        """R = Σ λ_m r_m(ε_m) (:class:`MultiReward`), with ε moved by dynamic thresholding when configured."""
+        plan = inputs["plan"]
+        batch = {k: v for k, v in inputs.items() if k != "plan"}
         thresholds = dict(self.fixed_thresholds)
-        callback = self._dt_callback()
-        if callback is not None:
-            thresholds.update(
-                callback.thresholds_for({n: reward_at(n) for n in thresholds}, len(inputs["plan"]))
-            )
-            callback.log_to(self)
+        if self.thresholding is not None:
+            reward_at = {n: self.rewards.reward_at(n, plan, **batch) for n in thresholds}
+            thresholds.update(self.thresholding.thresholds_for(reward_at, len(plan)))
+            self.thresholding.log_to(self)
         self.current_thresholds = thresholds
-        parts = {}
-        with torch.no_grad():
-            for name in self.reward_weights:
-                fn = get_reward(name)
-                kw = {"threshold": thresholds[name]} if name in thresholds else {}
-                parts[name] = fn(**inputs, dt=dt, **kw).float()
-        total = sum(self.reward_weights[n] * parts[n] for n in parts)
-        return total, parts
+        total, parts = self.rewards(plan, thresholds=thresholds, **batch)
+        return total.float(), {k: v.float() for k, v in parts.items()}
 
     # ------------------------------------------------------------------ one iteration
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
