@@ -24,6 +24,7 @@ from planrl.provenance import machine
 from reports.ddpo_ablation import ablation_run
 from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
+from reports.table1_notes import table_notes
 
 DATASETS = ("crowdnav", "eth_ucy")
 OUT = REPO / "reports" / "out"
@@ -242,25 +243,8 @@ def main(argv: list[str] | None = None) -> None:
         log(f"kept the committed rows of {'; '.join(kept)} (not rerun by this call)")
         datasets = [d for d in DATASETS if d in set(rows.dataset)]
     OUT.mkdir(parents=True, exist_ok=True)
-    notes = [
-        "Test splits: CrowdNav 32,900 windows (1,359 regenerated ORCA episodes), ETH-UCY `eth` 364 windows; "
-        "one sampled plan per scene, evaluation seed 1234. Samplers: CrowdNav DDIM-20 (η = 1) for every "
-        "row, chosen on validation (sampler_quality_pretrain_crowdnav_seed0.md); ETH-UCY DDPM-100.",
-        "Thresholds: CrowdNav collision 0.6 m, success 0.2 m; ETH-UCY collision 0.2 m, success 0.5 m "
-        "(the paper's). Collisions are judged against the other agents' ground-truth futures.",
-        "Goal conditioning: CrowdNav plans toward its fixed goal (0, 4). ETH-UCY's Backbone and "
-        "Backbone + Ours rows plan with no goal input (use_goal: false), because its goal would be the "
-        "ground-truth endpoint; the '(goal)' rows are the same configs with use_goal: true, planning toward "
-        "the endpoint 4.8 s ahead.",
-        "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
-        "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
-        "CrowdNav Ours = DDPO with the settings chosen on validation, conf/finetune/crowdnav.yaml (the run "
-        f"of the DDPO ablation's rung '{OURS_RUNG['crowdnav']}', whose resolved config is the same; "
-        "reports/out/ddpo_diagnosis.md), best-on-validation checkpoint; 'Algorithm 1 as written' = the "
-        "ablation's first rung (+ conf/finetune/ablation/crowdnav/paper.yaml: DDPO and DT as the paper "
-        "writes them, under the same DDIM-20 protocol). ETH-UCY Ours = Algorithm 1 as written, 400 "
-        "iterations, last checkpoint. Provenance: table1_provenance.json.",
-    ]
+    ran = args.datasets.split()  # the notes describe what this call ran; kept rows say so below
+    notes = table_notes(results, ran, {ds: eval_sampler(ds) for ds in ran}, OURS_RUNG)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     provenance = {
         "command": " ".join(["python -m reports.table1", *(argv if argv is not None else sys.argv[1:])]),

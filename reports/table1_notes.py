@@ -1,0 +1,50 @@
+"""The notes under Table 1, written from what was run (split sizes from the results, samplers and rungs
+from the table's declarations), so that they cannot go stale."""
+
+from __future__ import annotations
+
+NAMES = {"crowdnav": "CrowdNav", "eth_ucy": "ETH-UCY"}
+
+
+def _test_windows(results: dict[tuple[str, str], list[dict]], dataset: str) -> str:
+    sizes = {r.get("n_test_scenes") for (m, d), rs in results.items() if d == dataset for r in rs}
+    sizes.discard(None)
+    return f"{NAMES[dataset]} {', '.join(f'{n:,}' for n in sorted(sizes))} test windows" if sizes else ""
+
+
+def table_notes(results: dict, datasets: list[str], eval_sampler: dict, ours_rung: dict) -> list[str]:
+    """Notes for the datasets this call ran; ``eval_sampler`` maps a dataset to its sampler (or None)."""
+
+    def sampler(ds: str) -> str:
+        spec = eval_sampler.get(ds)
+        return f"DDIM-{spec['steps']} (η = {spec.get('eta', 1.0):g})" if spec else "DDPM-100"
+
+    notes = [
+        "Test splits: " + "; ".join(filter(None, (_test_windows(results, ds) for ds in datasets)))
+        + "; one sampled plan per scene, evaluation seed 1234. Samplers, chosen on validation "
+        "(reports/out/sampler_quality_pretrain_<dataset>_seed0.md): "
+        + "; ".join(f"{NAMES[ds]} {sampler(ds)} for every row" for ds in datasets) + ".",
+        "Thresholds (conf/eval/<dataset>.yaml): CrowdNav collision 0.6 m, success 0.2 m; ETH-UCY collision "
+        "0.2 m, success 0.5 m (the paper's). Collisions are judged against the others' ground-truth futures.",
+        "Goal conditioning: CrowdNav plans toward its fixed goal (0, 4). ETH-UCY's rows without '(goal)' "
+        "plan with no goal input (use_goal: false), because its goal would be the ground-truth endpoint; "
+        "the '(goal)' rows are the same configs with use_goal: true, planning toward the endpoint 4.8 s "
+        "ahead.",
+        "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
+        "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
+    ]  # fmt: skip
+    for ds in datasets:
+        rung = ours_rung.get(ds)
+        if rung is None:
+            notes.append(
+                f"{NAMES[ds]} Ours = conf/finetune/{ds}.yaml (Algorithm 1 as written), last checkpoint."
+            )
+            continue
+        diagnosis = "ddpo_diagnosis.md" if ds == "crowdnav" else f"ddpo_diagnosis_{ds}.md"
+        notes.append(
+            f"{NAMES[ds]} Ours = DDPO with the settings chosen on validation: the DDPO ablation's rung "
+            f"'{rung}' (reports/out/{diagnosis}), best-on-validation checkpoint; 'Algorithm 1 as written' = "
+            "its first rung, DDPO and DT as the paper writes them under the same DDIM-20 protocol."
+        )
+    notes.append("Provenance: table1_provenance.json.")
+    return notes
