@@ -138,3 +138,35 @@ def write_table(
         tex.append(" & ".join([m] + cells) + " \\\\")
     tex += ["\\bottomrule", "\\end{tabular}"]
     stem.with_suffix(".tex").write_text("\n".join(tex) + "\n")
+
+
+def keep_missing_cells(rows: pd.DataFrame, previous: Path) -> tuple[pd.DataFrame, list[str]]:
+    """``rows`` plus the previous table's (method, dataset) cells this call did not produce (never fewer
+    rows): other datasets, or rows whose runs were not made this time. Returns the kept cells' names."""
+    if not previous.exists():
+        return rows, []
+    old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
+    have = set(zip(rows.method, rows.dataset, strict=True)) if not rows.empty else set()
+    missing = [(m, d) not in have for m, d in zip(old.method, old.dataset, strict=True)]
+    other = old[missing]
+    cells = sorted({f"{m} / {d}" for m, d in zip(other.method, other.dataset, strict=True)})
+    return pd.concat([rows, other], ignore_index=True), cells
+
+
+def fewer_rows(rows: pd.DataFrame, previous: Path) -> list[str]:
+    """The (method, dataset) cells that ``previous`` holds over more seeds than ``rows`` does."""
+    if not previous.exists():
+        return []
+    old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
+
+    def seeds(df: pd.DataFrame) -> dict:
+        if df.empty or "n_seeds" not in df:
+            return {}
+        return df.groupby(["method", "dataset"])["n_seeds"].max().to_dict()
+
+    now = seeds(rows)
+    return [
+        f"{method} / {ds} ({n} seeds there, {now.get((method, ds), 0)} now)"
+        for (method, ds), n in seeds(old).items()
+        if now.get((method, ds), 0) < n
+    ]

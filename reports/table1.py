@@ -12,9 +12,7 @@ import json
 import os
 import sys
 import time
-from pathlib import Path
 
-import pandas as pd
 import yaml
 
 from planrl.experiments.guidance_scale import sweep, sweep_path
@@ -23,7 +21,7 @@ from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, l
 from planrl.provenance import machine
 from reports.ddpo_ablation import ablation_run
 from reports.references import reference_results
-from reports.render import METHOD_ORDER, collect_rows, paper_rows, write_table
+from reports.render import METHOD_ORDER, collect_rows, fewer_rows, keep_missing_cells, paper_rows, write_table
 from reports.table1_notes import table_notes
 
 DATASETS = ("crowdnav", "eth_ucy")
@@ -61,7 +59,7 @@ def eval_sampler(dataset: str) -> dict | None:
     return yaml.safe_load((REPO / EVAL_OVERLAY[dataset]).read_text())["eval_sampler"]
 
 
-def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
+def runs_of(dataset: str, seed: int, goal_rows: bool = True) -> list[tuple[str, Run]]:
     """``(method label, run)`` for every Table 1 row of one seed, in the order they are made."""
     ev = eval_args(dataset)
     rows = [
@@ -72,7 +70,7 @@ def runs_of(dataset: str, seed: int) -> list[tuple[str, Run]]:
     if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
     variant = GOAL_VARIANT.get(dataset)
-    if variant:
+    if variant and goal_rows:
         on_goal_backbone = goal_substitutions(dataset, variant)
         rows += [
             (
@@ -149,6 +147,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="train nothing: tabulate the finished runs' results and say which are missing",
     )
     parser.add_argument(
+        "--no-goal-rows",
+        dest="goal_rows",
+        action="store_false",
+        help="skip ETH-UCY's goal-conditioned '(goal)' rows (their committed cells are kept, and say so)",
+    )
+    parser.add_argument(
         "--allow-fewer-rows",
         action="store_true",
         help="overwrite reports/out/table1.* even where it loses rows or seeds (refused by default)",
@@ -156,11 +160,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def collect_finished(seeds: list[int], datasets: list[str], results: dict, timings: dict) -> None:
+def collect_finished(
+    seeds: list[int], datasets: list[str], results: dict, timings: dict, goal_rows: bool = True
+) -> None:
     """Fill ``results`` and ``timings`` from runs that finished; log the missing ones."""
     for seed in seeds:
         for ds in datasets:
-            for method, run in runs_of(ds, seed):
+            for method, run in runs_of(ds, seed, goal_rows):
                 if not run.results.exists():
                     log(f"{run.name}: no test results yet; left out of the table")
                     continue
@@ -171,38 +177,6 @@ def collect_finished(seeds: list[int], datasets: list[str], results: dict, timin
         timings[f"forecaster/{ds}"] = json.loads(done.read_text()) if done.exists() else {}
 
 
-def keep_missing_cells(rows: pd.DataFrame, previous: Path) -> tuple[pd.DataFrame, list[str]]:
-    """``rows`` plus the previous table's (method, dataset) cells this call did not produce (never fewer
-    rows): other datasets, or rows whose runs were not made this time. Returns the kept cells' names."""
-    if not previous.exists():
-        return rows, []
-    old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
-    have = set(zip(rows.method, rows.dataset, strict=True)) if not rows.empty else set()
-    missing = [(m, d) not in have for m, d in zip(old.method, old.dataset, strict=True)]
-    other = old[missing]
-    cells = sorted({f"{m} / {d}" for m, d in zip(other.method, other.dataset, strict=True)})
-    return pd.concat([rows, other], ignore_index=True), cells
-
-
-def fewer_rows(rows: pd.DataFrame, previous: Path) -> list[str]:
-    """The (method, dataset) cells that ``previous`` holds over more seeds than ``rows`` does."""
-    if not previous.exists():
-        return []
-    old = pd.read_csv(previous, dtype={"values": str, "seeds": str}, keep_default_na=False, na_values=[""])
-
-    def seeds(df: pd.DataFrame) -> dict:
-        if df.empty or "n_seeds" not in df:
-            return {}
-        return df.groupby(["method", "dataset"])["n_seeds"].max().to_dict()
-
-    now = seeds(rows)
-    return [
-        f"{method} / {ds} ({n} seeds there, {now.get((method, ds), 0)} now)"
-        for (method, ds), n in seeds(old).items()
-        if now.get((method, ds), 0) < n
-    ]
-
-
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     seeds = [int(s) for s in args.seeds.split()]
@@ -211,14 +185,14 @@ def main(argv: list[str] | None = None) -> None:
     results: dict[tuple[str, str], list[dict]] = {}
     timings: dict[str, dict] = {}
     if args.render_only:
-        collect_finished(seeds, datasets, results, timings)
+        collect_finished(seeds, datasets, results, timings, args.goal_rows)
     for ds in datasets if not args.render_only else ():
         fc = Run("forecaster", ds)
         timings[fc.name] = train(fc, force=args.force)
     # Seed-major, so that every dataset has a complete seed early in a long run.
     for seed in seeds if not args.render_only else ():
         for ds in datasets:
-            for method, run in runs_of(ds, seed):
+            for method, run in runs_of(ds, seed, args.goal_rows):
                 if run.trains:
                     train(run, force=args.force)
                 else:
