@@ -38,7 +38,8 @@ class PlanRLCLI(LightningCLI):
     def before_instantiate_classes(self) -> None:
         """Check the paths a run reads before any data loads: a typo fails in a second, not after setup."""
         ckpt = self.config[self.subcommand].get("ckpt_path")
-        if ckpt and ckpt not in ("last", "best", "hpc") and not Path(ckpt).exists():
+        local = ckpt and ckpt not in ("last", "best", "hpc") and ":" not in ckpt  # not a URL or registry
+        if local and not Path(ckpt).exists():
             raise MissingFileError(f"--ckpt_path {ckpt} does not exist")
 
     def add_arguments_to_parser(self, parser) -> None:  # noqa: D102

@@ -24,12 +24,13 @@ class MissingFileError(PlanRLError, FileNotFoundError):
 
 
 def find_planrl_error(err: BaseException | None) -> PlanRLError | None:
-    """The first :class:`PlanRLError` in ``err``'s chain of causes (libraries such as jsonargparse wrap
-    the errors raised while they build objects)."""
+    """The first :class:`PlanRLError` in ``err``'s chain of explicit causes (``raise ... from``: how
+    libraries such as jsonargparse wrap the errors raised while they build objects). An error raised
+    while another was being handled is not its cause, so an internal failure is never shown as one."""
     seen: set[int] = set()
     while err is not None and id(err) not in seen:
         if isinstance(err, PlanRLError):
             return err
         seen.add(id(err))
-        err = err.__cause__ or err.__context__
+        err = err.__cause__
     return None

@@ -79,7 +79,7 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True) -> list[tuple[str, 
             ),
             (
                 "Backbone + Ours (goal)",
-                Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
+                Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone, test_args=ev),
             ),
             (
                 "Backbone + guidance (goal)",

@@ -61,6 +61,10 @@ def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -
     bounds = config["model"]["init_args"]["thresholding"]["bounds"]
     assert bounds == {"collision": [0.2, 0.3], "success": [0.5, 1.0]}
     assert config["data"]["batch_size"] == 16 and config["trainer"]["max_epochs"] == 150
+    assert config["model"]["init_args"]["thresholding"]["delta"] == 4.0  # 4 of 128 plans
+    bounded = ddpo_ablation.ablation_run("dt_bounded", 0, "eth_ucy")  # still the base's B = 8 plans
+    config = _resolved(capsys, "conf/finetune/eth_ucy.yaml", *_overlays(bounded))
+    assert config["model"]["init_args"]["thresholding"]["delta"] == 0.0 and config["data"]["batch_size"] == 8
 
 
 def _fake_run(folder: Path, seed: int, drift: float) -> None:

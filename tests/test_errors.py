@@ -108,6 +108,13 @@ def test_error_classes_keep_their_builtin_bases_and_are_found_through_wrappers()
     except ValueError as wrapped:
         assert find_planrl_error(wrapped) is inner
     assert find_planrl_error(ValueError("plain")) is None
+    try:  # an internal failure while handling a user error is not that error
+        try:
+            raise ConfigError("handled")
+        except ConfigError:
+            raise KeyError("a bug") from None
+    except KeyError as bug:
+        assert find_planrl_error(bug) is None
     assert isinstance(inner, PlanRLError)
 
 

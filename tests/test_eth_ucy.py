@@ -190,6 +190,10 @@ def test_one_stray_frame_id_stops_with_its_line_instead_of_losing_the_file(tmp_p
     path.write_text("".join(f"{f}\t{p}\t{x}\t{y}\n" for f, p, x, y in rows))
     with pytest.raises(EthUcyFormatError, match=r"stray\.txt:18: field 'frame_id' is 175.*advance by 10"):
         read_file(path)
+    # A file that really advances by a finer step in places (many rows off the common grid) keeps the gcd.
+    sparse = [(20 * s, 1, float(s), 0.0) for s in range(30)] + [(610 + 10 * s, 2, 0.0, 0.0) for s in range(6)]
+    path.write_text("".join(f"{f}\t{p}\t{x}\t{y}\n" for f, p, x, y in sparse))
+    assert read_file(path).frame_spacing == 10
 
 
 def test_load_split_orders_files_and_sets_meta(tmp_path: Path) -> None:

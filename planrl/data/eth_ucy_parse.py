@@ -74,15 +74,23 @@ def frame_spacing(frame_ids: np.ndarray) -> int:
     return int(steps[np.argmax(counts)])
 
 
-def _check_frame_grid(frame_ids: np.ndarray, lines: np.ndarray, spacing: int, path: Path) -> None:
-    """Raise on the first frame id off the file's grid: one stray id would otherwise halve the step
-    (a gcd) and silently cut every track into pieces too short for a window."""
+#: Rows off the most common step's grid up to this share are strays (an error naming the first); more
+#: mean the file really advances by a finer step (their gcd), as a sparse file may.
+STRAY_SHARE = 0.05
+
+
+def _frame_grid(frame_ids: np.ndarray, lines: np.ndarray, path: Path) -> int:
+    """The file's frame step. One stray id would otherwise halve the step (a gcd) and silently cut every
+    track into pieces too short for a window, so a few ids off the common step's grid stop with file:line."""
+    spacing = frame_spacing(frame_ids)
     ids = frame_ids.astype(np.int64)
     remainders = ids % spacing
     values, counts = np.unique(remainders, return_counts=True)
     off = np.flatnonzero(remainders != values[np.argmax(counts)])
     if len(off) == 0:
-        return
+        return spacing
+    if len(off) > STRAY_SHARE * len(ids):
+        return int(np.gcd.reduce(np.diff(np.unique(ids))))
     first = off[np.argmin(lines[off])]
     raise EthUcyFormatError(
         f"{path}:{lines[first]}: field 'frame_id' is {ids[first]}, off the grid of the file's other frame "
@@ -134,8 +142,7 @@ def read_file(path: str | Path) -> ParsedFile:
     raw = np.asarray(values, dtype=np.float64)
     lines = np.asarray(line_numbers, dtype=np.int64)
     _check_duplicates(raw, lines, path)
-    spacing = frame_spacing(raw[:, 0])
-    _check_frame_grid(raw[:, 0], lines, spacing, path)
+    spacing = _frame_grid(raw[:, 0], lines, path)
     tracks = raw.copy()
     # All frame ids share one remainder modulo the spacing (checked above), so floor division
     # maps them onto consecutive integer steps (frame_id // 10 for the standard files).

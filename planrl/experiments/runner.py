@@ -193,6 +193,8 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
         else:
             log(f"{run.name}: config changed since it was trained; retraining")
     config = run.write_config(substitutions)
+    done.unlink(missing_ok=True)  # a fit that crashes must not leave the old record to be reused
+    run.results.unlink(missing_ok=True)
     lock.write_text(json.dumps({"pid": os.getpid()}))
     try:
         log(f"{run.name}: training ({_rel(config)}) ...")
@@ -247,6 +249,7 @@ def test(run: Run, force: bool = False) -> dict:
         log(f"{run.name}: testing {_rel(run.checkpoint())} ...")
     else:
         log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
+    run.results.unlink(missing_ok=True)  # a test that crashes must not leave the old results behind
     wall = run_cli(["test", *args], run.folder / "test.log")
     results = json.loads(run.results.read_text())
     results["test_wall_s"] = round(wall, 1)

@@ -7,6 +7,16 @@ model:
     group_size: 8
     group_std: batch
     per_sample_timesteps: true
+    # dt_bounded.yaml's policy, with δ = 4 of the 128 plans (a dict option is replaced whole, not merged)
+    thresholding:
+      eps_init: {collision: 0.2, success: 0.5}
+      max_iter: 10
+      delta: 4.0
+      schedule: inverse
+      schedule_kwargs: {alpha0: 0.5}
+      mode: sparse_only
+      min_share: 0.25
+      bounds: {collision: [0.2, 0.3], success: [0.5, 1.0]}
 data:
   batch_size: 16
 trainer:
