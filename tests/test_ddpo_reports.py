@@ -53,11 +53,9 @@ def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -
     run = ddpo_ablation.ablation_run("timesteps", 0, "eth_ucy_goal")
     assert run.folder.parent.name == "eth_ucy_goal_abl_timesteps"
     assert "conf/finetune/ablation/eth_ucy/dt_bounded.yaml" in run.extra_args
-    assert ddpo_ablation.ablation_run("paper", 0, "eth_ucy").extra_args == (
-        "-c",
-        "conf/finetune/ablation/protocol.yaml",
-    )  # its base is Algorithm 1 as written: no paper overlay
-    config = _resolved(capsys, "conf/finetune/eth_ucy.yaml", *_overlays(run))
+    base = "conf/finetune/eth_ucy.yaml"
+    config = _resolved(capsys, base, *_overlays(run))
+    assert config == _resolved(capsys, base)  # the shipped config is the top rung, as on CrowdNav
     bounds = config["model"]["init_args"]["thresholding"]["bounds"]
     assert bounds == {"collision": [0.2, 0.3], "success": [0.5, 1.0]}
     assert config["data"]["batch_size"] == 16 and config["trainer"]["max_epochs"] == 150
@@ -65,6 +63,10 @@ def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -
     bounded = ddpo_ablation.ablation_run("dt_bounded", 0, "eth_ucy")  # still the base's B = 8 plans
     config = _resolved(capsys, "conf/finetune/eth_ucy.yaml", *_overlays(bounded))
     assert config["model"]["init_args"]["thresholding"]["delta"] == 0.0 and config["data"]["batch_size"] == 8
+    paper = _resolved(capsys, base, *_overlays(ddpo_ablation.ablation_run("paper", 0, "eth_ucy")))
+    args = paper["model"]["init_args"]
+    assert (args["group_size"], args["num_minibatches"], args["thresholding"]["mode"]) == (1, 1, "paper")
+    assert paper["trainer"]["max_epochs"] == 400 and args["rollout_sampler"]["kind"] == "ddim"
 
 
 def _fake_run(folder: Path, seed: int, drift: float) -> None:

@@ -1,4 +1,8 @@
-# DDPO fine-tuning of the ETH-UCY backbone (ETH held out): R = 3 r_collision + 7 r_success (the paper's λ).
+# DDPO fine-tuning of the ETH-UCY backbone (ETH held out): R = 3 r_collision + 7 r_success (the paper's λ),
+# with the settings chosen on validation by the DDPO ablation (reports/out/ddpo_diagnosis_eth_ucy.md): the
+# CrowdNav-chosen options with ETH-UCY's thresholds, G = 8 plans of 16 scenes per iteration. Algorithm 1
+# and DDPO exactly as the paper writes them (B = 8, 400 iterations): add
+# -c conf/finetune/ablation/eth_ucy/paper.yaml.
 seed_everything: 0
 model:
   class_path: planrl.lit.ddpo.DDPOModule
@@ -28,26 +32,37 @@ model:
     logprob_reduction: sum
     clip_range: 0.2
     adv_clip: 5.0
-    # B = 8 (the paper) gives a very noisy batch mean/std; G plans per scene would help (group_size), but
-    # we keep the paper's setting by default.
-    group_size: 1
+    # --- chosen on validation (conf/finetune/ablation/eth_ucy/groups.yaml, ../updates.yaml, ../timesteps.yaml) ---
+    # The paper's "8 samples per reward computation" read as G = 8 plans of each scene: A = (R − scene
+    # mean) / batch std; the trained steps are drawn per sample.
+    group_size: 8
+    group_std: batch
+    per_sample_timesteps: true
+    num_minibatches: 4         # 4 optimiser steps per rollout, so PPO's clip acts
     inner_epochs: 1
+    t_min: 10                  # skip the near-deterministic last steps and weight each by σ_t / mean σ
+    step_weighting: std
     timestep_fraction: 0.5
     timestep_chunk: 50
-    # B = 8 gives a policy gradient ~16x noisier than CrowdNav's B = 128, and at lr 1e-4 the CrowdNav
-    # validation success rate already swings between iterations, so ETH-UCY takes a smaller step.
+    # DDIM-20 (η = 1) rollouts and evaluation: no worse than DDPM-100 on validation
+    # (reports/out/sampler_quality_pretrain_eth_ucy_seed0.md) at a fifth of the cost.
+    rollout_sampler: {kind: ddim, steps: 20, eta: 1.0}
+    sampler: {kind: ddim, steps: 20, eta: 1.0}
     lr: 0.00003
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: 0
-    # --- dynamic thresholding (Algorithm 1), held by the module and saved in its checkpoints ---
+    # --- dynamic thresholding (Algorithm 1's update), held by the module and saved in its checkpoints ---
+    # Only while a reward's minority class is under a quarter, with ε near what evaluation counts.
     thresholding:
       eps_init: {collision: 0.2, success: 0.5}
       max_iter: 10
-      delta: 0.0               # with B = 8, |Σr − 4| ≤ 0 means exactly half
+      delta: 4.0               # |Σr − B/2| ≤ 4 of 128 plans
       schedule: inverse
       schedule_kwargs: {alpha0: 0.5}
-      mode: paper
+      mode: sparse_only
+      min_share: 0.25
+      bounds: {collision: [0.2, 0.3], success: [0.5, 1.0]}
     # --- validation: the best checkpoint by a declared objective, beside the last ---
     objective_weights: {success: 1.0, collision: -1.0}
     ade_guard: 0.02            # −10 per unit of relative val ADE above 1.02 × the backbone's
@@ -56,14 +71,14 @@ data:
   dataset: eth_ucy
   split: eth
   max_neighbors: 8
-  batch_size: 8            # B: the paper's ETH-UCY rollout batch
+  batch_size: 16           # scenes per iteration; x group_size 8 = 128 plans
   eval_batch_size: 1024
   forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
-  max_epochs: 400
+  max_epochs: 150
   limit_train_batches: 1
-  check_val_every_n_epoch: 100
+  check_val_every_n_epoch: 25
   limit_val_batches: 1.0  # the whole val split (5,422 windows)
   num_sanity_val_steps: 0
   log_every_n_steps: 1
