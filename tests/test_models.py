@@ -319,7 +319,7 @@ def test_diffusion_forecaster_forecast_translation(monkeypatch: pytest.MonkeyPat
 
     # Replace the sampler by a known plan in each subject's frame: the forecast must be that plan
     # translated to the subject's current position in the ego frame.
-    def fake_sample(context: torch.Tensor, generator=None, return_chain=False) -> SampleOutput:
+    def fake_sample(context: torch.Tensor, generator=None, return_chain=False, scheduler=None):
         plan = (
             torch.arange(T_FUT, dtype=torch.float32).reshape(1, T_FUT, 1).expand(context.shape[0], T_FUT, 2)
         )
