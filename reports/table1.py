@@ -45,7 +45,7 @@ EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml", "eth_ucy": "conf/eval/ddim2
 #: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/ddpo_ablation.py): the
 #: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
 #: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
-OURS_RUNG = {"crowdnav": "timesteps"}
+OURS_RUNG = {"crowdnav": "timesteps", "eth_ucy": "timesteps"}
 OURS = {ds: (lambda seed, rung=rung, ds=ds: ablation_run(rung, seed, ds)) for ds, rung in OURS_RUNG.items()}
 
 
