@@ -183,7 +183,8 @@ def main(argv: list[str] | None = None) -> None:
              "(ADE₀: the backbone's), 'last' the final check. Seeds: the backbone seed k is fine-tuned "
              "with seed k; a row with fewer seeds did not run the others.", "", *summary(data), "",
              f"![curves]({stem}.png)", "",
-             f"Regenerate: `python -m reports.ddpo_ablation --dataset {args.dataset} && python -m "
+             f"Regenerate: `python -m reports.ddpo_ablation --dataset {args.dataset} --variants "
+             f"'{' '.join(data)}' && python -m "
              f"reports.ddpo_diagnosis --dataset {args.dataset}{measure_flag}`; "
              f"commit {record['git_commit']}."]  # fmt: skip
     (OUT / f"{stem}.md").write_text("\n".join(lines) + "\n")
