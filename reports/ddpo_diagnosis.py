@@ -110,7 +110,7 @@ def _row(name: str, rows: pd.DataFrame, pick: str) -> str:
     return f"| {name} | {len(rows)} | {pick} | " + " | ".join(cells) + " |"
 
 
-def plot(data: dict[str, pd.DataFrame], path: Path) -> None:
+def plot(data: dict[str, pd.DataFrame], path: Path, name: str = "CrowdNav") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -136,7 +136,7 @@ def plot(data: dict[str, pd.DataFrame], path: Path) -> None:
         ax.set_xlabel("DDPO iteration")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("CrowdNav DDPO ablation (validation, mean ± std over seeds)")
+    fig.suptitle(f"{name} DDPO ablation (validation, mean ± std over seeds)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -164,12 +164,12 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(
             f"no ablation runs found: run `python -m reports.ddpo_ablation --dataset {args.dataset}` first"
         )
-    plot(data, OUT / f"{stem}.png")
+    name, windows = {"crowdnav": ("CrowdNav", "8,192 fixed"), "eth_ucy": ("ETH-UCY", "all 5,422"),
+                     "eth_ucy_goal": ("ETH-UCY, goal-conditioned", "all 5,422")}[args.dataset]  # fmt: skip
+    plot(data, OUT / f"{stem}.png", name)
     record["curves"] = {v: df.to_dict(orient="list") for v, df in data.items()}
     record["git_commit"] = git_commit()
     record_path.write_text(json.dumps(record, indent=1, default=float) + "\n")
-    name, windows = {"crowdnav": ("CrowdNav", "8,192 fixed"), "eth_ucy": ("ETH-UCY", "all 5,422"),
-                     "eth_ucy_goal": ("ETH-UCY, goal-conditioned", "all 5,422")}[args.dataset]  # fmt: skip
     behaviour = render_behaviour(record.get("behaviour")) if args.dataset == "crowdnav" else []
     measure_flag = " --measure" if args.dataset == "crowdnav" else ""
     budget = ("150 DDPO iterations of 128 plans" if args.dataset == "crowdnav" else
