@@ -79,7 +79,9 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True) -> list[tuple[str, 
             ),
             (
                 "Backbone + Ours (goal)",
-                Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone, test_args=ev),
+                ablation_run(OURS_RUNG[dataset], seed, f"{dataset}_{variant}")
+                if dataset in OURS_RUNG
+                else Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
             ),
             (
                 "Backbone + guidance (goal)",

@@ -45,6 +45,7 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
         "Backbone",
         "Backbone + Ours",
         "Backbone + guidance",
+        "Backbone + Ours (Algorithm 1 as written)",
         "Backbone (goal)",
         "Backbone + Ours (goal)",
         "Backbone + guidance (goal)",
@@ -56,7 +57,7 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert "use_goal: false" in plain and "use_goal: true" not in plain
     assert "use_goal: true" in goal and "use_goal: false" not in goal
     assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
-    assert "default_root_dir: runs/finetune/eth_ucy_goal/seed2" in goal
+    assert "default_root_dir: runs/finetune/eth_ucy_goal_abl_timesteps/seed2" in goal  # the chosen rung
     assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
     crowdnav = dict(runs_of("crowdnav", 0))
     assert set(crowdnav) == {
