@@ -195,12 +195,16 @@ def main(argv: list[str] | None = None) -> None:
     for seed in seeds if not args.render_only else ():
         for ds in datasets:
             for method, run in runs_of(ds, seed, args.goal_rows):
-                if run.trains:
-                    train(run, force=args.force)
-                else:
-                    run = with_chosen_guidance_scale(run, force=args.force)
-                timings[run.name] = run_record(run)
-                results.setdefault((method, ds), []).append(test(run, force=args.force))
+                fit = train(run, force=args.force) if run.trains else None
+                run = run if run.trains else with_chosen_guidance_scale(run, force=args.force)
+                result = test(run, force=args.force)
+                timings[run.name] = run_record(run) | {
+                    "fit_this_call": None if fit is None else ("reused" if fit.get("reused") else "trained"),
+                    "test_this_call": "reused" if result.get("reused") else "tested",
+                    "test_config_sha256": result.get("config_sha256"),
+                    "test_inputs": result.get("inputs"),
+                }
+                results.setdefault((method, ds), []).append(result)
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")
         for name, res in reference_results(ds).items():
@@ -238,7 +242,17 @@ def main(argv: list[str] | None = None) -> None:
                 "config_sha256": info.get("config_sha256"),
                 **{
                     k: info[k]
-                    for k in ("guidance_scale_sweep", "guidance_scale", "overlays", "test_overlays")
+                    for k in (
+                        "guidance_scale_sweep",
+                        "guidance_scale",
+                        "overlays",
+                        "test_overlays",
+                        "inputs",
+                        "fit_this_call",
+                        "test_this_call",
+                        "test_config_sha256",
+                        "test_inputs",
+                    )
                     if k in info
                 },
             }

@@ -182,14 +182,14 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
             if "inputs" not in info:  # a record from before inputs were kept: keep them from now on
                 info["inputs"] = inputs
                 done.write_text(json.dumps(info, indent=2) + "\n")
-            return info
+            return info | {"reused": True}
         elif same_as_saved(
             "fit", ["-c", str(run.write_config(substitutions)), *run.extra_args], saved_fit_config(run.folder)
         ):
             log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
             info |= {"config_sha256": digest, "inputs": inputs}
             done.write_text(json.dumps(info, indent=2) + "\n")
-            return info
+            return info | {"reused": True}
         else:
             log(f"{run.name}: config changed since it was trained; retraining")
     config = run.write_config(substitutions)
@@ -232,7 +232,7 @@ def test(run: Run, force: bool = False) -> dict:
             stale = True
         elif results.get("config_sha256") == digest:
             log(f"{run.name}: reusing test results")
-            return results
+            return results | {"reused": True}
     run.write_config()
     args = ["-c", str(run.config), *run.extra_args, *run.test_args]
     args += ["--results_path", str(run.results), "--trainer.logger", "false"]
@@ -243,7 +243,7 @@ def test(run: Run, force: bool = False) -> dict:
             log(f"{run.name}: config files changed, resolved test config did not; reusing test results")
             results |= {"config_sha256": digest, "inputs": inputs}
             run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
-            return results
+            return results | {"reused": True}
         log(f"{run.name}: config changed since it was tested; re-testing")
     if run.trains:
         log(f"{run.name}: testing {_rel(run.checkpoint())} ...")
