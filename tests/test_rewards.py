@@ -276,3 +276,12 @@ def test_dynamic_threshold_on_multireward_collision() -> None:
     assert info.converged and info.threshold != 0.6
     _, parts = reward(plan, thresholds={"collision": info.threshold}, **batch)
     assert torch.equal(parts["collision"], info.rewards)
+
+
+def test_linear_schedule_takes_an_integral_float_from_a_typed_config() -> None:
+    """A sweep drawing `schedule: linear` once crashed: dict[str, float] config types turn 10 into 10.0."""
+    from planrl.rewards.schedules import LinearSchedule
+
+    assert LinearSchedule(0.5, 10.0).max_iter == 10 and LinearSchedule(0.5, 10.0)(10) == 0.0
+    with pytest.raises(ValueError, match="max_iter"):
+        LinearSchedule(0.5, 10.5)

@@ -47,6 +47,9 @@ class LinearSchedule:
     def __post_init__(self) -> None:
         _check_rate(self.alpha0, "alpha0", "LinearSchedule", allow_zero=False)
         _check_rate(self.final, "final", "LinearSchedule")
+        if isinstance(self.max_iter, float) and self.max_iter.is_integer():
+            # Config parsers typed dict[str, float] (the DT callback's schedule_kwargs) turn 10 into 10.0.
+            object.__setattr__(self, "max_iter", int(self.max_iter))
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
             raise ConfigError(f"LinearSchedule: `max_iter` must be an int >= 1; got {self.max_iter!r}")
 
