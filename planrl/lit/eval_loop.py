@@ -10,7 +10,7 @@ from pathlib import Path
 import lightning as L
 import torch
 
-from planrl.lit.evaluation import metric_inputs, write_results
+from planrl.lit.evaluation import metric_inputs, planning_metrics, write_results
 
 log = logging.getLogger(__name__)
 
@@ -18,6 +18,11 @@ log = logging.getLogger(__name__)
 class EvaluationLoop:
     """Mixin for a LightningModule with ``plan(batch, generator)``, ``val_metrics``, ``test_metrics``,
     ``results_path_override``, ``eval_sampler_spec`` and the hparams ``eval_seed`` and ``results_path``."""
+
+    def init_eval_metrics(self, **thresholds: float) -> None:
+        """``val_metrics`` and ``test_metrics`` at the evaluation's ``dt`` and thresholds."""
+        self.val_metrics = planning_metrics("val/", **thresholds)
+        self.test_metrics = planning_metrics("test/", **thresholds)
 
     def _eval_generator(self, batch_idx: int) -> torch.Generator:
         return torch.Generator(device=self.device).manual_seed(int(self.hparams.eval_seed) + batch_idx)

@@ -13,7 +13,6 @@ import torch
 
 from planrl.errors import ConfigError
 from planrl.lit.eval_loop import EvaluationLoop
-from planrl.lit.evaluation import planning_metrics
 from planrl.planners import PLANNERS, build_planner
 
 
@@ -53,14 +52,12 @@ class EvaluationModule(EvaluationLoop, L.LightningModule):
         self.planner = build_planner(planner, **options)
         self.results_path_override: str | None = None
         self.eval_sampler_spec = None
-        kw = dict(
+        self.init_eval_metrics(
             dt=dt,
             collision_threshold=collision_threshold,
             success_threshold=success_threshold,
             discomfort_threshold=discomfort_threshold,
         )
-        self.val_metrics = planning_metrics("val/", **kw)
-        self.test_metrics = planning_metrics("test/", **kw)
 
     def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
         with torch.inference_mode():

@@ -11,7 +11,6 @@ import torch
 
 from planrl.errors import ConfigError, MissingFileError
 from planrl.lit.eval_loop import EvaluationLoop
-from planrl.lit.evaluation import planning_metrics
 from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
 from planrl.models.planner import DiffusionPlanner
@@ -101,14 +100,12 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
         )
         self.set_eval_sampler(sampler or {"kind": "ddpm"})
         self.register_buffer("normalizer_fitted", torch.tensor(False))
-        kw = dict(
+        self.init_eval_metrics(
             dt=dt,
             collision_threshold=collision_threshold,
             success_threshold=success_threshold,
             discomfort_threshold=discomfort_threshold,
         )
-        self.val_metrics = planning_metrics("val/", **kw)
-        self.test_metrics = planning_metrics("test/", **kw)
 
     # ------------------------------------------------------------------ helpers
     def set_eval_sampler(self, spec: dict[str, Any]) -> None:
