@@ -17,7 +17,7 @@ import yaml
 
 from planrl.experiments.guidance_scale import sweep, sweep_path
 from planrl.experiments.inputs import file_sha256
-from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, log, test, train
+from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, log, repo_relative, test, train
 from planrl.provenance import machine
 from reports.ddpo_ablation import ablation_run
 from reports.references import reference_results
@@ -125,10 +125,6 @@ def run_record(run: Run) -> dict:
         if sweep_record.exists():
             record["guidance_scale"] = json.loads(sweep_record.read_text())["chosen_scale"]
     return record
-
-
-def _rel(path) -> str:
-    return path.relative_to(REPO).as_posix()
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -290,3 +286,7 @@ def main(argv: list[str] | None = None) -> None:
 
 if __name__ == "__main__":
     main()
+
+
+def _rel(path) -> str:
+    return repo_relative(path).as_posix()

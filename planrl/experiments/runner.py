@@ -22,7 +22,7 @@ REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
 
 
-def _rel(path: Path) -> Path:
+def repo_relative(path: Path) -> Path:
     """``path`` relative to the repository where it lies inside it (log lines and records)."""
     return path.relative_to(REPO) if path.is_relative_to(REPO) else path
 
@@ -96,7 +96,7 @@ class Run:
         text = self.base_config.read_text()
         if self.stage != "forecaster":
             folder = self.folder
-            rel_folder = (_rel(folder) if folder.is_relative_to(REPO) else folder).as_posix()
+            rel_folder = repo_relative(folder).as_posix()
             default = f"runs/{self.stage}/{self.dataset}/seed0"
             text = text.replace(default, rel_folder)
             text = text.replace(
@@ -178,7 +178,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
         if changed:
             log(f"{run.name}: {', '.join(changed)} changed since it was trained; retraining")
         elif info.get("config_sha256") in (None, digest):
-            log(f"{run.name}: reusing trained run ({_rel(run.checkpoint())})")
+            log(f"{run.name}: reusing trained run ({repo_relative(run.checkpoint())})")
             if "inputs" not in info:  # a record from before inputs were kept: keep them from now on
                 info["inputs"] = inputs
                 done.write_text(json.dumps(info, indent=2) + "\n")
@@ -197,15 +197,15 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     run.results.unlink(missing_ok=True)
     lock.write_text(json.dumps({"pid": os.getpid()}))
     try:
-        log(f"{run.name}: training ({_rel(config)}) ...")
+        log(f"{run.name}: training ({repo_relative(config)}) ...")
         wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
     finally:
         lock.unlink(missing_ok=True)
     info = {
         "wall_s": round(wall, 1),
-        "config": _rel(config).as_posix(),
+        "config": repo_relative(config).as_posix(),
         "config_sha256": digest,
-        "base": _rel(run.base_config).as_posix(),
+        "base": repo_relative(run.base_config).as_posix(),
         "substitutions": [list(pair) for pair in run.substitutions],
         "inputs": inputs,
     }
@@ -246,7 +246,7 @@ def test(run: Run, force: bool = False) -> dict:
             return results | {"reused": True}
         log(f"{run.name}: config changed since it was tested; re-testing")
     if run.trains:
-        log(f"{run.name}: testing {_rel(run.checkpoint())} ...")
+        log(f"{run.name}: testing {repo_relative(run.checkpoint())} ...")
     else:
         log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
     run.results.unlink(missing_ok=True)  # a test that crashes must not leave the old results behind
