@@ -33,12 +33,27 @@ LADDER: list[tuple[str, tuple[str, ...]]] = [
     ("updates", ("paper", "dt_bounded", "groups", "updates")),
     ("timesteps", ("paper", "dt_bounded", "groups", "updates", "timesteps")),
 ]
+#: Rungs past the shared ladder that only one ablation dataset has, each on top of the ladder's last.
+#: Planning toward a known endpoint, ETH-UCY's success at 0.5 m is saturated (val 0.99) and carries no
+#: signal; "precision" moves its ε toward the batch's median FDE instead, "gentle" also lowers the lr.
+EXTRA_RUNGS: dict[str, list[tuple[str, tuple[str, ...]]]] = {
+    "eth_ucy_goal": [
+        ("precision", (*LADDER[-1][1], "precision")),
+        ("gentle", (*LADDER[-1][1], "precision", "gentle")),
+    ],
+}
 
 
-def overlay(name: str, dataset: str) -> str | None:
-    """The dataset's own version of an ablation overlay where it has one, else the shared one (None
-    where neither exists: only ``paper`` may be missing)."""
-    for path in (f"{OVERLAYS}/{dataset}/{name}.yaml", f"{OVERLAYS}/{name}.yaml"):
+def ladder(dataset: str = DATASET) -> list[tuple[str, tuple[str, ...]]]:
+    """The rungs of one ablation dataset: the shared ladder, then that dataset's own."""
+    return LADDER + EXTRA_RUNGS.get(dataset, [])
+
+
+def overlay(name: str, dataset: str, base: str | None = None) -> str | None:
+    """The ablation dataset's own version of an overlay where it has one, else its base dataset's,
+    else the shared one (None where none exists: only ``paper`` may be missing)."""
+    folders = dict.fromkeys((dataset, base or dataset))
+    for path in (*(f"{OVERLAYS}/{d}/{name}.yaml" for d in folders), f"{OVERLAYS}/{name}.yaml"):
         if (REPO / path).exists():
             return path
     if name != "paper":
@@ -50,8 +65,11 @@ def ablation_run(variant: str, seed: int, dataset: str = DATASET) -> Run:
     """The fine-tune run of one ladder variant under one seed (folder ``runs/finetune/<ds>_abl_<v>``)."""
     base, goal = DATASETS[dataset]
     args: list[str] = []
-    for name in ("protocol", *dict(LADDER)[variant]):
-        path = overlay(name, base)
+    rungs = dict(ladder(dataset))
+    if variant not in rungs:
+        raise ValueError(f"{dataset} has no ablation rung {variant!r}; its rungs are {list(rungs)}")
+    for name in ("protocol", *rungs[variant]):
+        path = overlay(name, dataset, base)
         args += ["-c", path] if path else []
     name = f"{goal}_abl_{variant}" if goal else f"abl_{variant}"
     subs = goal_substitutions(base, goal) if goal else ()
@@ -71,16 +89,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--dataset", default=DATASET, choices=sorted(DATASETS), help="default crowdnav")
     parser.add_argument("--seeds", default=os.environ.get("SEEDS", "0 1 2"))
     parser.add_argument("--jobs", type=int, default=2, help="runs in parallel, 1 thread each (default 2)")
-    parser.add_argument("--variants", default=" ".join(v for v, _ in LADDER), help="subset of the ladder")
+    parser.add_argument(
+        "--variants", default=None, help="subset of the ladder (default: all of the dataset's rungs)"
+    )
     parser.add_argument("--force", action="store_true", help="retrain finished runs")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     seeds = [int(s) for s in args.seeds.split()]
-    variants = args.variants.split()
-    unknown = set(variants) - {v for v, _ in LADDER}
-    if unknown:
-        parser.error(f"unknown variants {sorted(unknown)}; the ladder is {[v for v, _ in LADDER]}")
     ds = args.dataset
+    rungs = [v for v, _ in ladder(ds)]
+    variants = args.variants.split() if args.variants else rungs
+    unknown = set(variants) - set(rungs)
+    if unknown:
+        parser.error(f"unknown variants {sorted(unknown)}; the {ds} ladder is {rungs}")
     train(Run("forecaster", DATASETS[ds][0]))
     jobs = [backbone_run(ds, s) for s in seeds]  # reused when trained; else first in the queue
     jobs += [ablation_run(v, s, ds) for s in seeds for v in variants]
