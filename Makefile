@@ -7,13 +7,14 @@ STAMP := $(VENV)/.installed
 SEEDS ?= 0 1 2
 FORCE ?= 0
 
-.PHONY: setup test lint table1 bench ddpo-diagnosis clean-runs help
+.PHONY: setup test lint table1 bench ddpo-diagnosis sweep clean-runs help
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
 	@echo "make test    - run the test suite"
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
 	@echo "make lint    - ruff"
+	@echo "make sweep SWEEP=reward_weights [WORKERS=2] - the Optuna study sweeps/\$$SWEEP.yaml -> reports/out/sweep_*"
 	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (5 rungs x SEEDS) -> reports/out/ddpo_diagnosis.{md,png}"
 
 setup: $(STAMP)
@@ -29,7 +30,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)
-	$(BIN)/ruff check planrl tests sweeps reports
+	$(BIN)/ruff check planrl tests reports
 
 table1: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) $(BIN)/python -m reports.table1
@@ -37,6 +38,11 @@ table1: $(STAMP)
 ddpo-diagnosis: $(STAMP)
 	SEEDS="$(SEEDS)" $(BIN)/python -m reports.ddpo_ablation --jobs 2
 	$(BIN)/python -m reports.ddpo_diagnosis --measure --seeds "$(SEEDS)"
+
+SWEEP ?= reward_weights
+WORKERS ?= 2
+sweep: $(STAMP)
+	$(BIN)/planrl sweep sweeps/$(SWEEP).yaml --workers $(WORKERS)
 
 bench: $(STAMP)
 	$(BIN)/python -m reports.bench

@@ -1,8 +1,9 @@
-"""The ``planrl`` command: ``fit``, ``validate`` and ``test`` (LightningCLI) plus ``data``.
+"""The ``planrl`` command: ``fit``, ``validate`` and ``test`` (LightningCLI) plus ``data`` and ``sweep``.
 
 Commands:
     fit / validate / test   train or evaluate a model from composed configs (-c FILE ... --key value)
     data                    generate CrowdNav with ORCA, inspect ETH-UCY (planrl data --help)
+    sweep                   an Optuna study over a sweep definition (planrl sweep --help)
 
 Bad input ends in one line, ``planrl: error: ...``, and exit status 2; add ``--debug`` for the traceback.
 
@@ -11,6 +12,7 @@ Examples:
     planrl test -c conf/pretrain/crowdnav.yaml --ckpt_path runs/pretrain_crowdnav/.../best.ckpt
     planrl data crowdnav --episodes 10000 --seed 2000 --out data_cache/crowdnav
     planrl data stats --dataset eth_ucy --split eth
+    planrl sweep sweeps/reward_weights.yaml --workers 2
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ class PlanRLCLI(LightningCLI):
 
     def before_instantiate_classes(self) -> None:
         """Check the paths a run reads before any data loads: a typo fails in a second, not after setup."""
-        ckpt = self.config[self.subcommand].get("ckpt_path")
+        options = self.config[self.subcommand] if self.subcommand else self.config  # run=False: no subcommand
+        ckpt = options.get("ckpt_path")
         local = ckpt and ckpt not in ("last", "best", "hpc") and ":" not in ckpt  # not a URL or registry
         if local and not Path(ckpt).exists():
             raise MissingFileError(f"--ckpt_path {ckpt} does not exist")
@@ -88,6 +91,10 @@ def main(argv: list[str] | None = None) -> None:
 
         raise SystemExit(data_main(argv[1:]))
     try:
+        if argv and argv[0] == "sweep":
+            from planrl.experiments.sweep import sweep_main
+
+            raise SystemExit(sweep_main(argv[1:]))
         PlanRLCLI(
             model_class=None,
             datamodule_class=PlanningDataModule,

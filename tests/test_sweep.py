@@ -1,45 +1,163 @@
-"""The Optuna λ / α sweep runs trials end to end and records their validation metrics."""
+"""``planrl sweep``: real trials on a tiny config, their parameters reaching the model, failures, pruning."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-import pandas as pd
+import optuna
+import pytest
+import yaml
+from optuna.trial import TrialState
 
-from sweeps.reward_weights import main
-from tests._support import TINY_CROWDNAV, TINY_DDIM, TINY_MODEL
+from planrl.errors import ConfigError
+from planrl.experiments.sweep import make_storage, run_worker, sweep_main
+from planrl.experiments.sweep_spec import load_spec
+from tests._support import REPO, TINY_CROWDNAV, TINY_DDIM, TINY_MODEL
 
 
-def test_one_trial_sweep(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
-    main(
-        [
-            "--dataset",
-            "crowdnav",
-            "--trials",
-            "1",
-            "--iterations",
-            "2",
-            "--out",
-            str(tmp_path),
-            *TINY_CROWDNAV,
-            *TINY_MODEL,
-            *TINY_DDIM,  # the shipped DDIM-20 rollouts, shortened for the tiny K = 8 backbone
-            "--data.forecast_ckpt",
-            str(crowdnav_backbone["forecaster"]),
-            "--model.init_args.init_ckpt",
-            str(crowdnav_backbone["backbone"]),
-            "--trainer.limit_train_batches",
-            "1",
-            "--trainer.limit_val_batches",
-            "1",
-            "--trainer.enable_progress_bar",
-            "false",
-        ]
+def tiny_spec(tmp_path: Path, backbone: dict[str, Path], space: dict, name: str = "tiny", **extra) -> Path:
+    """A sweep definition over the shipped CrowdNav fine-tune config, shrunk to seconds per trial."""
+    args = [*TINY_CROWDNAV, *TINY_MODEL, *TINY_DDIM, "--data.forecast_ckpt", str(backbone["forecaster"])]
+    args += ["--model.init_args.init_ckpt", str(backbone["backbone"])]
+    spec = {
+        "study": name,
+        "configs": ["conf/finetune/crowdnav.yaml"],
+        "args": args,
+        "fixed": {
+            "trainer.max_epochs": 2,
+            "trainer.check_val_every_n_epoch": 1,
+            "trainer.limit_train_batches": 1,
+            "trainer.limit_val_batches": 1,
+            "trainer.enable_progress_bar": False,
+        },
+        "space": space,
+        "objective": {"weights": {"success": 1.0, "collision": -1.0}, "ade_guard": 0.02},
+        "trials": 3,
+        "sampler": {"kind": "tpe", "seed": 0},
+        "pruner": {"kind": "median", "n_startup_trials": 1, "n_warmup_steps": 0},
+        **extra,
+    }
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+LAMBDA = {
+    "type": "float",
+    "low": 0.5,
+    "high": 10.0,
+    "log": True,
+    "key": "model.init_args.reward_weights.collision",
+}
+
+
+def test_three_trial_sqlite_sweep(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
+    spec = tiny_spec(tmp_path, crowdnav_backbone, {"lambda_collision": LAMBDA})
+    storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    report = tmp_path / "report"
+    sweep_main(
+        [str(spec), "--storage", storage, "--out", str(tmp_path / "trials"), "--report-dir", str(report)]
     )
-    table = pd.read_csv(tmp_path / "lambda_crowdnav.csv")
-    assert len(table) == 1 and table.loc[0, "state"] == "COMPLETE"
-    assert {"params_lambda_collision", "params_alpha_schedule", "user_attrs_val/collision_rate"} <= set(
-        table.columns
-    )
-    cfg = (tmp_path / "lambda_crowdnav" / "trial0" / "config.yaml").read_text()
-    assert "reward_weights" in cfg and str(tmp_path) in cfg
+    study = optuna.load_study(study_name="tiny", storage=storage)
+    trials = study.get_trials()
+    assert len(trials) == 3 and all(t.state in (TrialState.COMPLETE, TrialState.PRUNED) for t in trials)
+    for t in trials:
+        folder = Path(t.user_attrs["folder"])
+        saved = yaml.safe_load((folder / "config.yaml").read_text())
+        assert saved["model"]["init_args"]["reward_weights"]["collision"] == t.params["lambda_collision"]
+        assert saved["model"]["init_args"]["reward_weights"]["success"] == 5.0  # the rest of the dict kept
+        if t.state == TrialState.COMPLETE:  # the model itself was built with the drawn value
+            hp = json.loads((folder / "val_results.json").read_text())["model_config"]
+            assert hp["reward_weights"]["collision"] == pytest.approx(t.params["lambda_collision"])
+            assert t.value == pytest.approx(t.user_attrs["val/objective"])
+    assert len({t.params["lambda_collision"] for t in trials}) == 3
+    for suffix in (".csv", ".json", "_best.yaml", "_history.png"):
+        assert (report / f"sweep_tiny{suffix}").exists(), suffix
+    best = yaml.safe_load((report / "sweep_tiny_best.yaml").read_text())
+    assert set(best["model"]["init_args"]["reward_weights"]) == {"collision", "success", "comfort"}
+    # a report never replaces a committed CSV that holds more trials
+    rows = (report / "sweep_tiny.csv").read_text()
+    (report / "sweep_tiny.csv").write_text(rows + rows.split("\n", 1)[1])
+    with pytest.raises(SystemExit):
+        from planrl.cli import main
+
+        main(["sweep", str(spec), "--storage", storage, "--report-only", "--report-dir", str(report)])
+
+
+def test_linear_schedule_completes_and_a_failing_trial_does_not_end_the_study(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    space = {
+        "schedule": {"type": "categorical", "choices": ["linear", "no_such_schedule", "inverse"],
+                     "key": "model.init_args.thresholding.schedule"},
+        "linear_steps": {"type": "int", "low": 2, "high": 12, "when": {"schedule": "linear"},
+                         "key": "model.init_args.thresholding.schedule_kwargs.max_iter"},
+    }  # fmt: skip
+    spec = load_spec(tiny_spec(tmp_path, crowdnav_backbone, space, name="fail"))
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    enqueue = [
+        {"schedule": "linear", "linear_steps": 10},
+        {"schedule": "no_such_schedule"},
+        {"schedule": "inverse"},
+    ]
+    study = run_worker(spec, storage, tmp_path / "trials", 0, 3, enqueue=enqueue)
+    states = [t.state for t in study.get_trials()]
+    assert states[0] in (TrialState.COMPLETE, TrialState.PRUNED)  # the int max_iter reached LinearSchedule
+    assert states[1] == TrialState.FAIL and "no_such_schedule" in study.trials[1].user_attrs["error"]
+    assert states[2] in (TrialState.COMPLETE, TrialState.PRUNED) and len(states) == 3
+
+
+def test_pruning_prunes_a_hopeless_trial(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
+    space = {"lr": {"type": "float", "low": 1e-8, "high": 10.0, "log": True, "key": "model.init_args.lr"}}
+    spec = load_spec(tiny_spec(tmp_path, crowdnav_backbone, space, name="prune"))
+    # two near-frozen policies set the median; an lr of 5 wrecks the plans at the first validation
+    enqueue = [{"lr": 1e-8}, {"lr": 2e-8}, {"lr": 5.0}]
+    study = run_worker(spec, f"sqlite:///{tmp_path / 's.db'}", tmp_path / "trials", 0, 3, enqueue=enqueue)
+    trials = study.get_trials()
+    assert [t.state for t in trials[:2]] == [TrialState.COMPLETE, TrialState.COMPLETE]
+    assert trials[2].state == TrialState.PRUNED and 0 in trials[2].intermediate_values
+
+
+def test_spec_errors_name_the_file_and_field(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    cases = {
+        "study: s\nconfigs: [a.yaml]\nspace: {x: {type: float, low: 1, high: 0, key: a.b}}\n"
+        "objective: {weights: {success: 1}}\n": "space.x: low < high",
+        "study: s\nconfigs: [a.yaml]\nspace: {x: {type: float, low: 0, high: 1}}\n"
+        "objective: {weights: {success: 1}}\n": "space.x.key",
+        "study: s\nconfigs: [a.yaml]\nspace: {x: {type: categorical, choices: [a], key: a.b}}\n"
+        "objective: {weights: {success: 1}}\ntrails: 3\n": "unknown field(s) ['trails']",
+        "study: s\nconfigs: [a.yaml]\nspace: {x: {type: categorical, choices: [a], key: a.b, when: {y: 1}}}\n"
+        "objective: {weights: {success: 1}}\n": "space.x.when names 'y'",
+        "study: s\nconfigs: [a.yaml]\nspace: {x: {type: categorical, choices: [a], key: a.b}}\n"
+        "objective: {directions: {collision: minimize}}\n": "at least two metrics",
+    }
+    for text, message in cases.items():
+        bad.write_text(text)
+        with pytest.raises(ConfigError, match="bad.yaml") as err:
+            load_spec(bad)
+        assert message in str(err.value)
+
+
+def test_shipped_sweeps_parse_and_reach_real_config_keys() -> None:
+    from planrl.experiments.resolved import resolve
+
+    for path in sorted((REPO / "sweeps").glob("*.yaml")):
+        spec = load_spec(path)
+        resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)])
+        trial = optuna.trial.FixedTrial(
+            {p.name: p.choices[0] if p.choices else p.low for p in spec.space if not p.when}
+        )
+        spec.trial_config(resolved, spec.suggest(trial))  # raises on a key the base config lacks
+
+
+def test_unknown_argument_is_an_error(capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as err:
+        sweep_main(["sweeps/reward_weights.yaml", "--trails", "3"])
+    assert err.value.code == 2 and "--trails" in capsys.readouterr().err
+
+
+def test_a_missing_database_driver_names_the_extra() -> None:
+    with pytest.raises(ConfigError, match=r"'pg8000' is not installed.*planrl\[pg\]"):
+        make_storage("postgresql+pg8000://nobody@127.0.0.1:1/none")

@@ -1,0 +1,283 @@
+"""``planrl sweep``: an Optuna study over a sweep definition, run by one or many workers.
+
+    planrl sweep sweeps/reward_weights.yaml [--n-trials N] [--storage URL] [--workers K]
+
+Each trial runs in this process: the base's resolved config with the trial's parameters written in, saved
+as ``<out>/<study>/trial<k>/config.yaml``, trained, pruned on ``val/objective`` between validations, and
+scored from its best checkpoint's validation (``val_results.json``). A failing trial is marked FAIL with
+its error kept, and the study goes on. The storage keeps a heartbeat: a worker killed mid-trial has that
+trial marked FAIL and retried by the others. Reports go to ``reports/out/sweep_<study>.*``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import subprocess
+import sys
+import time
+import traceback
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+import yaml
+from optuna.trial import TrialState
+
+from planrl.errors import ConfigError, PlanRLError
+from planrl.experiments.resolved import REPO, resolve
+from planrl.experiments.sweep_report import counted, write_report
+from planrl.experiments.sweep_spec import SweepSpec, load_spec
+
+log = logging.getLogger("planrl.sweep")
+STORAGE_ENV = "PLANRL_OPTUNA_STORAGE"
+DEFAULT_STORAGE = "sqlite:///runs/sweeps/studies.db"
+
+
+def make_storage(url: str, heartbeat: int = 60, grace: int | None = None) -> optuna.storages.RDBStorage:
+    """An RDB storage with a heartbeat; a trial whose worker stopped beating is failed and retried
+    (``RetryHeartbeatStaleTrialCallback``, Optuna 4.9's successor of ``RetryFailedTrialCallback``)."""
+    if url.startswith("sqlite:///"):
+        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        try:
+            return optuna.storages.RDBStorage(
+                url,
+                heartbeat_interval=heartbeat,
+                grace_period=grace or 2 * heartbeat,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=2),
+            )
+        except ImportError as err:  # Optuna re-raises the driver's ModuleNotFoundError as an ImportError
+            missing = getattr(err.__cause__ or err.__context__ or err, "name", None) or err.name
+            raise ConfigError(
+                f"storage {url.split('@')[-1]}: its database driver {missing!r} is not installed; for "
+                "PostgreSQL: pip install 'planrl[pg]' (psycopg 3)"
+            ) from None
+
+
+def make_sampler(spec: SweepSpec, worker: int, n_existing: int) -> optuna.samplers.BaseSampler:
+    """The spec's sampler, seeded by (spec seed, worker, trials already in the study): parallel workers
+    and resumed studies never replay each other's draws."""
+    opts = {k: v for k, v in spec.sampler.items() if k not in ("kind", "seed")}
+    seed = int(
+        np.random.SeedSequence([int(spec.sampler.get("seed", 0)), worker, n_existing]).generate_state(1)[0]
+    )
+    if spec.sampler.get("kind", "tpe") == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, **opts)
+
+
+def make_pruner(spec: SweepSpec) -> optuna.pruners.BasePruner:
+    """Median or successive halving on the validation objective; none for a multi-objective study
+    (Optuna cannot prune those)."""
+    opts = {k: v for k, v in spec.pruner.items() if k != "kind"}
+    kind = spec.pruner.get("kind", "median")
+    if spec.multi_objective or kind == "none":
+        return optuna.pruners.NopPruner()
+    if kind == "halving":
+        return optuna.pruners.SuccessiveHalvingPruner(**opts)
+    return optuna.pruners.MedianPruner(**opts)
+
+
+def open_study(spec: SweepSpec, storage: optuna.storages.BaseStorage, worker: int = 0) -> optuna.Study:
+    """Create or resume the spec's study (``load_if_exists``)."""
+    kwargs: dict[str, Any] = {"study_name": spec.study, "storage": storage, "load_if_exists": True}
+    if spec.multi_objective:
+        kwargs["directions"] = list(spec.directions.values())
+    else:
+        kwargs["direction"] = "maximize"
+    study = optuna.create_study(pruner=make_pruner(spec), **kwargs)
+    study.sampler = make_sampler(spec, worker, len(study.get_trials(deepcopy=False)))
+    return study
+
+
+class Budget:
+    """Stops a worker once the study has ``n`` finished trials (complete, pruned, or failed by its own
+    error; a trial failed because its worker died is retried, so it does not count)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def reached(self, study: optuna.Study) -> bool:
+        return sum(counted(t) for t in study.get_trials(deepcopy=False)) >= self.n
+
+    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        if self.reached(study):
+            study.stop()
+
+
+class TrialRunner:
+    """The objective: one trial = one in-process ``planrl fit`` of the trial's config, then validation."""
+
+    def __init__(self, spec: SweepSpec, resolved: dict, out: Path, worker: int) -> None:
+        self.spec, self.resolved, self.out, self.worker = spec, resolved, out, worker
+        self.walls: list[float] = []
+
+    def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
+        folder = self.out / self.spec.study / f"trial{trial.number:04d}"
+        folder.mkdir(parents=True, exist_ok=True)
+        trial.set_user_attr("worker", self.worker)
+        trial.set_user_attr("folder", str(folder))
+        config = self.spec.trial_config(self.resolved, self.spec.suggest(trial))
+        redirect_outputs(config, folder)
+        (folder / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+        start = time.perf_counter()
+        try:
+            metrics = self._fit(trial, folder)
+        except optuna.TrialPruned:
+            raise
+        except Exception as err:
+            (folder / "error.txt").write_text(traceback.format_exc())
+            trial.set_user_attr("error", f"{type(err).__name__}: {err}"[:500])
+            raise
+        finally:
+            self.walls.append(time.perf_counter() - start)
+        for key, value in metrics.items():
+            trial.set_user_attr(key, value)
+        if self.spec.multi_objective:
+            return tuple(metrics[f"val/{m}"] for m in self.spec.directions)
+        return metrics["val/objective"]
+
+    def _fit(self, trial: optuna.Trial, folder: Path) -> dict[str, float]:
+        from planrl.experiments.sweep_trial import fit_and_validate  # Lightning, only where trials run
+
+        return fit_and_validate(folder / "config.yaml", folder, trial, prune=not self.spec.multi_objective)
+
+
+def redirect_outputs(config: dict, folder: Path) -> None:
+    """Point every output of a trial's config (root dir, logger, checkpoints) into its folder."""
+    trainer = config.setdefault("trainer", {})
+    trainer["default_root_dir"] = str(folder)
+    logger = trainer.get("logger")
+    for lg in logger if isinstance(logger, list) else [logger]:
+        if isinstance(lg, dict) and "save_dir" in lg.get("init_args", {}):
+            lg["init_args"]["save_dir"] = str(folder)
+    for cb in trainer.get("callbacks") or []:
+        if isinstance(cb, dict) and cb.get("class_path", "").endswith("ModelCheckpoint"):
+            cb.setdefault("init_args", {})["dirpath"] = str(folder / "checkpoints")
+
+
+def run_worker(
+    spec: SweepSpec, storage_url: str, out: Path, worker: int, n_trials: int, heartbeat: int = 60,
+    grace: int | None = None, enqueue: list[dict] | None = None,
+) -> optuna.Study:  # fmt: skip
+    """Run trials of the spec's study until it holds ``n_trials`` finished ones."""
+    resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)] + list(spec.args))
+    resolved.pop("ckpt_path", None)  # a fit-subcommand key; the trial CLI runs without a subcommand
+    study = open_study(spec, make_storage(storage_url, heartbeat, grace), worker)
+    for params in enqueue or []:
+        study.enqueue_trial(params, skip_if_exists=True)
+    budget = Budget(n_trials)
+    if budget.reached(study):
+        log.info("%s: already holds %d finished trials", spec.study, n_trials)
+        return study
+    runner = TrialRunner(spec, resolved, out, worker)
+    start = time.perf_counter()
+
+    def progress(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        done = sum(counted(t) for t in study.get_trials(deepcopy=False))
+        mean = sum(runner.walls) / max(len(runner.walls), 1)
+        eta = mean * max(n_trials - done, 0) / max(_workers_running(study), 1)
+        value = trial.values if trial.values is not None else trial.user_attrs.get("error", "")
+        log.info(
+            "[worker %d] trial %d %s %s in %.0f s; %d/%d finished; elapsed %.1f min, ETA %.1f min",
+            worker, trial.number, trial.state.name, value, runner.walls[-1] if runner.walls else 0,
+            done, n_trials, (time.perf_counter() - start) / 60, eta / 60,
+        )  # fmt: skip
+
+    study.optimize(
+        runner, n_trials=3 * n_trials, catch=(Exception,), callbacks=[progress, budget], gc_after_trial=True
+    )
+    return study
+
+
+def _workers_running(study: optuna.Study) -> int:
+    return len(
+        {t.user_attrs.get("worker") for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
+    )
+
+
+def _worker_argv(args: argparse.Namespace, n_trials: int) -> list[str]:
+    """The command line of one worker process (``--worker`` appended by the caller)."""
+    argv = [args.spec, "--n-trials", str(n_trials), "--storage", args.storage, "--out", str(args.out)]
+    argv += ["--heartbeat", str(args.heartbeat)] + (["--grace", str(args.grace)] if args.grace else [])
+    return argv
+
+
+def _spawn_workers(argv: list[str], workers: int) -> None:
+    """Start ``workers`` processes on one study, threads split over the cores; none outlives this one."""
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "planrl.cli", "sweep", *argv, "--worker", str(i)], env=env)
+        for i in range(workers)
+    ]
+    try:
+        codes = [p.wait() for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    if any(codes):
+        raise PlanRLError(f"sweep workers exited with status {codes}; see their output above")
+
+
+def sweep_main(argv: list[str]) -> int:
+    """Entry point of ``planrl sweep``."""
+    parser = argparse.ArgumentParser(prog="planrl sweep", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("spec", help="the sweep definition, e.g. sweeps/reward_weights.yaml")
+    parser.add_argument(
+        "--n-trials", type=int, default=None, help="finished trials to reach (default: the spec's)"
+    )
+    parser.add_argument("--storage", default=os.environ.get(STORAGE_ENV, DEFAULT_STORAGE),
+                        help=f"Optuna storage URL (default ${STORAGE_ENV} or {DEFAULT_STORAGE}); "
+                        "postgresql://user@host/db shares one study across machines")  # fmt: skip
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes on this machine (cores split among them)"
+    )
+    parser.add_argument(
+        "--worker",
+        type=int,
+        default=None,
+        metavar="INDEX",
+        help="run as worker INDEX only, no report (cluster jobs; then --report-only)",
+    )
+
+    parser.add_argument(
+        "--report-only", action="store_true", help="write the report of the study as it stands"
+    )
+    parser.add_argument("--out", type=Path, default=REPO / "runs" / "sweeps", help="trial folders go here")
+    parser.add_argument("--report-dir", type=Path, default=REPO / "reports" / "out")
+    parser.add_argument("--heartbeat", type=int, default=60, help="seconds between a worker's heartbeats")
+    parser.add_argument(
+        "--grace", type=int, default=None, help="seconds without one before a trial is failed"
+    )
+    parser.add_argument("--allow-fewer-rows", action="store_true",
+                        help="let the report replace a committed CSV that has more trials")  # fmt: skip
+    args = parser.parse_args(argv)
+    spec = load_spec(args.spec)
+    n_trials = args.n_trials or spec.trials
+    if args.workers < 1 or n_trials < 1:
+        parser.error("--workers and --n-trials must be >= 1")
+    logging.basicConfig(
+        level=logging.INFO, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S", force=True
+    )
+    if not args.report_only:
+        if args.worker is not None or args.workers == 1:
+            run_worker(spec, args.storage, args.out, args.worker or 0, n_trials, args.heartbeat, args.grace)
+        else:
+            open_study(
+                spec, make_storage(args.storage, args.heartbeat, args.grace)
+            )  # created once, not raced
+            _spawn_workers(_worker_argv(args, n_trials), args.workers)
+        if args.worker is not None:
+            return 0
+    study = open_study(spec, make_storage(args.storage, args.heartbeat, args.grace))
+    for path in write_report(study, spec, args.report_dir, args.allow_fewer_rows):
+        log.info("wrote %s", path)
+    return 0

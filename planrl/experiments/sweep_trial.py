@@ -1,0 +1,56 @@
+"""One sweep trial in this process: fit its config with a pruning callback, validate its best checkpoint."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import optuna
+from lightning.pytorch.callbacks import ModelCheckpoint
+from optuna_integration import PyTorchLightningPruningCallback
+
+from planrl.cli import PlanRLCLI
+from planrl.data.datamodule import PlanningDataModule
+from planrl.errors import ConfigError
+from planrl.lit.evaluation import write_results
+
+#: What a trial is pruned and scored on: the DDPO module's declared validation objective.
+MONITOR = "val/objective"
+
+
+def fit_and_validate(config: Path, folder: Path, trial: optuna.Trial, prune: bool = True) -> dict[str, float]:
+    """Train ``config`` (a complete resolved config), validate its best checkpoint, and write the
+    metrics to ``folder/val_results.json``; returns them (``val/...``)."""
+    cli = PlanRLCLI(
+        model_class=None,
+        datamodule_class=PlanningDataModule,
+        subclass_mode_model=True,
+        seed_everything_default=0,
+        save_config_callback=None,  # the trial's config.yaml is already the resolved config
+        run=False,
+        args=["-c", str(config)],
+    )
+    trainer, model, data = cli.trainer, cli.model, cli.datamodule
+    if prune:
+        trainer.callbacks.append(PyTorchLightningPruningCallback(trial, monitor=MONITOR))
+    trainer.fit(model, datamodule=data)
+    best = next(
+        (cb.best_model_path for cb in trainer.callbacks if isinstance(cb, ModelCheckpoint) and cb.monitor),
+        "",
+    )
+    validated = trainer.validate(model, datamodule=data, ckpt_path=best or None, verbose=False)
+    metrics = {k: float(v) for k, v in (validated[0] if validated else {}).items()}
+    if MONITOR not in metrics:
+        raise ConfigError(
+            f"{config}: validation logged no {MONITOR}; a sweep trains a module with a declared validation "
+            "objective (DDPO: model.init_args.objective_weights)"
+        )
+    write_results(
+        folder / "val_results.json",
+        metrics,
+        split="val",
+        trial=trial.number,
+        params=dict(trial.params),
+        ckpt_path=best or None,
+        model_config=dict(model.hparams),
+    )
+    return metrics
