@@ -23,7 +23,7 @@ from planrl.experiments.runner import REPO, Run, log
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.provenance import git_commit
-from reports.ddpo_ablation import DATASETS, LADDER, ablation_run
+from reports.ddpo_ablation import DATASETS, LADDER, ablation_run, ladder
 
 OUT = REPO / "reports" / "out"
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
@@ -74,7 +74,7 @@ def measure(windows: int) -> dict:
 def curves(seeds: list[int], dataset: str = "crowdnav") -> dict[str, pd.DataFrame]:
     """Per variant, one row per (seed, iteration) with val metrics and ε (iteration 0: the backbone)."""
     out = {}
-    for variant, _ in LADDER:
+    for variant, _ in ladder(dataset):
         frames = []
         for seed in seeds:
             csvs = sorted(ablation_run(variant, seed, dataset).folder.glob("logs/version_*/metrics.csv"))

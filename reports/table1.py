@@ -46,6 +46,9 @@ EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml", "eth_ucy": "conf/eval/ddim2
 #: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
 #: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
 OURS_RUNG = {"crowdnav": "timesteps", "eth_ucy": "timesteps"}
+#: The rung of a dataset's goal variant ("<dataset>_<variant>" in the ablation): ETH-UCY toward its
+#: endpoint chose its own "precision" rung on validation (reports/out/ddpo_diagnosis_eth_ucy_goal.md).
+OURS_GOAL_RUNG = {"eth_ucy": "precision"}
 OURS = {ds: (lambda seed, rung=rung, ds=ds: ablation_run(rung, seed, ds)) for ds, rung in OURS_RUNG.items()}
 
 
@@ -79,7 +82,7 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True) -> list[tuple[str, 
             ),
             (
                 "Backbone + Ours (goal)",
-                ablation_run(OURS_RUNG[dataset], seed, f"{dataset}_{variant}")
+                ablation_run(OURS_GOAL_RUNG.get(dataset, OURS_RUNG[dataset]), seed, f"{dataset}_{variant}")
                 if dataset in OURS_RUNG
                 else Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
             ),
@@ -220,7 +223,7 @@ def main(argv: list[str] | None = None) -> None:
         datasets = [d for d in DATASETS if d in set(rows.dataset)]
     OUT.mkdir(parents=True, exist_ok=True)
     ran = args.datasets.split()  # the notes describe what this call ran; kept rows say so below
-    notes = table_notes(results, ran, {ds: eval_sampler(ds) for ds in ran}, OURS_RUNG)
+    notes = table_notes(results, ran, {ds: eval_sampler(ds) for ds in ran}, OURS_RUNG, OURS_GOAL_RUNG)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     provenance = {
         "command": " ".join(["python -m reports.table1", *(argv if argv is not None else sys.argv[1:])]),

@@ -12,8 +12,11 @@ def _test_windows(results: dict[tuple[str, str], list[dict]], dataset: str) -> s
     return f"{NAMES[dataset]} {', '.join(f'{n:,}' for n in sorted(sizes))} test windows" if sizes else ""
 
 
-def table_notes(results: dict, datasets: list[str], eval_sampler: dict, ours_rung: dict) -> list[str]:
-    """Notes for the datasets this call ran; ``eval_sampler`` maps a dataset to its sampler (or None)."""
+def table_notes(
+    results: dict, datasets: list[str], eval_sampler: dict, ours_rung: dict, goal_rung: dict | None = None
+) -> list[str]:
+    """Notes for the datasets this call ran; ``eval_sampler`` maps a dataset to its sampler (or None),
+    ``goal_rung`` a dataset to the rung of its '(goal)' rows where that differs."""
 
     def sampler(ds: str) -> str:
         spec = eval_sampler.get(ds)
@@ -46,5 +49,12 @@ def table_notes(results: dict, datasets: list[str], eval_sampler: dict, ours_run
             f"'{rung}' (reports/out/{diagnosis}), best-on-validation checkpoint; 'Algorithm 1 as written' = "
             "its first rung, DDPO and DT as the paper writes them under the same DDIM-20 protocol."
         )
+        if (goal_rung or {}).get(ds, rung) != rung:
+            notes.append(
+                f"{NAMES[ds]} Ours (goal) = the goal variant's own rung '{goal_rung[ds]}', chosen on its "
+                f"validation split (reports/out/ddpo_diagnosis_{ds}_goal.md): planning toward the endpoint, "
+                "success at the evaluation's threshold is saturated, so success's ε re-centres on the batch "
+                "median FDE (conf/finetune/ablation/eth_ucy_goal/precision.yaml)."
+            )
     notes.append("Provenance: table1_provenance.json.")
     return notes

@@ -161,3 +161,22 @@ def test_unknown_argument_is_an_error(capsys: pytest.CaptureFixture) -> None:
 def test_a_missing_database_driver_names_the_extra() -> None:
     with pytest.raises(ConfigError, match=r"'pg8000' is not installed.*planrl\[pg\]"):
         make_storage("postgresql+pg8000://nobody@127.0.0.1:1/none")
+
+
+def test_multi_objective_study_writes_its_pareto_front(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    objective = {"directions": {"collision": "minimize", "success": "maximize"}}
+    spec = tiny_spec(tmp_path, crowdnav_backbone, {"lambda_collision": LAMBDA}, name="pareto",
+                     objective=objective, trials=2)  # fmt: skip
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    report = tmp_path / "report"
+    sweep_main(
+        [str(spec), "--storage", storage, "--out", str(tmp_path / "trials"), "--report-dir", str(report)]
+    )
+    study = optuna.load_study(study_name="pareto", storage=storage)
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2  # never pruned
+    for t in study.trials:
+        assert t.values == [t.user_attrs["val/collision_rate"], t.user_attrs["val/success_rate"]]
+    record = json.loads((report / "sweep_pareto.json").read_text())
+    assert record["pareto_front"] and (report / "sweep_pareto_pareto.png").exists()
