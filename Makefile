@@ -6,6 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SEEDS ?= 0 1 2
 FORCE ?= 0
+JOBS ?= 2
 
 .PHONY: setup test lint table1 bench ddpo-diagnosis sweep clean-runs help
 
@@ -33,7 +34,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check planrl tests reports
 
 table1: $(STAMP)
-	SEEDS="$(SEEDS)" FORCE=$(FORCE) $(BIN)/python -m reports.table1
+	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.table1
 
 ddpo-diagnosis: $(STAMP)
 	SEEDS="$(SEEDS)" $(BIN)/python -m reports.ddpo_ablation --jobs 2

@@ -12,7 +12,9 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
+import torch
 import yaml
 
 from planrl.experiments.guidance_scale import sweep, sweep_path
@@ -130,6 +132,24 @@ def run_record(run: Run) -> dict:
     return record
 
 
+def run_chain(dataset: str, seed: int, force: bool, goal_rows: bool) -> list[tuple]:
+    """Train what is missing and test every Table 1 row of one (dataset, seed), in order; returns
+    ``(method, dataset, run name, results, provenance)`` per row."""
+    out = []
+    for method, run in runs_of(dataset, seed, goal_rows):
+        fit = train(run, force=force) if run.trains else None
+        run = run if run.trains else with_chosen_guidance_scale(run, force=force)
+        result = test(run, force=force)
+        timing = run_record(run) | {
+            "fit_this_call": None if fit is None else ("reused" if fit.get("reused") else "trained"),
+            "test_this_call": "reused" if result.get("reused") else "tested",
+            "test_config_sha256": result.get("config_sha256"),
+            "test_inputs": result.get("inputs"),
+        }
+        out.append((method, dataset, run.name, result, timing))
+    return out
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -142,6 +162,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="retrain and re-evaluate everything",
     )
     parser.add_argument("--datasets", default=" ".join(DATASETS), help="space-separated datasets")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=int(os.environ.get("JOBS", "1")),
+        help="(seed, dataset) chains run at once, the cores split among them (default $JOBS or 1)",
+    )
     parser.add_argument(
         "--render-only",
         action="store_true",
@@ -190,20 +216,21 @@ def main(argv: list[str] | None = None) -> None:
     for ds in datasets if not args.render_only else ():
         fc = Run("forecaster", ds)
         timings[fc.name] = train(fc, force=args.force)
-    # Seed-major, so that every dataset has a complete seed early in a long run.
-    for seed in seeds if not args.render_only else ():
-        for ds in datasets:
-            for method, run in runs_of(ds, seed, args.goal_rows):
-                fit = train(run, force=args.force) if run.trains else None
-                run = run if run.trains else with_chosen_guidance_scale(run, force=args.force)
-                result = test(run, force=args.force)
-                timings[run.name] = run_record(run) | {
-                    "fit_this_call": None if fit is None else ("reused" if fit.get("reused") else "trained"),
-                    "test_this_call": "reused" if result.get("reused") else "tested",
-                    "test_config_sha256": result.get("config_sha256"),
-                    "test_inputs": result.get("inputs"),
-                }
+    # One chain of runs per (seed, dataset), seed-major so that every dataset has a complete seed early;
+    # --jobs chains at once, the cores split among them. Results are gathered in chain order.
+    chains = [(seed, ds) for seed in seeds for ds in datasets] if not args.render_only else []
+    jobs = max(1, min(args.jobs, len(chains) or 1))
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    os.environ["OMP_NUM_THREADS"] = str(threads)  # the training subprocesses'
+    torch.set_num_threads(threads)  # this process's own (the guidance-scale sweeps)
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        done = [pool.submit(run_chain, ds, seed, args.force, args.goal_rows) for seed, ds in chains]
+        for i, fut in enumerate(done):
+            for method, ds, run_name, result, timing in fut.result():
+                timings[run_name] = timing
                 results.setdefault((method, ds), []).append(result)
+            elapsed = (time.perf_counter() - start) / 60
+            log(f"table1: chain {i + 1}/{len(chains)} {chains[i]} done; elapsed {elapsed:.1f} min")
     for ds in datasets:
         log(f"references/{ds}: ground truth and constant velocity on the test split")
         for name, res in reference_results(ds).items():

@@ -57,7 +57,7 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert "use_goal: false" in plain and "use_goal: true" not in plain
     assert "use_goal: true" in goal and "use_goal: false" not in goal
     assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
-    assert "default_root_dir: runs/finetune/eth_ucy_goal_abl_timesteps/seed2" in goal  # the chosen rung
+    assert "default_root_dir: runs/finetune/eth_ucy_goal_abl_precision/seed2" in goal  # its own chosen rung
     assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
     crowdnav = dict(runs_of("crowdnav", 0))
     assert set(crowdnav) == {
@@ -151,3 +151,37 @@ def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
     recorded = json.loads((backbone.folder / "fit_done.json").read_text())["inputs"]
     assert recorded == {"runs/forecaster/crowdnav/checkpoints/best.ckpt": inputs.file_sha256(
         tmp_path / "runs/forecaster/crowdnav/checkpoints/best.ckpt")}  # fmt: skip
+
+
+def test_table1_jobs_run_chains_in_parallel_and_gather_them_in_order(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import threading
+    import time
+
+    import pandas as pd
+
+    from planrl.experiments import runner
+    from reports import table1
+
+    running, peak, lock = [0], [0], threading.Lock()
+
+    def fake_chain(ds: str, seed: int, force: bool, goal_rows: bool) -> list[tuple]:
+        with lock:
+            running[0] += 1
+            peak[0] = max(peak[0], running[0])
+        time.sleep(0.3 if seed == 0 else 0.05)  # seed 0 finishes last
+        with lock:
+            running[0] -= 1
+        result = {"metrics": {"test/ade": 0.1 * (seed + 1)}, "seed": seed}
+        return [("Backbone", ds, f"pretrain/{ds}/seed{seed}", result, {})]
+
+    monkeypatch.setattr(table1, "run_chain", fake_chain)
+    monkeypatch.setattr(table1, "train", lambda run, force=False: {"reused": True})
+    monkeypatch.setattr(table1, "reference_results", lambda ds: {})
+    monkeypatch.setattr(table1, "OUT", tmp_path / "out")
+    monkeypatch.setattr(runner, "RUNS", tmp_path / "runs")
+    table1.main(["--datasets", "crowdnav", "--seeds", "0 1 2", "--jobs", "2"])
+    assert peak[0] == 2
+    row = pd.read_csv(tmp_path / "out" / "table1.csv").query("metric == 'ade'").iloc[0]
+    assert row["seeds"] == "0 1 2" and [float(v) for v in row["values"].split()] == [0.1, 0.2, 0.3]

@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,8 +28,14 @@ def repo_relative(path: Path) -> Path:
     return path.relative_to(REPO) if path.is_relative_to(REPO) else path
 
 
+_LOG_LOCK = threading.Lock()
+
+
 def log(msg: str) -> None:
-    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+    """One timestamped progress line; whole lines, also from parallel worker threads."""
+    with _LOG_LOCK:
+        sys.stdout.write(f"[{time.strftime('%H:%M:%S')}] {msg}\n")
+        sys.stdout.flush()
 
 
 @dataclass
