@@ -14,5 +14,6 @@ objective:
   weights: {success: 1.0, collision: -1.0}
   ade_guard: 0.02
 trials: 24
+enqueue: [{lambda_collision: 3.0, lambda_success: 7.0}]   # the paper's λ, as a like-for-like reference
 sampler: {kind: tpe, seed: 0, n_startup_trials: 8}
 pruner: {kind: median, n_startup_trials: 4, n_warmup_steps: 30}

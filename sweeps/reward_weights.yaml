@@ -18,6 +18,8 @@ objective:
   weights: {success: 1.0, collision: -1.0}
   ade_guard: 0.02
 trials: 24
+# the paper's λ first, under the same shortened protocol, so the best trial has a like-for-like reference
+enqueue: [{lambda_collision: 4.0, lambda_success: 5.0, lambda_comfort: 1.0}]
 sampler: {kind: tpe, seed: 0, n_startup_trials: 8}
 # prune from the second validation (epoch 39) on, once 4 trials have finished
 pruner: {kind: median, n_startup_trials: 4, n_warmup_steps: 30}

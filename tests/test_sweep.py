@@ -34,6 +34,7 @@ def tiny_spec(tmp_path: Path, backbone: dict[str, Path], space: dict, name: str 
         "space": space,
         "objective": {"weights": {"success": 1.0, "collision": -1.0}, "ade_guard": 0.02},
         "trials": 3,
+        "enqueue": [],
         "sampler": {"kind": "tpe", "seed": 0},
         "pruner": {"kind": "median", "n_startup_trials": 1, "n_warmup_steps": 0},
         **extra,
@@ -53,7 +54,9 @@ LAMBDA = {
 
 
 def test_three_trial_sqlite_sweep(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
-    spec = tiny_spec(tmp_path, crowdnav_backbone, {"lambda_collision": LAMBDA})
+    spec = tiny_spec(
+        tmp_path, crowdnav_backbone, {"lambda_collision": LAMBDA}, enqueue=[{"lambda_collision": 4.0}]
+    )
     storage = f"sqlite:///{tmp_path / 'studies.db'}"
     report = tmp_path / "report"
     sweep_main(
@@ -72,6 +75,7 @@ def test_three_trial_sqlite_sweep(crowdnav_backbone: dict[str, Path], tmp_path: 
             assert hp["reward_weights"]["collision"] == pytest.approx(t.params["lambda_collision"])
             assert t.value == pytest.approx(t.user_attrs["val/objective"])
     assert len({t.params["lambda_collision"] for t in trials}) == 3
+    assert trials[0].params["lambda_collision"] == 4.0  # the spec's enqueued trial ran first
     for suffix in (".csv", ".json", "_best.yaml", "_history.png"):
         assert (report / f"sweep_tiny{suffix}").exists(), suffix
     best = yaml.safe_load((report / "sweep_tiny_best.yaml").read_text())
@@ -132,6 +136,8 @@ def test_spec_errors_name_the_file_and_field(tmp_path: Path) -> None:
         "objective: {weights: {success: 1}}\n": "space.x.when names 'y'",
         "study: s\nconfigs: [a.yaml]\nspace: {x: {type: categorical, choices: [a], key: a.b}}\n"
         "objective: {directions: {collision: minimize}}\n": "at least two metrics",
+        "study: s\nconfigs: [a.yaml]\nspace: {x: {type: categorical, choices: [a], key: a.b}}\n"
+        "objective: {weights: {success: 1}}\nenqueue: [{y: 1}]\n": "enqueue names ['y']",
     }
     for text, message in cases.items():
         bad.write_text(text)

@@ -169,7 +169,7 @@ def run_worker(
     resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)] + list(spec.args))
     resolved.pop("ckpt_path", None)  # a fit-subcommand key; the trial CLI runs without a subcommand
     study = open_study(spec, make_storage(storage_url, heartbeat, grace), worker)
-    for params in enqueue or []:
+    for params in [*spec.enqueue, *(enqueue or [])]:
         study.enqueue_trial(params, skip_if_exists=True)
     budget = Budget(n_trials)
     if budget.reached(study):

@@ -14,6 +14,7 @@ Example (``sweeps/reward_weights.yaml`` is the full one)::
     objective: {weights: {success: 1.0, collision: -1.0}, ade_guard: 0.02}   # scalar, maximised
     # objective: {directions: {collision: minimize, success: maximize}}      # multi-objective
     trials: 24
+    enqueue: [{lambda_collision: 4.0}]           # trials run first, e.g. the paper's setting to compare with
     sampler: {kind: tpe, seed: 0, n_startup_trials: 8}
     pruner: {kind: median, n_startup_trials: 4, n_warmup_steps: 10}
 
@@ -41,6 +42,7 @@ MULTI_METRICS = ("collision_rate", "success_rate", "discomfort_rate", "ade", "fd
 _ALIASES = {"collision": "collision_rate", "success": "success_rate", "discomfort": "discomfort_rate"}
 _TOP_KEYS = {
     "study", "description", "configs", "args", "fixed", "space", "objective", "trials", "sampler", "pruner",
+    "enqueue",
 }  # fmt: skip
 
 
@@ -84,6 +86,7 @@ class SweepSpec:
     trials: int
     sampler: dict[str, Any]
     pruner: dict[str, Any]
+    enqueue: tuple[dict[str, Any], ...] = ()
 
     @property
     def multi_objective(self) -> bool:
@@ -166,6 +169,13 @@ def load_spec(path: str | Path) -> SweepSpec:
     if pruner.get("kind", "median") not in PRUNERS:
         raise ConfigError(f"{path}: pruner.kind must be one of {PRUNERS}, got {pruner.get('kind')!r}")
     configs = raw["configs"] if isinstance(raw["configs"], list) else [raw["configs"]]
+    enqueue = raw.get("enqueue") or []
+    if not isinstance(enqueue, list) or not all(isinstance(e, dict) for e in enqueue):
+        raise ConfigError(f"{path}: enqueue must be a list of {{parameter: value}} mappings")
+    for params in enqueue:
+        unknown = set(params) - set(names)
+        if unknown:
+            raise ConfigError(f"{path}: enqueue names {sorted(unknown)}, not parameters of the space")
     return SweepSpec(
         path=path,
         study=str(raw["study"]),
@@ -179,6 +189,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         trials=trials,
         sampler=sampler,
         pruner=pruner,
+        enqueue=tuple(dict(e) for e in enqueue),
     )
 
 
