@@ -106,7 +106,9 @@ def test_adding_a_planner_takes_one_class(tmp_path: Path) -> None:
 def test_every_stage_config_uses_the_datasets_evaluation_settings(dataset: str) -> None:
     """conf/eval/<dataset>.yaml is the one place to read them; each stage config must agree with it."""
     wanted = yaml.safe_load((REPO / f"conf/eval/{dataset}.yaml").read_text())["model"]["init_args"]
-    for stage in ("pretrain", "finetune", "guidance"):
+    stages = ["pretrain", "finetune", "guidance"]
+    stages += [p.parent.relative_to(REPO / "conf").as_posix() for p in REPO.glob(f"conf/baselines/*/{dataset}.yaml")]
+    for stage in stages:
         args = yaml.safe_load((REPO / f"conf/{stage}/{dataset}.yaml").read_text())["model"]["init_args"]
         for key, value in wanted.items():
             assert args.get(key, value) == value, f"conf/{stage}/{dataset}.yaml: {key}"

@@ -1,0 +1,42 @@
+# The GameTheoretic baseline (Kedia et al., IROS 2023) on CrowdNav: MLE for 10 epochs, then 10 of the
+# planner–forecaster game (planrl/lit/game_theoretic.py). It reads the same frozen forecaster's F̂ as
+# every Table 1 row; their collision weight 0.1 and the CHOMP cost at the evaluation's 0.6 m, band 0.2 m.
+seed_everything: 0
+model:
+  class_path: planrl.lit.game_theoretic.GameTheoreticModule
+  init_args:
+    t_obs: 8
+    t_fut: 8
+    hidden: 64
+    use_goal: true             # CrowdNav's fixed navigation goal (0, 4)
+    mle_epochs: 10
+    game_weight: 0.1
+    adversary_radius: 0.3      # the trust region around F̂, m per step
+    trust_weight: 1.0
+    lr: 0.001
+    cost_threshold: 0.6
+    cost_eps: 0.2
+    dt: 0.4                    # the evaluation's (conf/eval/crowdnav.yaml)
+    collision_threshold: 0.6
+    success_threshold: 0.2
+    discomfort_threshold: 3.1
+data:
+  dataset: crowdnav
+  episodes: 10000
+  crowdnav_seed: 2000
+  dt: 0.4
+  batch_size: 128              # theirs
+  eval_batch_size: 1024
+  forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
+trainer:
+  accelerator: cpu
+  max_epochs: 20
+  limit_train_batches: 200
+  limit_val_batches: 2
+  default_root_dir: runs/baselines/game_theoretic/crowdnav/seed0
+  logger:
+    class_path: lightning.pytorch.loggers.CSVLogger
+    init_args: {save_dir: runs/baselines/game_theoretic/crowdnav/seed0, name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/baselines/game_theoretic/crowdnav/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}

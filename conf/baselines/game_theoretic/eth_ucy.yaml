@@ -1,0 +1,41 @@
+# The GameTheoretic baseline (Kedia et al., IROS 2023) on ETH-UCY (ETH held out), planning without the goal
+# like the table's rows without "(goal)"; the goal-conditioned variant sets use_goal: true. The CHOMP cost at
+# the evaluation's 0.2 m collision threshold.
+seed_everything: 0
+model:
+  class_path: planrl.lit.game_theoretic.GameTheoreticModule
+  init_args:
+    t_obs: 8
+    t_fut: 12
+    hidden: 64
+    use_goal: false
+    mle_epochs: 10
+    game_weight: 0.1
+    adversary_radius: 0.3
+    trust_weight: 1.0
+    lr: 0.001
+    cost_threshold: 0.2
+    cost_eps: 0.2
+    dt: 0.4                    # the evaluation's (conf/eval/eth_ucy.yaml)
+    collision_threshold: 0.2
+    success_threshold: 0.5
+    discomfort_threshold: 1.2
+data:
+  dataset: eth_ucy
+  split: eth
+  max_neighbors: 8
+  batch_size: 128
+  eval_batch_size: 1024
+  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
+trainer:
+  accelerator: cpu
+  max_epochs: 20
+  limit_train_batches: 200
+  limit_val_batches: 1.0
+  default_root_dir: runs/baselines/game_theoretic/eth_ucy/seed0
+  logger:
+    class_path: lightning.pytorch.loggers.CSVLogger
+    init_args: {save_dir: runs/baselines/game_theoretic/eth_ucy/seed0, name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/baselines/game_theoretic/eth_ucy/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}

@@ -1,0 +1,146 @@
+"""Training of the GameTheoretic baseline (Kedia et al., IROS 2023): MLE, then the planner–forecaster game.
+
+1. **MLE** (epochs ``< mle_epochs``): MSE of the plan to the expert's, the planner reading the frozen
+   MLE forecaster's F̂ (the cached forecasts every row reads).
+2. **Game**: an adversarial forecaster f = F̂ + δ, with δ bounded by ``adversary_radius`` per step (the trust
+   region around the MLE forecaster) and pulled toward F̂ by ``trust_weight``, *raises* the planner's regret
+   R = C(plan, f) − C(expert, f), C the shared CHOMP collision cost
+   (:func:`planrl.metrics.collision_cost_per_sample`). The planner minimises MSE + ``game_weight`` · R
+   against that forecast. This follows the paper, where the adversary maximises the regret; their released
+   ``crowd_nav/utils/training.py`` (``train_planner_forecaster_together``) *adds* the regret to the
+   forecaster's loss, i.e. minimises it.
+
+At validation and test the planner reads the frozen MLE forecaster's F̂, like every other Table 1 row.
+"""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+from torch import Tensor, nn
+
+from planrl.lit.eval_loop import EvaluationLoop
+from planrl.metrics import collision_cost_per_sample
+from planrl.models.context import forecast_presence
+from planrl.planners.game_theoretic import GameTheoreticPlanner
+
+
+class AdversarialForecaster(nn.Module):
+    """F̂ + radius · tanh(MLP(neighbour history, F̂)): a forecast within ``radius`` m of F̂ at every step.
+
+    The last layer starts at zero, so the game begins at the MLE forecaster exactly.
+    """
+
+    def __init__(self, t_obs: int, t_fut: int, hidden: int = 64, radius: float = 0.3) -> None:
+        super().__init__()
+        self.t_fut, self.radius = int(t_fut), float(radius)
+        self.net = nn.Sequential(
+            nn.Linear(2 * (t_obs + t_fut), hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
+        )
+        self.head = nn.Linear(hidden, 2 * t_fut)
+        nn.init.zeros_(self.head.weight)
+        nn.init.zeros_(self.head.bias)
+
+    def forward(self, nbr_hist: Tensor, forecast: Tensor) -> Tensor:
+        b, n = forecast.shape[:2]
+        x = torch.cat([nbr_hist.flatten(2), forecast.flatten(2)], dim=-1)
+        offset = self.radius * torch.tanh(self.head(self.net(x))).reshape(b, n, self.t_fut, 2)
+        return forecast + offset
+
+
+class GameTheoreticModule(EvaluationLoop, L.LightningModule):
+    """The GameTheoretic baseline: its planner, its adversary and their two optimisers.
+
+    Args:
+        t_obs, t_fut, hidden, use_goal: the planner's (:class:`GameTheoreticPlanner`).
+        mle_epochs: epochs of the MLE stage before the game starts.
+        game_weight: w, the weight of the regret in the planner's loss (theirs: 0.1).
+        adversary_radius: the trust region, in m per step, around F̂.
+        trust_weight: weight of MSE(f, F̂) in the adversary's loss.
+        lr: Adam learning rate of both (theirs: 1e-3).
+        cost_threshold: the collision cost's threshold in m (the dataset's collision threshold).
+        cost_eps: the collision cost's band in m (theirs: 0.2).
+        dt, collision_threshold, success_threshold, discomfort_threshold: the evaluation's (conf/eval/).
+        eval_seed: seed of the evaluation generator (unused by this deterministic planner, kept for the loop).
+        results_path: where ``test`` writes results.json (default: the logger's directory).
+    """
+
+    def __init__(
+        self,
+        t_obs: int = 8,
+        t_fut: int = 8,
+        hidden: int = 64,
+        use_goal: bool = True,
+        mle_epochs: int = 10,
+        game_weight: float = 0.1,
+        adversary_radius: float = 0.3,
+        trust_weight: float = 1.0,
+        lr: float = 1e-3,
+        cost_threshold: float = 0.6,
+        cost_eps: float = 0.2,
+        dt: float = 0.4,
+        collision_threshold: float = 0.6,
+        success_threshold: float = 0.2,
+        discomfort_threshold: float = 3.1,
+        eval_seed: int = 1234,
+        results_path: str | None = None,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.automatic_optimization = False
+        self.planner = GameTheoreticPlanner(t_obs, t_fut, hidden, use_goal)
+        self.adversary = AdversarialForecaster(t_obs, t_fut, hidden, adversary_radius)
+        self.results_path_override: str | None = None
+        self.eval_sampler_spec = None
+        self.init_eval_metrics(
+            dt=dt,
+            collision_threshold=collision_threshold,
+            success_threshold=success_threshold,
+            discomfort_threshold=discomfort_threshold,
+        )
+
+    def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
+        with torch.no_grad():
+            return self.planner.plan(batch, generator=generator)
+
+    def regret(self, batch: dict[str, Tensor], plan: Tensor, forecast: Tensor) -> Tensor:
+        """Mean of C(plan, f) − C(expert, f): what the plan costs beyond the expert's own plan."""
+        hp = self.hparams
+        mask = forecast_presence(batch["nbr_mask"].bool(), hp.t_obs)
+        cost = lambda p: collision_cost_per_sample(p, forecast, mask, hp.cost_threshold, hp.cost_eps)  # noqa: E731
+        return (cost(plan) - cost(batch["ego_fut"])).mean()
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        opt_planner, opt_adversary = self.optimizers()
+        hp, fhat = self.hparams, batch["forecast"]
+        size = len(batch["ego_hist"])
+        if self.current_epoch < hp.mle_epochs:
+            loss = nn.functional.mse_loss(self.planner(batch, fhat), batch["ego_fut"])
+            self._step(opt_planner, loss)
+            self.log("train/mse", loss, prog_bar=True, batch_size=size)
+            return loss
+        # the adversary's move: raise the current planner's regret, within the trust region around F̂
+        forecast = self.adversary(batch["nbr_hist"], fhat)
+        regret = self.regret(batch, self.planner(batch, forecast), forecast)
+        loss_adv = hp.trust_weight * nn.functional.mse_loss(forecast, fhat) - hp.game_weight * regret
+        self._step(opt_adversary, loss_adv)
+        # the planner's move against that forecast
+        forecast = self.adversary(batch["nbr_hist"], fhat).detach()
+        plan = self.planner(batch, forecast)
+        mse, regret = nn.functional.mse_loss(plan, batch["ego_fut"]), self.regret(batch, plan, forecast)
+        loss = mse + hp.game_weight * regret
+        self._step(opt_planner, loss)
+        self.log_dict({"train/mse": mse, "train/regret": regret, "train/adversary_loss": loss_adv},
+                      prog_bar=True, batch_size=size)  # fmt: skip
+        return loss
+
+    def _step(self, opt: torch.optim.Optimizer, loss: Tensor) -> None:
+        opt.zero_grad()
+        self.manual_backward(loss)
+        opt.step()
+
+    def configure_optimizers(self):
+        lr = self.hparams.lr
+        return torch.optim.Adam(self.planner.parameters(), lr=lr), torch.optim.Adam(
+            self.adversary.parameters(), lr=lr
+        )

@@ -1,0 +1,94 @@
+"""The learned baselines: their networks, the documented sign of the game's regret, and a real fit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from planrl.cli import main as cli_main
+from planrl.lit.game_theoretic import GameTheoreticModule
+from planrl.planners import build_planner
+from tests._support import TINY_CROWDNAV, cfg, tiny_trainer
+
+
+def scene(b: int = 6, n: int = 3, t_obs: int = 8, t_fut: int = 8, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    ego_fut = torch.cumsum(torch.full((b, t_fut, 2), 0.3) + 0.05 * torch.randn(b, t_fut, 2, generator=g), 1)
+    mask = torch.ones(b, n, t_obs + t_fut, dtype=torch.bool)
+    mask[0] = False  # a scene with nobody around
+    mask[1, 1:] = False
+    return {
+        "ego_hist": torch.linspace(-2.1, 0, t_obs)[None, :, None].expand(b, t_obs, 2).clone(),
+        "ego_fut": ego_fut,
+        "nbr_hist": torch.randn(b, n, t_obs, 2, generator=g),
+        "nbr_mask": mask,
+        "forecast": ego_fut[:, None] + 0.3 * torch.randn(b, n, t_fut, 2, generator=g),  # close to the expert
+        "nav_goal": torch.tensor([[0.0, 4.0]]).expand(b, 2),
+    }
+
+
+def test_game_theoretic_planner_shapes_masks_and_goal_option() -> None:
+    batch = scene()
+    for use_goal in (True, False):
+        planner = build_planner("game_theoretic", t_obs=8, t_fut=8, hidden=16, use_goal=use_goal)
+        assert ("nav_goal" in planner.reads) == use_goal
+        plan = planner.plan(batch)
+        assert plan.shape == (6, 8, 2) and torch.isfinite(plan).all()
+        plan.sum().backward()  # finite gradients, also through the scene with nobody around
+        assert all(torch.isfinite(p.grad).all() for p in planner.parameters() if p.grad is not None)
+    # absent neighbours do not move the plan
+    moved = dict(batch, nbr_hist=batch["nbr_hist"].clone(), forecast=batch["forecast"].clone())
+    moved["nbr_hist"][1, 1:] += 5.0
+    moved["forecast"][1, 1:] += 5.0
+    assert torch.allclose(planner.plan(moved)[1], planner.plan(batch)[1])
+
+
+def test_the_adversary_raises_the_regret_and_the_planner_lowers_it() -> None:
+    torch.manual_seed(0)
+    module = GameTheoreticModule(hidden=16, game_weight=1.0, adversary_radius=0.5, trust_weight=0.0,
+                                 cost_threshold=0.6)  # fmt: skip
+    batch = scene()
+    plan = module.planner(batch, batch["forecast"]).detach()
+    opt = torch.optim.Adam(module.adversary.parameters(), lr=1e-2)
+    forecast = module.adversary(batch["nbr_hist"], batch["forecast"])
+    assert torch.equal(forecast, batch["forecast"])  # the game starts at the MLE forecaster
+    start = float(module.regret(batch, plan, forecast))
+    for _ in range(30):  # the adversary's loss with the planner fixed: −w · regret (+ the trust term)
+        forecast = module.adversary(batch["nbr_hist"], batch["forecast"])
+        loss = -module.regret(batch, plan, forecast)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    forecast = module.adversary(batch["nbr_hist"], batch["forecast"]).detach()
+    raised = float(module.regret(batch, plan, forecast))
+    assert raised > start
+    assert float((forecast - batch["forecast"]).abs().max()) <= 0.5 + 1e-6  # inside the trust region
+    opt = torch.optim.Adam(module.planner.parameters(), lr=1e-2)
+    before = float(module.regret(batch, module.planner(batch, forecast), forecast))
+    for _ in range(30):
+        loss = module.regret(batch, module.planner(batch, forecast), forecast)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(module.regret(batch, module.planner(batch, forecast), forecast)) < before
+
+
+def test_game_theoretic_fit_and_test_through_the_cli(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    root = tmp_path / "gt"
+    common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"])]
+    cli_main(["fit", "-c", cfg("baselines/game_theoretic/crowdnav.yaml"), *common, *tiny_trainer(root, 2),
+              "--model.init_args.hidden", "16", "--model.init_args.mle_epochs", "1",
+              "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
+    ckpt = root / "ckpt" / "last.ckpt"
+    assert ckpt.exists()
+    results = root / "results.json"
+    cli_main(["test", "-c", cfg("baselines/game_theoretic/crowdnav.yaml"), *common, "--ckpt_path", str(ckpt),
+              "--results_path", str(results), "--trainer.logger", "false",
+              "--model.init_args.hidden", "16"])  # fmt: skip
+    import json
+
+    metrics = json.loads(results.read_text())["metrics"]
+    assert {"test/ade", "test/collision_rate", "test/success_rate"} <= set(metrics)
