@@ -92,3 +92,45 @@ def test_game_theoretic_fit_and_test_through_the_cli(
 
     metrics = json.loads(results.read_text())["metrics"]
     assert {"test/ade", "test/collision_rate", "test/success_rate"} <= set(metrics)
+
+
+def test_dipp_solver_lowers_the_cost_and_passes_gradients_to_its_weights() -> None:
+    from planrl.planners.dipp import DIPPPlanner
+
+    torch.manual_seed(0)
+    batch = scene()
+    for use_goal in (True, False):
+        planner = DIPPPlanner(t_fut=8, hidden=16, use_goal=use_goal).double()
+        scene64 = {k: v.double() if v.is_floating_point() else v for k, v in batch.items()}
+        accel = 0.5 * torch.randn(6, 8, 2, dtype=torch.float64)
+        fc = scene64["forecast"]
+        costs = [planner.cost(planner.solve(accel, scene64, fc, k), scene64, fc) for k in range(4)]
+        assert all(
+            bool((later <= earlier + 1e-9).all()) for earlier, later in zip(costs, costs[1:], strict=False)
+        )
+        assert bool((costs[-1] < costs[0]).all())
+
+        small = {k: v[2:4] for k, v in scene64.items()}  # a tiny case: two scenes
+        raw = torch.randn(4, dtype=torch.float64, requires_grad=True)
+
+        def refined(raw: torch.Tensor, planner=planner, small=small, start=accel[2:4]) -> torch.Tensor:
+            return planner.solve(
+                start, small, small["forecast"], 2, weights=torch.nn.functional.softplus(raw)
+            )
+
+        assert torch.autograd.gradcheck(refined, (raw,), eps=1e-6, atol=1e-4)
+
+
+def test_dipp_fit_and_test_through_the_cli(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
+    import json
+
+    root = tmp_path / "dipp"
+    common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]),
+              "--model.init_args.hidden", "16"]  # fmt: skip
+    cli_main(["fit", "-c", cfg("baselines/dipp/crowdnav.yaml"), *common, *tiny_trainer(root, 1),
+              "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
+    results = root / "results.json"
+    ckpt = str(root / "ckpt" / "last.ckpt")
+    cli_main(["test", "-c", cfg("baselines/dipp/crowdnav.yaml"), *common, "--ckpt_path", ckpt,
+              "--results_path", str(results), "--trainer.logger", "false"])  # fmt: skip
+    assert json.loads(results.read_text())["metrics"]["test/ade"] > 0

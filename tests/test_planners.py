@@ -107,7 +107,8 @@ def test_every_stage_config_uses_the_datasets_evaluation_settings(dataset: str) 
     """conf/eval/<dataset>.yaml is the one place to read them; each stage config must agree with it."""
     wanted = yaml.safe_load((REPO / f"conf/eval/{dataset}.yaml").read_text())["model"]["init_args"]
     stages = ["pretrain", "finetune", "guidance"]
-    stages += [p.parent.relative_to(REPO / "conf").as_posix() for p in REPO.glob(f"conf/baselines/*/{dataset}.yaml")]
+    baselines = REPO.glob(f"conf/baselines/*/{dataset}.yaml")
+    stages += [p.parent.relative_to(REPO / "conf").as_posix() for p in baselines]
     for stage in stages:
         args = yaml.safe_load((REPO / f"conf/{stage}/{dataset}.yaml").read_text())["model"]["init_args"]
         for key, value in wanted.items():

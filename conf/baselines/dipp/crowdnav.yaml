@@ -1,0 +1,43 @@
+# The DIPP baseline (Huang et al.), in 2D for pedestrians (planrl/planners/dipp.py): a learned initial
+# control sequence refined by damped Gauss–Newton on a learned-weight cost (2 iterations in training, 5 at
+# test), trained on smooth-L1 to the expert plus the CHOMP collision cost against F̂ at 0.6 m.
+seed_everything: 0
+model:
+  class_path: planrl.lit.dipp.DIPPModule
+  init_args:
+    t_obs: 8
+    t_fut: 8
+    hidden: 64
+    use_goal: true             # CrowdNav's fixed navigation goal (0, 4)
+    safe_radius: 0.6
+    train_iters: 2
+    test_iters: 5
+    damping: 0.01
+    collision_weight: 0.1
+    cost_threshold: 0.6
+    cost_eps: 0.2
+    lr: 0.001
+    dt: 0.4                    # the evaluation's (conf/eval/crowdnav.yaml), also the dynamics' step
+    collision_threshold: 0.6
+    success_threshold: 0.2
+    discomfort_threshold: 3.1
+data:
+  dataset: crowdnav
+  episodes: 10000
+  crowdnav_seed: 2000
+  dt: 0.4
+  batch_size: 128
+  eval_batch_size: 1024
+  forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
+trainer:
+  accelerator: cpu
+  max_epochs: 20
+  limit_train_batches: 200
+  limit_val_batches: 2
+  default_root_dir: runs/baselines/dipp/crowdnav/seed0
+  logger:
+    class_path: lightning.pytorch.loggers.CSVLogger
+    init_args: {save_dir: runs/baselines/dipp/crowdnav/seed0, name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/baselines/dipp/crowdnav/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}

@@ -1,0 +1,42 @@
+# The DIPP baseline (Huang et al.) on ETH-UCY (ETH held out), in 2D (planrl/planners/dipp.py): a learned initial
+# control sequence refined by damped Gauss–Newton on a learned-weight cost (2 iterations in training, 5 at
+# test), trained on smooth-L1 to the expert plus the CHOMP collision cost against F̂ at 0.2 m.
+seed_everything: 0
+model:
+  class_path: planrl.lit.dipp.DIPPModule
+  init_args:
+    t_obs: 8
+    t_fut: 12
+    hidden: 64
+    use_goal: false            # as the rows without "(goal)"; the goal variant sets true
+    safe_radius: 0.2
+    train_iters: 2
+    test_iters: 5
+    damping: 0.01
+    collision_weight: 0.1
+    cost_threshold: 0.2
+    cost_eps: 0.2
+    lr: 0.001
+    dt: 0.4                    # the evaluation's (conf/eval/eth_ucy.yaml), also the dynamics' step
+    collision_threshold: 0.2
+    success_threshold: 0.5
+    discomfort_threshold: 1.2
+data:
+  dataset: eth_ucy
+  split: eth
+  max_neighbors: 8
+  batch_size: 128
+  eval_batch_size: 1024
+  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
+trainer:
+  accelerator: cpu
+  max_epochs: 20
+  limit_train_batches: 200
+  limit_val_batches: 1.0
+  default_root_dir: runs/baselines/dipp/eth_ucy/seed0
+  logger:
+    class_path: lightning.pytorch.loggers.CSVLogger
+    init_args: {save_dir: runs/baselines/dipp/eth_ucy/seed0, name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/baselines/dipp/eth_ucy/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}
