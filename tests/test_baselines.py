@@ -134,3 +134,50 @@ def test_dipp_fit_and_test_through_the_cli(crowdnav_backbone: dict[str, Path], t
     cli_main(["test", "-c", cfg("baselines/dipp/crowdnav.yaml"), *common, "--ckpt_path", ckpt,
               "--results_path", str(results), "--trainer.logger", "false"])  # fmt: skip
     assert json.loads(results.read_text())["metrics"]["test/ade"] > 0
+
+
+def test_dtpp_tree_has_the_right_candidates_at_the_right_dt() -> None:
+    from planrl.planners.dtpp import DTPPPlanner
+
+    planner = DTPPPlanner(t_obs=8, t_fut=8, dt=0.4, hidden=16)
+    batch = scene()
+    speed = float((batch["ego_hist"][0, -1] - batch["ego_hist"][0, -2]).norm() / 0.4)
+    first, full = planner.candidates(batch)
+    assert planner.n_candidates == 30 and first.shape == (6, 30, 4, 2) and full.shape == (6, 30, 30, 8, 2)
+    # the straight candidate at the current speed moves speed · dt per step
+    straight = first[0, 3 * 5 + 2]  # speed factor 1.0, heading change 0
+    steps = torch.diff(torch.cat([batch["ego_hist"][0, -1:], straight]), dim=0).norm(dim=-1)
+    assert torch.allclose(steps, torch.full((4,), speed * 0.4), atol=1e-5)
+    # every child starts where its parent ends
+    assert torch.allclose(full[:, :, :, :4], first[:, :, None].expand(-1, -1, 30, -1, -1))
+    top = torch.tensor([[2, 7]] * 6)
+    _, some = planner.candidates(batch, top)
+    assert some.shape == (6, 2, 30, 8, 2) and torch.allclose(some[:, 1], full[:, 7])
+    plan = planner.plan(batch)
+    assert plan.shape == (6, 8, 2) and torch.isfinite(plan).all()
+
+
+def test_dtpp_label_follows_the_shuffled_candidates() -> None:
+    from planrl.lit.dtpp import shuffled_with_label
+
+    paths = torch.randn(64, 30, 4, 2)
+    target = paths[:, 0] + 0.01  # the nearest candidate is index 0 before shuffling
+    shuffled, label, perm = shuffled_with_label(paths, target, torch.Generator().manual_seed(0))
+    assert torch.equal(perm[torch.arange(64), label], torch.zeros(64, dtype=torch.long))
+    assert torch.allclose(shuffled[torch.arange(64), label], paths[:, 0])
+    assert (label != 0).float().mean() > 0.8  # no longer always the first
+
+
+def test_dtpp_fit_and_test_through_the_cli(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
+    import json
+
+    root = tmp_path / "dtpp"
+    common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]),
+              "--model.init_args.hidden", "16"]  # fmt: skip
+    cli_main(["fit", "-c", cfg("baselines/dtpp/crowdnav.yaml"), *common, *tiny_trainer(root, 1),
+              "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
+    results = root / "results.json"
+    ckpt = str(root / "ckpt" / "last.ckpt")
+    cli_main(["test", "-c", cfg("baselines/dtpp/crowdnav.yaml"), *common, "--ckpt_path", ckpt,
+              "--results_path", str(results), "--trainer.logger", "false"])  # fmt: skip
+    assert json.loads(results.read_text())["metrics"]["test/ade"] > 0

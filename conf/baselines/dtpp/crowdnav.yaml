@@ -1,0 +1,39 @@
+# The DTPP baseline (Huang et al. 2024) on CrowdNav, in 2D (planrl/planners/dtpp.py): a two-stage tree of
+# 30 lattice candidates per stage (speeds x heading changes), scored by fixed + learned features; trained by
+# cross-entropy on the candidate nearest the expert (shuffled) plus L2 of the conditional prediction.
+seed_everything: 0
+model:
+  class_path: planrl.lit.dtpp.DTPPModule
+  init_args:
+    t_obs: 8
+    t_fut: 8
+    hidden: 64
+    use_goal: true             # CrowdNav's fixed navigation goal (0, 4)
+    top_k: 3                   # first-stage nodes expanded at planning time
+    proximity_sigma: 0.6
+    prediction_weight: 1.0
+    lr: 0.001
+    dt: 0.4                    # the evaluation's (conf/eval/crowdnav.yaml), also the candidates' step
+    collision_threshold: 0.6
+    success_threshold: 0.2
+    discomfort_threshold: 3.1
+data:
+  dataset: crowdnav
+  episodes: 10000
+  crowdnav_seed: 2000
+  dt: 0.4
+  batch_size: 128
+  eval_batch_size: 1024
+  forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
+trainer:
+  accelerator: cpu
+  max_epochs: 20
+  limit_train_batches: 200
+  limit_val_batches: 2
+  default_root_dir: runs/baselines/dtpp/crowdnav/seed0
+  logger:
+    class_path: lightning.pytorch.loggers.CSVLogger
+    init_args: {save_dir: runs/baselines/dtpp/crowdnav/seed0, name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/baselines/dtpp/crowdnav/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}

@@ -1,0 +1,38 @@
+# The DTPP baseline (Huang et al. 2024) on ETH-UCY (ETH held out), in 2D (planrl/planners/dtpp.py): a two-stage tree of
+# 30 lattice candidates per stage (speeds x heading changes), scored by fixed + learned features; trained by
+# cross-entropy on the candidate nearest the expert (shuffled) plus L2 of the conditional prediction.
+seed_everything: 0
+model:
+  class_path: planrl.lit.dtpp.DTPPModule
+  init_args:
+    t_obs: 8
+    t_fut: 12
+    hidden: 64
+    use_goal: false            # as the rows without "(goal)"; the goal variant sets true
+    top_k: 3                   # first-stage nodes expanded at planning time
+    proximity_sigma: 0.2
+    prediction_weight: 1.0
+    lr: 0.001
+    dt: 0.4                    # the evaluation's (conf/eval/eth_ucy.yaml), also the candidates' step
+    collision_threshold: 0.2
+    success_threshold: 0.5
+    discomfort_threshold: 1.2
+data:
+  dataset: eth_ucy
+  split: eth
+  max_neighbors: 8
+  batch_size: 128
+  eval_batch_size: 1024
+  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
+trainer:
+  accelerator: cpu
+  max_epochs: 20
+  limit_train_batches: 200
+  limit_val_batches: 1.0
+  default_root_dir: runs/baselines/dtpp/eth_ucy/seed0
+  logger:
+    class_path: lightning.pytorch.loggers.CSVLogger
+    init_args: {save_dir: runs/baselines/dtpp/eth_ucy/seed0, name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/baselines/dtpp/eth_ucy/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}
