@@ -64,17 +64,28 @@ def eval_sampler(dataset: str) -> dict | None:
     return yaml.safe_load((REPO / EVAL_OVERLAY[dataset]).read_text())["eval_sampler"]
 
 
-def runs_of(dataset: str, seed: int, goal_rows: bool = True) -> list[tuple[str, Run]]:
+#: The learned baselines of Table 1 (issue #13): label -> stage (conf/<stage>/<dataset>.yaml). Each reads
+#: the same frozen forecaster's F̂; on ETH-UCY each also has its "(goal)" variant (use_goal: true).
+BASELINES = {"DTPP": "baselines/dtpp", "DIPP": "baselines/dipp", "GameTheoretic": "baselines/game_theoretic"}
+
+
+def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = True) -> list[tuple[str, Run]]:
     """``(method label, run)`` for every Table 1 row of one seed, in the order they are made."""
     ev = eval_args(dataset)
-    rows = [
+    variant = GOAL_VARIANT.get(dataset)
+    rows = [(label, Run(stage, dataset, seed)) for label, stage in BASELINES.items()] if baselines else []
+    if baselines and variant and goal_rows:
+        rows += [
+            (f"{label} (goal)", Run(stage, dataset, seed, variant=variant, substitutions=(USE_GOAL,)))
+            for label, stage in BASELINES.items()
+        ]
+    rows += [
         ("Backbone", Run("pretrain", dataset, seed, test_args=ev)),
         ("Backbone + Ours", OURS[dataset](seed) if dataset in OURS else Run("finetune", dataset, seed)),
         ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
     ]
     if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
-    variant = GOAL_VARIANT.get(dataset)
     if variant and goal_rows:
         on_goal_backbone = goal_substitutions(dataset, variant)
         rows += [
@@ -132,11 +143,11 @@ def run_record(run: Run) -> dict:
     return record
 
 
-def run_chain(dataset: str, seed: int, force: bool, goal_rows: bool) -> list[tuple]:
+def run_chain(dataset: str, seed: int, force: bool, goal_rows: bool, baselines: bool = True) -> list[tuple]:
     """Train what is missing and test every Table 1 row of one (dataset, seed), in order; returns
     ``(method, dataset, run name, results, provenance)`` per row."""
     out = []
-    for method, run in runs_of(dataset, seed, goal_rows):
+    for method, run in runs_of(dataset, seed, goal_rows, baselines):
         fit = train(run, force=force) if run.trains else None
         run = run if run.trains else with_chosen_guidance_scale(run, force=force)
         result = test(run, force=force)
@@ -180,6 +191,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="skip ETH-UCY's goal-conditioned '(goal)' rows (their committed cells are kept, and say so)",
     )
     parser.add_argument(
+        "--no-baselines",
+        dest="baselines",
+        action="store_false",
+        help="skip the DTPP, DIPP and GameTheoretic rows (their committed cells are kept, and say so)",
+    )
+    parser.add_argument(
         "--allow-fewer-rows",
         action="store_true",
         help="overwrite reports/out/table1.* even where it loses rows or seeds (refused by default)",
@@ -188,12 +205,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def collect_finished(
-    seeds: list[int], datasets: list[str], results: dict, timings: dict, goal_rows: bool = True
+    seeds: list[int],
+    datasets: list[str],
+    results: dict,
+    timings: dict,
+    goal_rows: bool = True,
+    baselines: bool = True,
 ) -> None:
     """Fill ``results`` and ``timings`` from runs that finished; log the missing ones."""
     for seed in seeds:
         for ds in datasets:
-            for method, run in runs_of(ds, seed, goal_rows):
+            for method, run in runs_of(ds, seed, goal_rows, baselines):
                 if not run.results.exists():
                     log(f"{run.name}: no test results yet; left out of the table")
                     continue
@@ -212,7 +234,7 @@ def main(argv: list[str] | None = None) -> None:
     results: dict[tuple[str, str], list[dict]] = {}
     timings: dict[str, dict] = {}
     if args.render_only:
-        collect_finished(seeds, datasets, results, timings, args.goal_rows)
+        collect_finished(seeds, datasets, results, timings, args.goal_rows, args.baselines)
     for ds in datasets if not args.render_only else ():
         fc = Run("forecaster", ds)
         timings[fc.name] = train(fc, force=args.force)
@@ -224,7 +246,10 @@ def main(argv: list[str] | None = None) -> None:
     os.environ["OMP_NUM_THREADS"] = str(threads)  # the training subprocesses'
     torch.set_num_threads(threads)  # this process's own (the guidance-scale sweeps)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        done = [pool.submit(run_chain, ds, seed, args.force, args.goal_rows) for seed, ds in chains]
+        done = [
+            pool.submit(run_chain, ds, seed, args.force, args.goal_rows, args.baselines)
+            for seed, ds in chains
+        ]
         for i, fut in enumerate(done):
             for method, ds, run_name, result, timing in fut.result():
                 timings[run_name] = timing

@@ -40,7 +40,7 @@ def test_rows_aggregate_over_seeds_and_render(tmp_path: Path) -> None:
 
 def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     """The '(goal)' rows train use_goal: true, and their fine-tune starts from the goal backbone."""
-    runs = dict(runs_of("eth_ucy", 2))
+    runs = dict(runs_of("eth_ucy", 2, baselines=False))
     assert set(runs) == {
         "Backbone",
         "Backbone + Ours",
@@ -59,7 +59,7 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
     assert "default_root_dir: runs/finetune/eth_ucy_goal_abl_precision/seed2" in goal  # its own chosen rung
     assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
-    crowdnav = dict(runs_of("crowdnav", 0))
+    crowdnav = dict(runs_of("crowdnav", 0, baselines=False))
     assert set(crowdnav) == {
         "Backbone",
         "Backbone + Ours",
@@ -166,7 +166,7 @@ def test_table1_jobs_run_chains_in_parallel_and_gather_them_in_order(
 
     running, peak, lock = [0], [0], threading.Lock()
 
-    def fake_chain(ds: str, seed: int, force: bool, goal_rows: bool) -> list[tuple]:
+    def fake_chain(ds: str, seed: int, force: bool, goal_rows: bool, baselines: bool) -> list[tuple]:
         with lock:
             running[0] += 1
             peak[0] = max(peak[0], running[0])
@@ -185,3 +185,14 @@ def test_table1_jobs_run_chains_in_parallel_and_gather_them_in_order(
     assert peak[0] == 2
     row = pd.read_csv(tmp_path / "out" / "table1.csv").query("metric == 'ade'").iloc[0]
     assert row["seeds"] == "0 1 2" and [float(v) for v in row["values"].split()] == [0.1, 0.2, 0.3]
+
+
+def test_baseline_rows_read_their_own_configs_and_goal_variants() -> None:
+    runs = dict(runs_of("eth_ucy", 1))
+    for label, stage in (("DTPP", "dtpp"), ("DIPP", "dipp"), ("GameTheoretic", "game_theoretic")):
+        plain, goal = runs[label].render_config(), runs[f"{label} (goal)"].render_config()
+        assert f"runs/baselines/{stage}/eth_ucy/seed1" in plain and "use_goal: false" in plain
+        assert f"runs/baselines/{stage}/eth_ucy_goal/seed1" in goal and "use_goal: true" in goal
+        assert "seed_everything: 1" in plain
+    crowdnav = dict(runs_of("crowdnav", 0))
+    assert {"DTPP", "DIPP", "GameTheoretic"} <= set(crowdnav) and "DTPP (goal)" not in crowdnav
