@@ -1,4 +1,4 @@
-# The GameTheoretic baseline (Kedia et al., IROS 2023) on CrowdNav: MLE for 10 epochs, then 10 of the
+# The GameTheoretic baseline (Kedia et al., IROS 2023) on CrowdNav: MLE for 6 epochs, then 6 of the
 # planner–forecaster game (planrl/lit/game_theoretic.py). It reads the same frozen forecaster's F̂ as
 # every Table 1 row; their collision weight 0.1 and the CHOMP cost at the evaluation's 0.6 m, band 0.2 m.
 seed_everything: 0
@@ -9,7 +9,7 @@ model:
     t_fut: 8
     hidden: 64
     use_goal: true             # CrowdNav's fixed navigation goal (0, 4)
-    mle_epochs: 10
+    mle_epochs: 6
     game_weight: 0.1
     adversary_radius: 0.3      # the trust region around F̂, m per step
     trust_weight: 1.0
@@ -30,7 +30,7 @@ data:
   forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
-  max_epochs: 20
+  max_epochs: 12             # CPU-sized: ~25k windows per epoch; their losses flatten well before
   limit_train_batches: 200
   limit_val_batches: 2
   default_root_dir: runs/baselines/game_theoretic/crowdnav/seed0

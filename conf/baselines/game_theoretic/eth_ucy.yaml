@@ -9,7 +9,7 @@ model:
     t_fut: 12
     hidden: 64
     use_goal: false
-    mle_epochs: 10
+    mle_epochs: 6
     game_weight: 0.1
     adversary_radius: 0.3
     trust_weight: 1.0
@@ -29,7 +29,7 @@ data:
   forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
-  max_epochs: 20
+  max_epochs: 12             # CPU-sized: ~25k windows per epoch; their losses flatten well before
   limit_train_batches: 200
   limit_val_batches: 1.0
   default_root_dir: runs/baselines/game_theoretic/eth_ucy/seed0
