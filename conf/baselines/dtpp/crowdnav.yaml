@@ -27,7 +27,7 @@ data:
   forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
-  max_epochs: 12             # CPU-sized: ~25k windows per epoch; their losses flatten well before
+  max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch
   limit_train_batches: 200
   limit_val_batches: 2
   default_root_dir: runs/baselines/dtpp/crowdnav/seed0

@@ -29,7 +29,7 @@ data:
   forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
-  max_epochs: 12             # CPU-sized: ~25k windows per epoch; their losses flatten well before
+  max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch
   limit_train_batches: 200
   limit_val_batches: 1.0
   default_root_dir: runs/baselines/game_theoretic/eth_ucy/seed0
