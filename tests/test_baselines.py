@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import pytest
 import torch
 
 from planrl.cli import main as cli_main
@@ -74,26 +76,6 @@ def test_the_adversary_raises_the_regret_and_the_planner_lowers_it() -> None:
     assert float(module.regret(batch, module.planner(batch, forecast), forecast)) < before
 
 
-def test_game_theoretic_fit_and_test_through_the_cli(
-    crowdnav_backbone: dict[str, Path], tmp_path: Path
-) -> None:
-    root = tmp_path / "gt"
-    common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"])]
-    cli_main(["fit", "-c", cfg("baselines/game_theoretic/crowdnav.yaml"), *common, *tiny_trainer(root, 2),
-              "--model.init_args.hidden", "16", "--model.init_args.mle_epochs", "1",
-              "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
-    ckpt = root / "ckpt" / "last.ckpt"
-    assert ckpt.exists()
-    results = root / "results.json"
-    cli_main(["test", "-c", cfg("baselines/game_theoretic/crowdnav.yaml"), *common, "--ckpt_path", str(ckpt),
-              "--results_path", str(results), "--trainer.logger", "false",
-              "--model.init_args.hidden", "16"])  # fmt: skip
-    import json
-
-    metrics = json.loads(results.read_text())["metrics"]
-    assert {"test/ade", "test/collision_rate", "test/success_rate"} <= set(metrics)
-
-
 def test_dipp_solver_lowers_the_cost_and_passes_gradients_to_its_weights() -> None:
     from planrl.planners.dipp import DIPPPlanner
 
@@ -119,21 +101,6 @@ def test_dipp_solver_lowers_the_cost_and_passes_gradients_to_its_weights() -> No
             )
 
         assert torch.autograd.gradcheck(refined, (raw,), eps=1e-6, atol=1e-4)
-
-
-def test_dipp_fit_and_test_through_the_cli(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
-    import json
-
-    root = tmp_path / "dipp"
-    common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]),
-              "--model.init_args.hidden", "16"]  # fmt: skip
-    cli_main(["fit", "-c", cfg("baselines/dipp/crowdnav.yaml"), *common, *tiny_trainer(root, 1),
-              "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
-    results = root / "results.json"
-    ckpt = str(root / "ckpt" / "last.ckpt")
-    cli_main(["test", "-c", cfg("baselines/dipp/crowdnav.yaml"), *common, "--ckpt_path", ckpt,
-              "--results_path", str(results), "--trainer.logger", "false"])  # fmt: skip
-    assert json.loads(results.read_text())["metrics"]["test/ade"] > 0
 
 
 def test_dtpp_tree_has_the_right_candidates_at_the_right_dt() -> None:
@@ -168,16 +135,21 @@ def test_dtpp_label_follows_the_shuffled_candidates() -> None:
     assert (label != 0).float().mean() > 0.8  # no longer always the first
 
 
-def test_dtpp_fit_and_test_through_the_cli(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:
-    import json
-
-    root = tmp_path / "dtpp"
+@pytest.mark.parametrize("name", ["game_theoretic", "dipp", "dtpp"])
+def test_baseline_fit_and_test_through_the_cli(
+    name: str, crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    """A real (tiny) fit of each baseline's shipped config, its checkpoint tested into results.json."""
+    root, config = tmp_path / name, cfg(f"baselines/{name}/crowdnav.yaml")
     common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]),
               "--model.init_args.hidden", "16"]  # fmt: skip
-    cli_main(["fit", "-c", cfg("baselines/dtpp/crowdnav.yaml"), *common, *tiny_trainer(root, 1),
+    extra = ["--model.init_args.mle_epochs", "1"] if name == "game_theoretic" else []  # one epoch of the game
+    cli_main(["fit", "-c", config, *common, *extra, *tiny_trainer(root, 2),
               "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
     results = root / "results.json"
-    ckpt = str(root / "ckpt" / "last.ckpt")
-    cli_main(["test", "-c", cfg("baselines/dtpp/crowdnav.yaml"), *common, "--ckpt_path", ckpt,
+    cli_main(["test", "-c", config, *common, "--ckpt_path", str(root / "ckpt" / "last.ckpt"),
               "--results_path", str(results), "--trainer.logger", "false"])  # fmt: skip
-    assert json.loads(results.read_text())["metrics"]["test/ade"] > 0
+    metrics = json.loads(results.read_text())["metrics"]
+    assert {"test/ade", "test/collision_rate", "test/success_rate"} <= set(metrics) and metrics[
+        "test/ade"
+    ] > 0

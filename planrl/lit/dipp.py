@@ -55,14 +55,7 @@ class DIPPModule(EvaluationLoop, L.LightningModule):
         self.planner = DIPPPlanner(
             t_obs, t_fut, dt, hidden, use_goal, safe_radius, train_iters, test_iters, damping
         )
-        self.results_path_override: str | None = None
-        self.eval_sampler_spec = None
-        self.init_eval_metrics(
-            dt=dt,
-            collision_threshold=collision_threshold,
-            success_threshold=success_threshold,
-            discomfort_threshold=discomfort_threshold,
-        )
+        self.init_evaluation()
 
     def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
         return self.planner.plan(batch, generator=generator)

@@ -63,14 +63,7 @@ class DTPPModule(EvaluationLoop, L.LightningModule):
         self.planner = DTPPPlanner(
             t_obs, t_fut, dt, hidden, use_goal, top_k=top_k, proximity_sigma=proximity_sigma
         )
-        self.results_path_override: str | None = None
-        self.eval_sampler_spec = None
-        self.init_eval_metrics(
-            dt=dt,
-            collision_threshold=collision_threshold,
-            success_threshold=success_threshold,
-            discomfort_threshold=discomfort_threshold,
-        )
+        self.init_evaluation()
 
     def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
         with torch.no_grad():

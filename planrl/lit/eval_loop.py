@@ -24,6 +24,19 @@ class EvaluationLoop:
         self.val_metrics = planning_metrics("val/", **thresholds)
         self.test_metrics = planning_metrics("test/", **thresholds)
 
+    def init_evaluation(self) -> None:
+        """The whole evaluation state of a module whose hparams hold ``dt`` and the three thresholds (a
+        planner without a sampler of its own: ``eval_sampler_spec`` stays None)."""
+        hp = self.hparams
+        self.results_path_override: str | None = None
+        self.eval_sampler_spec = None
+        self.init_eval_metrics(
+            dt=hp.dt,
+            collision_threshold=hp.collision_threshold,
+            success_threshold=hp.success_threshold,
+            discomfort_threshold=hp.discomfort_threshold,
+        )
+
     def _eval_generator(self, batch_idx: int) -> torch.Generator:
         return torch.Generator(device=self.device).manual_seed(int(self.hparams.eval_seed) + batch_idx)
 

@@ -50,14 +50,7 @@ class EvaluationModule(EvaluationLoop, L.LightningModule):
         if "t_fut" in inspect.signature(PLANNERS.get(planner, object)).parameters:
             options.setdefault("t_fut", t_fut)
         self.planner = build_planner(planner, **options)
-        self.results_path_override: str | None = None
-        self.eval_sampler_spec = None
-        self.init_eval_metrics(
-            dt=dt,
-            collision_threshold=collision_threshold,
-            success_threshold=success_threshold,
-            discomfort_threshold=discomfort_threshold,
-        )
+        self.init_evaluation()
 
     def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
         with torch.inference_mode():

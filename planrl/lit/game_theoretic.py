@@ -90,14 +90,7 @@ class GameTheoreticModule(EvaluationLoop, L.LightningModule):
         self.automatic_optimization = False
         self.planner = GameTheoreticPlanner(t_obs, t_fut, hidden, use_goal)
         self.adversary = AdversarialForecaster(t_obs, t_fut, hidden, adversary_radius)
-        self.results_path_override: str | None = None
-        self.eval_sampler_spec = None
-        self.init_eval_metrics(
-            dt=dt,
-            collision_threshold=collision_threshold,
-            success_threshold=success_threshold,
-            discomfort_threshold=discomfort_threshold,
-        )
+        self.init_evaluation()
 
     def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
         with torch.no_grad():
