@@ -126,6 +126,10 @@ def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
     return dataclasses.replace(run, substitutions=(*run.substitutions, scale))
 
 
+def _rel(path) -> str:
+    return repo_relative(path).as_posix()
+
+
 def run_record(run: Run) -> dict:
     """What the provenance says of a run: its fit record, or for a guided planner its scale sweep."""
     done = run.folder / "fit_done.json"
@@ -342,6 +346,3 @@ def main(argv: list[str] | None = None) -> None:
 if __name__ == "__main__":
     main()
 
-
-def _rel(path) -> str:
-    return repo_relative(path).as_posix()

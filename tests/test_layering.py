@@ -80,3 +80,21 @@ def test_the_check_catches_an_upward_import(tmp_path: Path) -> None:
     found = _violations(tmp_path)
     assert any("metrics (rank 1) may not import lit" in v for v in found)
     assert any("reports/x.py:2 imports sweeps" in v for v in found)
+
+
+def test_script_entry_points_come_last() -> None:
+    """``if __name__ == "__main__": main()`` runs at import; a definition after it is missing when the
+    file runs as a script (``python -m reports.table1`` crashed on a helper defined below the guard)."""
+    import ast
+
+    bad = []
+    for path in sorted([*REPO.glob("reports/*.py"), *REPO.glob("planrl/**/*.py")]):
+        body = ast.parse(path.read_text()).body
+        for i, node in enumerate(body):
+            test = getattr(node, "test", None)
+            if isinstance(node, ast.If) and isinstance(test, ast.Compare) and ast.unparse(test) in (
+                "__name__ == '__main__'", '__name__ == "__main__"'
+            ):
+                if i != len(body) - 1:
+                    bad.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert not bad, f"statements after the __main__ guard: {bad}"
