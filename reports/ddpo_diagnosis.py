@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from planrl.experiments.runner import REPO, Run, log
+from planrl.experiments.runner import REPO, Run, log, repo_relative
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.provenance import git_commit
@@ -77,7 +77,11 @@ def curves(seeds: list[int], dataset: str = "crowdnav") -> dict[str, pd.DataFram
     for variant, _ in ladder(dataset):
         frames = []
         for seed in seeds:
-            csvs = sorted(ablation_run(variant, seed, dataset).folder.glob("logs/version_*/metrics.csv"))
+            folder = ablation_run(variant, seed, dataset).folder
+            csvs = sorted(folder.glob("logs/version_*/metrics.csv"))
+            if csvs and not (folder / "fit_done.json").exists():  # killed or still running: not a result
+                log(f"{repo_relative(folder)}: unfinished (no fit_done.json); left out")
+                continue
             if not csvs:
                 continue
             df = pd.concat([pd.read_csv(c) for c in csvs])
