@@ -81,6 +81,7 @@ def _fake_run(folder: Path, seed: int, drift: float) -> None:
     path = folder / "logs" / "version_0" / "metrics.csv"
     path.parent.mkdir(parents=True)
     pd.DataFrame(rows).to_csv(path, index=False)
+    (folder / "fit_done.json").write_text("{}")  # finished (an unfinished run is left out)
 
 
 def test_diagnosis_renders_curves_and_tables(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -90,8 +91,11 @@ def test_diagnosis_renders_curves_and_tables(tmp_path: Path, monkeypatch: pytest
     monkeypatch.setattr("planrl.experiments.runner.RUNS", runs)
     monkeypatch.setattr(ddpo_diagnosis, "OUT", tmp_path / "out")
     (tmp_path / "out").mkdir()
+    _fake_run(runs / "finetune" / "crowdnav_abl_dt_bounded" / "seed0", 0, 0.002)
+    (runs / "finetune" / "crowdnav_abl_dt_bounded" / "seed0" / "fit_done.json").unlink()  # killed mid-fit
     ddpo_diagnosis.main(["--seeds", "0 1"])
     md = (tmp_path / "out" / "ddpo_diagnosis.md").read_text()
+    assert "dt_bounded" not in md.split("## Ablation")[1].split("![curves]")[0]
     assert "| backbone (iteration 0) | 2 | — | 0.1800 ± 0.0000 | 0.1100 ± 0.0000 | 0.4500 ± 0.0000 |" in md
     assert "| paper | 2 | last | 0.1310 ± 0.0000 | 0.1150 ± 0.0050 | 0.4490 ± 0.0000 |" in md
     assert (tmp_path / "out" / "ddpo_diagnosis.png").stat().st_size > 10_000

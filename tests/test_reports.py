@@ -196,3 +196,21 @@ def test_baseline_rows_read_their_own_configs_and_goal_variants() -> None:
         assert "seed_everything: 1" in plain
     crowdnav = dict(runs_of("crowdnav", 0))
     assert {"DTPP", "DIPP", "GameTheoretic"} <= set(crowdnav) and "DTPP (goal)" not in crowdnav
+
+
+def test_wall_summary_keeps_the_last_fresh_total_until_a_call_trains_everything() -> None:
+    from reports.walls import wall_summary
+
+    timings = {
+        "pretrain/crowdnav/seed0": {"wall_s": 100.0, "test_wall_s": 5.0, "fit_this_call": "reused"},
+        "baselines/dipp/crowdnav/seed0": {"wall_s": 40.0, "test_wall_s": 2.0, "fit_this_call": "trained"},
+        "guidance/crowdnav/seed0": {"test_wall_s": 7.0},
+    }
+    previous = {"fresh_total_wall_s": {"wall_s": 5000.0, "commit": "abc"}}
+    out = wall_summary(timings, 60.0, previous, "def")
+    assert out["fresh_total_wall_s"] == {"wall_s": 5000.0, "commit": "abc"}  # one run was reused: not fresh
+    assert out["stage_walls_s"]["baselines/dipp"] == {"fit_s": 40.0, "test_s": 2.0, "runs": 1}
+    assert out["stage_walls_s"]["guidance"]["test_s"] == 7.0
+    timings["pretrain/crowdnav/seed0"]["fit_this_call"] = "trained"
+    fresh = wall_summary(timings, 60.0, previous, "def")["fresh_total_wall_s"]
+    assert fresh["wall_s"] == 60.0 and fresh["commit"] == "def"

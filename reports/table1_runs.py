@@ -1,0 +1,153 @@
+"""Table 1 declared as data: which runs make each row, and how one (seed, dataset) chain is made.
+
+A row is ``(label, Run)`` in :func:`runs_of`; adding a planner to the table is one line there (or in
+:data:`BASELINES`). ``reports/table1.py`` runs the chains and renders; nothing here renders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import yaml
+
+from planrl.experiments.guidance_scale import sweep, sweep_path
+from planrl.experiments.inputs import file_sha256
+from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, log, repo_relative, test, train
+from reports.ddpo_ablation import ablation_run
+
+#: ETH-UCY plans with no goal by default (its goal is the ground-truth endpoint). Table 1 also reports
+#: the goal-conditioned planner (``use_goal: true``), the goal-directed setting that the paper's ETH-UCY
+#: ADE suggests; CrowdNav always plans toward its fixed goal, so it has no such variant.
+GOAL_VARIANT = {"eth_ucy": "goal"}
+#: The guidance configs' placeholder scale, replaced by the validation sweep's choice.
+_SCALE_DEFAULT = "guidance_scale: 1.0"
+
+
+#: The evaluation sampler per dataset, as a test overlay (conf/eval/); none: DDPM, all K steps. Both
+#: datasets plan with DDIM-20, chosen on validation (reports/out/sampler_quality_pretrain_<ds>_seed0.md:
+#: no worse than DDPM-100 on collision, success or ADE); the fine-tuned planners roll out and are
+#: evaluated with the same sampler (their configs set it).
+EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml", "eth_ucy": "conf/eval/ddim20.yaml"}
+
+
+#: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/ddpo_ablation.py): the
+#: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
+#: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
+OURS_RUNG = {"crowdnav": "timesteps", "eth_ucy": "timesteps"}
+#: The rung of a dataset's goal variant ("<dataset>_<variant>" in the ablation): ETH-UCY toward its
+#: endpoint chose its own "precision" rung on validation (reports/out/ddpo_diagnosis_eth_ucy_goal.md).
+OURS_GOAL_RUNG = {"eth_ucy": "precision"}
+OURS = {ds: (lambda seed, rung=rung, ds=ds: ablation_run(rung, seed, ds)) for ds, rung in OURS_RUNG.items()}
+
+
+def eval_args(dataset: str) -> tuple[str, ...]:
+    return ("-c", EVAL_OVERLAY[dataset]) if dataset in EVAL_OVERLAY else ()
+
+
+def eval_sampler(dataset: str) -> dict | None:
+    if dataset not in EVAL_OVERLAY:
+        return None
+    return yaml.safe_load((REPO / EVAL_OVERLAY[dataset]).read_text())["eval_sampler"]
+
+
+#: The learned baselines of Table 1 (issue #13): label -> stage (conf/<stage>/<dataset>.yaml). Each reads
+#: the same frozen forecaster's F̂; on ETH-UCY each also has its "(goal)" variant (use_goal: true).
+BASELINES = {"DTPP": "baselines/dtpp", "DIPP": "baselines/dipp", "GameTheoretic": "baselines/game_theoretic"}
+
+
+def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = True) -> list[tuple[str, Run]]:
+    """``(method label, run)`` for every Table 1 row of one seed, in the order they are made."""
+    ev = eval_args(dataset)
+    variant = GOAL_VARIANT.get(dataset)
+    rows = [(label, Run(stage, dataset, seed)) for label, stage in BASELINES.items()] if baselines else []
+    if baselines and variant and goal_rows:
+        rows += [
+            (f"{label} (goal)", Run(stage, dataset, seed, variant=variant, substitutions=(USE_GOAL,)))
+            for label, stage in BASELINES.items()
+        ]
+    rows += [
+        ("Backbone", Run("pretrain", dataset, seed, test_args=ev)),
+        ("Backbone + Ours", OURS[dataset](seed) if dataset in OURS else Run("finetune", dataset, seed)),
+        ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
+    ]
+    if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
+        rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
+    if variant and goal_rows:
+        on_goal_backbone = goal_substitutions(dataset, variant)
+        rows += [
+            (
+                "Backbone (goal)",
+                Run("pretrain", dataset, seed, variant=variant, substitutions=(USE_GOAL,), test_args=ev),
+            ),
+            (
+                "Backbone + Ours (goal)",
+                ablation_run(OURS_GOAL_RUNG.get(dataset, OURS_RUNG[dataset]), seed, f"{dataset}_{variant}")
+                if dataset in OURS_RUNG
+                else Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
+            ),
+            (
+                "Backbone + guidance (goal)",
+                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone, test_args=ev),
+            ),
+        ]
+    return rows
+
+
+def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
+    """``run`` with the scale chosen on its backbone's validation split (swept once, then reused)."""
+    record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
+    backbone = Run("pretrain", run.dataset, run.seed, variant=run.variant).checkpoint()
+    key = {
+        "checkpoint_sha256": file_sha256(backbone),
+        "sampler": eval_sampler(run.dataset) or {"kind": "ddpm"},
+    }
+    info = json.loads(record.read_text()) if record.exists() and not force else None
+    if info is not None and all(info.get(k) == v for k, v in key.items()):
+        log(f"{run.name}: guidance scale {info['chosen_scale']:g} (chosen on validation, {_rel(record)})")
+    else:
+        why = "no record" if info is None else "its record is for another backbone or sampler"
+        log(f"{run.name}: choosing the guidance scale on the validation split ({why}) ...")
+        info = sweep(run.dataset, run.variant, run.seed, sampler=eval_sampler(run.dataset))
+    scale = (_SCALE_DEFAULT, f"guidance_scale: {info['chosen_scale']}")
+    return dataclasses.replace(run, substitutions=(*run.substitutions, scale))
+
+
+def _rel(path) -> str:
+    return repo_relative(path).as_posix()
+
+
+def run_record(run: Run) -> dict:
+    """What the provenance says of a run: its fit record, or for a guided planner its scale sweep."""
+    done = run.folder / "fit_done.json"
+    record = json.loads(done.read_text()) if done.exists() else {}
+    record.setdefault("base", _rel(run.base_config))
+    record.setdefault("substitutions", [list(pair) for pair in run.substitutions])
+    record["overlays"] = list(run.extra_args)
+    record["test_overlays"] = list(run.test_args)
+    if not run.trains:
+        record["config"] = _rel(run.config)
+        sweep_record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
+        record["guidance_scale_sweep"] = _rel(sweep_record)
+        if sweep_record.exists():
+            record["guidance_scale"] = json.loads(sweep_record.read_text())["chosen_scale"]
+    return record
+
+
+def run_chain(dataset: str, seed: int, force: bool, goal_rows: bool, baselines: bool = True) -> list[tuple]:
+    """Train what is missing and test every Table 1 row of one (dataset, seed), in order; returns
+    ``(method, dataset, run name, results, provenance)`` per row."""
+    out = []
+    for method, run in runs_of(dataset, seed, goal_rows, baselines):
+        fit = train(run, force=force) if run.trains else None
+        run = run if run.trains else with_chosen_guidance_scale(run, force=force)
+        result = test(run, force=force)
+        timing = run_record(run) | {
+            "test_wall_s": result.get("test_wall_s"),
+            "fit_this_call": None if fit is None else ("reused" if fit.get("reused") else "trained"),
+            "test_this_call": "reused" if result.get("reused") else "tested",
+            "test_config_sha256": result.get("config_sha256"),
+            "test_inputs": result.get("inputs"),
+        }
+        out.append((method, dataset, run.name, result, timing))
+    return out
