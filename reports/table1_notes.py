@@ -56,10 +56,11 @@ def table_notes(
                 "success at the evaluation's threshold is saturated, so success's ε re-centres on the batch "
                 "median FDE (conf/finetune/ablation/eth_ucy_goal/precision.yaml)."
             )
-    notes.append(
-        "DTPP, DIPP, GameTheoretic = our 2D re-implementations (docs/baselines.md: what is kept, what is "
-        "simplified), trained on the same windows with the same frozen forecaster's F̂ as input, last "
-        "checkpoint; on ETH-UCY each has its '(goal)' variant, like the backbone."
-    )
+    if any(method.split(" (")[0] in ("DTPP", "DIPP", "GameTheoretic") for method, _ in results):
+        notes.append(
+            "DTPP, DIPP, GameTheoretic = our 2D re-implementations (docs/baselines.md: what is kept, what is "
+            "simplified), trained on the same windows with the same frozen forecaster's F̂ as input, last "
+            "checkpoint; on ETH-UCY each has its '(goal)' variant, like the backbone."
+        )
     notes.append("Provenance: table1_provenance.json.")
     return notes
