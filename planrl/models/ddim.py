@@ -40,6 +40,8 @@ class DDIMScheduler(DDPMScheduler):
         self.eta = float(eta)
         self.register_buffer("_timesteps", torch.zeros(0, dtype=torch.long), persistent=False)
         self.register_buffer("prev_timestep", torch.zeros(self.num_steps, dtype=torch.long), persistent=False)
+        self.register_buffer("_abar_prev", torch.ones(self.num_steps), persistent=False)
+        self.register_buffer("_var", torch.zeros(self.num_steps), persistent=False)
         self.set_timesteps(inference_steps)
 
     def set_timesteps(self, n: int) -> None:
@@ -50,8 +52,15 @@ class DDIMScheduler(DDPMScheduler):
         taus = torch.linspace(k - 1, 0, int(n), dtype=torch.float64).round().long().unique_consecutive()
         prev = torch.full((k,), -2, dtype=torch.long)  # -2: not on the chain
         prev[taus] = torch.cat([taus[1:], torch.tensor([-1])])  # -1: the clean sample
+        self.inference_steps = int(n)
         self._timesteps = taus.to(self.betas.device)
         self.prev_timestep = prev.to(self.betas.device)
+        # Per-timestep tables, so a step gathers its coefficients instead of recomputing them.
+        abar = self.alpha_bars
+        on = self.prev_timestep >= 0
+        abar_prev = torch.where(on, abar[self.prev_timestep.clamp_min(0)], torch.ones_like(abar))
+        self._abar_prev = abar_prev
+        self._var = self.eta**2 * (1.0 - abar_prev) / (1.0 - abar) * (1.0 - abar / abar_prev)
 
     def timesteps(self) -> Tensor:
         return self._timesteps
@@ -62,9 +71,7 @@ class DDIMScheduler(DDPMScheduler):
             raise ConfigError(
                 f"DDIMScheduler: timestep(s) {idx[prev == -2].tolist()[:4]} are not on the chain"
             )
-        abar = self.alpha_bars[idx]
-        abar_prev = torch.where(prev >= 0, self.alpha_bars[prev.clamp_min(0)], torch.ones_like(abar))
-        var = self.eta**2 * (1.0 - abar_prev) / (1.0 - abar) * (1.0 - abar / abar_prev)
+        abar, abar_prev, var = self.alpha_bars[idx], self._abar_prev[idx], self._var[idx]
         if like is None:
             return abar, abar_prev, var
         return tuple(self._expand(a, like) for a in (abar, abar_prev, var))
@@ -116,4 +123,5 @@ def make_scheduler(base: DDPMScheduler, kind: str = "ddpm", steps: int | None = 
     )  # fmt: skip
     for name in ("betas", "alphas", "alpha_bars", "posterior_variance", "reverse_std"):
         setattr(sched, name, getattr(base, name).clone())  # bit-identical to the training schedule
+    sched.set_timesteps(sched.inference_steps)  # its coefficient tables from the copied schedule
     return sched.to(base.betas.device)
