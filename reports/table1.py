@@ -28,6 +28,7 @@ from reports.table1_runs import (  # noqa: F401  (runs_of and Run: the table's d
     run_record,
     runs_of,
 )
+from reports.vs_paper import write_vs_paper
 from reports.walls import wall_summary
 
 DATASETS = ("crowdnav", "eth_ucy")
@@ -155,6 +156,7 @@ def main(argv: list[str] | None = None) -> None:
     ran = args.datasets.split()  # the notes describe what this call ran; kept rows say so below
     notes = table_notes(results, ran, {ds: eval_sampler(ds) for ds in ran}, OURS_RUNG, OURS_GOAL_RUNG)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
+    write_vs_paper(rows, OUT / "table1_vs_paper", notes=["Ours: test split, mean over seeds (table1.md)."])
     provenance = {
         "command": " ".join(["python -m reports.table1", *(argv if argv is not None else sys.argv[1:])]),
         "seeds": seeds,

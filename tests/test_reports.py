@@ -214,3 +214,21 @@ def test_wall_summary_keeps_the_last_fresh_total_until_a_call_trains_everything(
     timings["pretrain/crowdnav/seed0"]["fit_this_call"] = "trained"
     fresh = wall_summary(timings, 60.0, previous, "def")["fresh_total_wall_s"]
     assert fresh["wall_s"] == 60.0 and fresh["commit"] == "def"
+
+
+def test_vs_paper_bolds_each_columns_best_and_gives_relative_changes(tmp_path: Path) -> None:
+    from reports.vs_paper import write_vs_paper
+
+    results = {
+        ("Backbone", "crowdnav"): [fake(0.2, 0.1, 0.5, 0)],
+        ("Backbone + Ours", "crowdnav"): [fake(0.1, 0.2, 0.4, 0)],
+        ("Backbone + guidance", "crowdnav"): [fake(0.05, 0.15, 0.45, 0)],
+    }
+    write_vs_paper(collect_rows(results), tmp_path / "vs")
+    md = (tmp_path / "vs.md").read_text()
+    # ours: guidance has the lowest collision, Ours the best success and ADE; the paper's best is Ours
+    assert "| Backbone + guidance | **0.0500** / 0.0562 | 0.1500 / 0.3656 | 0.4500 / 0.2590 |" in md
+    assert "| Backbone + Ours | 0.1000 / **0.0150** | **0.2000** / **0.4931** | **0.4000** / **0.1984** |" in md
+    assert "| DTPP | — / 0.0669 |" in md
+    assert "| CrowdNav | -50.0% / -76.1% | +100.0% / +39.3% | -20.0% / -25.5% |" in md
+    assert "\\textbf{0.0500}" in (tmp_path / "vs.tex").read_text()

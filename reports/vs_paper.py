@@ -1,0 +1,89 @@
+"""``table1_vs_paper.{md,tex}``: our Table 1 and the paper's side by side, with backbone → Ours changes.
+
+Every method the paper reports gets our mean and the paper's number per column; the best of each column
+(among the paper's methods, ours and theirs separately) is bold. Below, the relative change from the
+backbone to Ours on each metric, ours against the paper's, says whether the method moves the numbers the
+way the paper says it does even where the absolute values differ.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from reports.render import DATASET_NAMES, METRICS, PAPER_TABLE1
+
+#: Whether a larger value is better, per metric.
+HIGHER = {"collision_rate": False, "success_rate": True, "ade": False}
+
+
+def _ours(rows: pd.DataFrame, method: str, dataset: str, metric: str) -> float | None:
+    hit = rows[(rows.method == method) & (rows.dataset == dataset) & (rows.metric == metric)]
+    return None if hit.empty else float(hit.iloc[0]["mean"])
+
+
+def _best(values: dict[str, float | None], metric: str) -> str | None:
+    present = {k: v for k, v in values.items() if v is not None}
+    if not present:
+        return None
+    pick = max if HIGHER[metric] else min
+    return pick(present, key=present.get)
+
+
+def vs_paper_lines(rows: pd.DataFrame, datasets=("crowdnav", "eth_ucy")) -> tuple[list[str], list[list[str]]]:
+    """Markdown lines, and the table's cells (for LaTeX), bold as ``**x**``."""
+    methods = list(PAPER_TABLE1)
+    header = ["Method"] + [
+        f"{DATASET_NAMES[d]} {label} (ours / paper)" for d in datasets for _, label in METRICS
+    ]
+    cells = {m: [m] for m in methods}
+    for d in datasets:
+        for metric, _ in METRICS:
+            ours = {m: _ours(rows, m, d, metric) for m in methods}
+            paper = {m: PAPER_TABLE1[m][d][[k for k, _ in METRICS].index(metric)] for m in methods}
+            best_ours, best_paper = _best(ours, metric), _best(paper, metric)
+            for m in methods:
+                a = "—" if ours[m] is None else f"{ours[m]:.4f}"
+                b = f"{paper[m]:.4f}"
+                a = f"**{a}**" if m == best_ours else a
+                b = f"**{b}**" if m == best_paper else b
+                cells[m].append(f"{a} / {b}")
+    table = [header, *cells.values()]
+    lines = ["## Table 1: ours / the paper's (best of each column in bold, separately)", ""]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in table[1:]]
+    lines += ["", "## Backbone → Ours, relative change (ours / the paper's)", ""]
+    lines += ["| Data set | " + " | ".join(f"{label}" for _, label in METRICS) + " |", "|---|---|---|---|"]
+    for d in datasets:
+        parts = []
+        for metric, _ in METRICS:
+            base, ours = _ours(rows, "Backbone", d, metric), _ours(rows, "Backbone + Ours", d, metric)
+            pb, po = (
+                PAPER_TABLE1[m][d][[k for k, _ in METRICS].index(metric)]
+                for m in ("Backbone", "Backbone + Ours")
+            )
+            mine = "—" if base in (None, 0) or ours is None else f"{(ours - base) / base:+.1%}"
+            parts.append(f"{mine} / {(po - pb) / pb:+.1%}")
+        lines.append(f"| {DATASET_NAMES[d]} | " + " | ".join(parts) + " |")
+    return lines, table
+
+
+def write_vs_paper(rows: pd.DataFrame, stem: Path, notes: list[str] | None = None) -> None:
+    """Write ``stem.md`` and ``stem.tex``."""
+    lines, table = vs_paper_lines(rows)
+    if notes:
+        lines += ["", *[f"- {n}" for n in notes]]
+    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+    def tex(cell: str) -> str:
+        out = cell.replace("↓", "$\\downarrow$").replace("↑", "$\\uparrow$")
+        while "**" in out:
+            out = out.replace("**", "\\textbf{", 1).replace("**", "}", 1)
+        return out
+
+    body = [" & ".join(tex(c) for c in row) + " \\\\" for row in table]
+    lines_tex = ["\\begin{tabular}{l" + "c" * (len(table[0]) - 1) + "}", "\\toprule", body[0], "\\midrule"]
+    stem.with_suffix(".tex").write_text(
+        "\n".join([*lines_tex, *body[1:], "\\bottomrule", "\\end{tabular}"]) + "\n"
+    )
