@@ -228,7 +228,8 @@ def test_vs_paper_bolds_each_columns_best_and_gives_relative_changes(tmp_path: P
     md = (tmp_path / "vs.md").read_text()
     # ours: guidance has the lowest collision, Ours the best success and ADE; the paper's best is Ours
     assert "| Backbone + guidance | **0.0500** / 0.0562 | 0.1500 / 0.3656 | 0.4500 / 0.2590 |" in md
-    assert "| Backbone + Ours | 0.1000 / **0.0150** | **0.2000** / **0.4931** | **0.4000** / **0.1984** |" in md
+    ours = "| Backbone + Ours | 0.1000 / **0.0150** | **0.2000** / **0.4931** | **0.4000** / **0.1984** |"
+    assert ours in md
     assert "| DTPP | — / 0.0669 |" in md
     assert "| CrowdNav | -50.0% / -76.1% | +100.0% / +39.3% | -20.0% / -25.5% |" in md
     assert "\\textbf{0.0500}" in (tmp_path / "vs.tex").read_text()
