@@ -37,6 +37,8 @@ LADDER: list[tuple[str, tuple[str, ...]]] = [
 #: Planning toward a known endpoint, ETH-UCY's success at 0.5 m is saturated (val 0.99) and carries no
 #: signal; "precision" moves its ε toward the batch's median FDE instead, "gentle" also lowers the lr.
 EXTRA_RUNGS: dict[str, list[tuple[str, tuple[str, ...]]]] = {
+    # the λ the Optuna sweep chose on validation, on top of the chosen settings
+    "crowdnav": [("swept", (*LADDER[-1][1], "swept"))],
     "eth_ucy_goal": [
         ("precision", (*LADDER[-1][1], "precision")),
         ("gentle", (*LADDER[-1][1], "precision", "gentle")),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
 from pathlib import Path
 
 import optuna
@@ -69,7 +70,7 @@ def write_report(
         header = (
             f"# Best trial {best.number} of study {spec.study} ({spec.path}), value {best.values}.\n"
             f"# Apply it on top of the sweep's base: planrl fit {' '.join('-c ' + c for c in spec.configs)} "
-            f"-c {overlay.as_posix()}\n"
+            f"-c {_shown(overlay)}\n"
         )
         overlay.write_text(header + yaml.safe_dump(best_overlay(spec, best), sort_keys=False))
         paths.append(overlay)
@@ -95,6 +96,14 @@ def write_report(
         record["pareto_front"] = [t.number for t in study.best_trials]
     stem.with_suffix(".json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     return [*paths, stem.with_suffix(".json")]
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory where it lies inside it (the repo, for make targets)."""
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
 
 
 def _best(study: optuna.Study) -> FrozenTrial | None:
@@ -129,7 +138,9 @@ def _plots(study: optuna.Study, stem: Path) -> list[Path]:
         plots["importance"] = lambda: ovm.plot_param_importances(study, evaluator=evaluator)
     for name, draw in plots.items():
         try:
-            ax = draw()
+            with warnings.catch_warnings():  # optuna.visualization.matplotlib is marked experimental
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                ax = draw()
         except (ValueError, RuntimeError) as err:  # e.g. too few trials for importances: skip that plot
             print(f"sweep report: {name} plot skipped ({err})")
             continue
