@@ -121,6 +121,8 @@ def test_pruning_prunes_a_hopeless_trial(crowdnav_backbone: dict[str, Path], tmp
     trials = study.get_trials()
     assert [t.state for t in trials[:2]] == [TrialState.COMPLETE, TrialState.COMPLETE]
     assert trials[2].state == TrialState.PRUNED and 0 in trials[2].intermediate_values
+    # reported once per validation during fit (epochs 0 and 1), never for the final scoring validation
+    assert sorted(trials[0].intermediate_values) == [0, 1]
 
 
 def test_spec_errors_name_the_file_and_field(tmp_path: Path) -> None:

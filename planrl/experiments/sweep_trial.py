@@ -30,9 +30,12 @@ def fit_and_validate(config: Path, folder: Path, trial: optuna.Trial, prune: boo
         args=["-c", str(config)],
     )
     trainer, model, data = cli.trainer, cli.model, cli.datamodule
-    if prune:
-        trainer.callbacks.append(PyTorchLightningPruningCallback(trial, monitor=MONITOR))
+    pruning = PyTorchLightningPruningCallback(trial, monitor=MONITOR) if prune else None
+    if pruning is not None:
+        trainer.callbacks.append(pruning)
     trainer.fit(model, datamodule=data)
+    if pruning is not None:  # the best checkpoint's validation below scores the trial; it never prunes it
+        trainer.callbacks.remove(pruning)
     best = next(
         (cb.best_model_path for cb in trainer.callbacks if isinstance(cb, ModelCheckpoint) and cb.monitor),
         "",
