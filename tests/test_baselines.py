@@ -86,14 +86,14 @@ def test_dipp_solver_lowers_the_cost_and_passes_gradients_to_its_weights() -> No
         scene64 = {k: v.double() if v.is_floating_point() else v for k, v in batch.items()}
         accel = 0.5 * torch.randn(6, 8, 2, dtype=torch.float64)
         fc = scene64["forecast"]
-        costs = [planner.cost(planner.solve(accel, scene64, fc, k), scene64, fc) for k in range(4)]
+        costs = [planner.cost(planner.solve(accel, scene64, fc, k), scene64, fc, accel) for k in range(4)]
         assert all(
             bool((later <= earlier + 1e-9).all()) for earlier, later in zip(costs, costs[1:], strict=False)
         )
         assert bool((costs[-1] < costs[0]).all())
 
         small = {k: v[2:4] for k, v in scene64.items()}  # a tiny case: two scenes
-        raw = torch.randn(4, dtype=torch.float64, requires_grad=True)
+        raw = torch.randn(5, dtype=torch.float64, requires_grad=True)
 
         def refined(raw: torch.Tensor, planner=planner, small=small, start=accel[2:4]) -> torch.Tensor:
             return planner.solve(
@@ -153,3 +153,18 @@ def test_baseline_fit_and_test_through_the_cli(
     assert {"test/ade", "test/collision_rate", "test/success_rate"} <= set(metrics) and metrics[
         "test/ade"
     ] > 0
+
+
+def test_dipp_reads_no_future_presence_and_its_initial_plan_keeps_a_gradient() -> None:
+    from planrl.planners.dipp import DIPPPlanner
+
+    torch.manual_seed(0)
+    planner = DIPPPlanner(t_fut=8, hidden=16, train_iters=2)
+    batch = scene()
+    later = dict(batch, nbr_mask=batch["nbr_mask"].clone())
+    later["nbr_mask"][2:, :, 8:] = False  # the neighbours leave later: unknowable at planning time
+    assert torch.equal(planner.plan(batch), planner.plan(later))
+    planner.train()
+    planner(batch, batch["forecast"]).sum().backward()
+    grad = sum(float(p.grad.norm()) for p in planner.initial.parameters())
+    assert grad > 1e-2  # the refined plan still depends on the proposal (the prior term)

@@ -21,7 +21,7 @@ from planrl.models.context import PlanningContextEncoder, forecast_presence
 from planrl.planners.base import Planner, register_planner
 
 #: The cost terms, in the order of the learned weights.
-TERMS = ("progress", "acceleration", "jerk", "safety")
+TERMS = ("progress", "acceleration", "jerk", "safety", "prior")
 
 
 def rollout(accel: Tensor, position: Tensor, velocity: Tensor, dt: float) -> Tensor:
@@ -32,14 +32,17 @@ def rollout(accel: Tensor, position: Tensor, velocity: Tensor, dt: float) -> Ten
 
 def residuals(
     accel: Tensor, position: Tensor, velocity: Tensor, goal: Tensor | None, forecast: Tensor,
-    present: Tensor, weights: Tensor, dt: float, safe_radius: float,
+    present: Tensor, prior: Tensor, weights: Tensor, dt: float, safe_radius: float,
 ) -> Tensor:  # fmt: skip
     """The weighted residual vector of one scene: its squared norm is the plan's cost.
 
     Args:
         accel: (T, 2) controls. position, velocity: (2,) now. goal: (2,) or None (then the progress term
             holds the speed at the current speed). forecast: (N, T, 2) F̂. present: (N, T) bool.
-        weights: (4,) non-negative weights of :data:`TERMS`.
+        prior: (T, 2) the learned initial controls: the "prior" term keeps the solution near them, so the
+            refined plan (and the loss) still depends on the network that proposed them; without it the
+            otherwise almost linear least squares forgets its starting point in one or two steps.
+        weights: (5,) non-negative weights of :data:`TERMS`.
     """
     plan = rollout(accel, position, velocity, dt)
     if goal is not None:
@@ -50,7 +53,7 @@ def residuals(
     jerk = torch.diff(accel, dim=0, prepend=accel[:1]) / dt
     gap = (plan.unsqueeze(0) - forecast).norm(dim=-1)  # (N, T)
     safety = torch.relu(safe_radius - gap) * present.to(gap.dtype)
-    parts = (progress, accel, jerk, safety)
+    parts = (progress, accel, jerk, safety, accel - prior)
     return torch.cat([w.sqrt() * r.reshape(-1) for w, r in zip(weights, parts, strict=True)])
 
 
@@ -102,24 +105,24 @@ class DIPPPlanner(Planner):
         ego = batch["ego_hist"]
         return ego[:, -1], (ego[:, -1] - ego[:, -2]) / self.dt
 
-    def cost(self, accel: Tensor, batch: dict[str, Tensor], forecast: Tensor) -> Tensor:
-        """(B,) the plan cost of controls ``accel`` (B, T, 2)."""
-        r = self._residuals(batch, forecast, self.weights)(accel)
+    def cost(self, accel: Tensor, batch: dict[str, Tensor], forecast: Tensor, prior: Tensor) -> Tensor:
+        """(B,) the plan cost of controls ``accel`` (B, T, 2) proposed from ``prior``."""
+        r = self._residuals(batch, forecast, prior, self.weights)(accel)
         return (r**2).sum(dim=-1)
 
-    def _residuals(self, batch: dict[str, Tensor], forecast: Tensor, weights: Tensor):
+    def _residuals(self, batch: dict[str, Tensor], forecast: Tensor, prior: Tensor, weights: Tensor):
         position, velocity = self.state_now(batch)
         present = forecast_presence(batch["nbr_mask"].bool(), self.t_obs)
         goal = batch["nav_goal"] if self.use_goal else None
 
-        def one(a, p, v, g, f, m):
-            return residuals(a, p, v, g, f, m, weights, self.dt, self.safe_radius)
+        def one(a, p, v, g, f, m, a0):
+            return residuals(a, p, v, g, f, m, a0, weights, self.dt, self.safe_radius)
 
         if goal is None:
-            return lambda a: vmap(lambda a_, p, v, f, m: one(a_, p, v, None, f, m))(
-                a, position, velocity, forecast, present
+            return lambda a: vmap(lambda a_, p, v, f, m, a0: one(a_, p, v, None, f, m, a0))(
+                a, position, velocity, forecast, present, prior
             )
-        return lambda a: vmap(one)(a, position, velocity, goal, forecast, present)
+        return lambda a: vmap(one)(a, position, velocity, goal, forecast, present, prior)
 
     def solve(
         self,
@@ -129,11 +132,11 @@ class DIPPPlanner(Planner):
         iters: int,
         weights: Tensor | None = None,
     ) -> Tensor:
-        """``iters`` damped Gauss–Newton steps from ``accel`` (B, T, 2); differentiable throughout, also in
-        the cost ``weights`` (default: the learned ones)."""
+        """``iters`` damped Gauss–Newton steps from ``accel`` (B, T, 2), also the prior's controls;
+        differentiable throughout, also in the cost ``weights`` (default: the learned ones)."""
         b = accel.shape[0]
         eye = torch.eye(2 * self.t_fut, dtype=accel.dtype, device=accel.device)
-        res = self._residuals(batch, forecast, self.weights if weights is None else weights)
+        res = self._residuals(batch, forecast, accel, self.weights if weights is None else weights)
         summed = lambda a: res(a).sum(dim=0)  # noqa: E731  (scenes are independent: d(sum)/da is per scene)
         for _ in range(iters):
             r = res(accel)  # (B, M)
@@ -146,7 +149,9 @@ class DIPPPlanner(Planner):
     def forward(self, batch: dict[str, Tensor], forecast: Tensor, iters: int | None = None) -> Tensor:
         """(B, T_fut, 2) the refined plan."""
         nav_goal = batch.get("nav_goal") if self.use_goal else None
-        context = self.encoder(batch["ego_hist"], batch["nbr_hist"], forecast, batch["nbr_mask"], nav_goal)
+        mask = batch["nbr_mask"].bool()  # F̂ is present where its neighbour is present now, never later
+        mask = torch.cat([mask[..., : self.t_obs], forecast_presence(mask, self.t_obs)], dim=-1)
+        context = self.encoder(batch["ego_hist"], batch["nbr_hist"], forecast, mask, nav_goal)
         accel = self.initial(context).reshape(-1, self.t_fut, 2)
         iters = (self.train_iters if self.training else self.test_iters) if iters is None else iters
         accel = self.solve(accel, batch, forecast, iters)
