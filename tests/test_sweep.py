@@ -188,3 +188,30 @@ def test_multi_objective_study_writes_its_pareto_front(
         assert t.values == [t.user_attrs["val/collision_rate"], t.user_attrs["val/success_rate"]]
     record = json.loads((report / "sweep_pareto.json").read_text())
     assert record["pareto_front"] and (report / "sweep_pareto_pareto.png").exists()
+
+
+def test_enqueued_trials_are_cast_and_never_repeated(tmp_path: Path) -> None:
+    from planrl.experiments.sweep import enqueue_once
+
+    spec = load_spec(tiny_spec(tmp_path, {"forecaster": Path("f"), "backbone": Path("b")},
+                               {"lambda_collision": LAMBDA}))  # fmt: skip
+    study = optuna.create_study(direction="maximize")
+    enqueue_once(study, spec, [{"lambda_collision": 4}])  # an int for a float parameter
+    enqueue_once(study, spec, [{"lambda_collision": 4.0}, {"lambda_collision": 4}])  # a resume: already there
+    waiting = study.get_trials(states=(TrialState.WAITING,))
+    assert len(waiting) == 1 and waiting[0].system_attrs["fixed_params"] == {"lambda_collision": 4.0}
+    trial = study.ask()
+    study.tell(trial, state=TrialState.FAIL)  # a failed reference trial is enqueued again
+    enqueue_once(study, spec, [{"lambda_collision": 4.0}])
+    assert len(study.get_trials(states=(TrialState.WAITING,))) == 1
+
+
+def test_a_trial_failing_before_its_fit_is_kept_and_counted(
+    crowdnav_backbone: dict[str, Path], tmp_path: Path
+) -> None:
+    space = {"x": {"type": "float", "low": 0.1, "high": 1.0, "key": "model.init_args.no_such_option.x"}}
+    spec = load_spec(tiny_spec(tmp_path, crowdnav_backbone, space, name="setup"))
+    study = run_worker(spec, f"sqlite:///{tmp_path / 's.db'}", tmp_path / "trials", 0, 2)
+    trials = study.get_trials()
+    assert len(trials) == 2 and all(t.state == TrialState.FAIL for t in trials)
+    assert all("no_such_option" in t.user_attrs["error"] for t in trials)

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -31,6 +33,8 @@ from planrl.errors import ConfigError, PlanRLError
 from planrl.experiments.resolved import REPO, resolve
 from planrl.experiments.sweep_report import counted, write_report
 from planrl.experiments.sweep_spec import SweepSpec, load_spec
+
+MONITOR = "val/objective"  # what a scalar study is pruned and scored on (the module's declared objective)
 
 log = logging.getLogger("planrl.sweep")
 STORAGE_ENV = "PLANRL_OPTUNA_STORAGE"
@@ -96,14 +100,19 @@ def open_study(spec: SweepSpec, storage: optuna.storages.BaseStorage, worker: in
 
 
 class Budget:
-    """Stops a worker once the study has ``n`` finished trials (complete, pruned, or failed by its own
-    error; a trial failed because its worker died is retried, so it does not count)."""
+    """Stops a worker once the study's finished trials (complete, pruned, or failed by their own error; a
+    trial failed because its worker died is retried, so it does not count) and the ones other workers are
+    running reach ``n``: parallel workers do not overshoot the budget."""
 
     def __init__(self, n: int) -> None:
         self.n = n
 
     def reached(self, study: optuna.Study) -> bool:
-        return sum(counted(t) for t in study.get_trials(deepcopy=False)) >= self.n
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)  # a dead worker's trial is not "running"
+        trials = study.get_trials(deepcopy=False)
+        return sum(counted(t) or t.state == TrialState.RUNNING for t in trials) >= self.n
 
     def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
         if self.reached(study):
@@ -119,15 +128,19 @@ class TrialRunner:
 
     def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
         folder = self.out / self.spec.study / f"trial{trial.number:04d}"
-        folder.mkdir(parents=True, exist_ok=True)
         trial.set_user_attr("worker", self.worker)
         trial.set_user_attr("folder", str(folder))
-        config = self.spec.trial_config(self.resolved, self.spec.suggest(trial))
-        redirect_outputs(config, folder)
-        (folder / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
         start = time.perf_counter()
-        try:
+        try:  # everything a trial does, so that any failure is kept as its error and counted
+            folder.mkdir(parents=True, exist_ok=True)
+            config = self.spec.trial_config(self.resolved, self.spec.suggest(trial))
+            redirect_outputs(config, folder)
+            (folder / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
             metrics = self._fit(trial, folder)
+            keys = [f"val/{m}" for m in self.spec.directions] if self.spec.multi_objective else [MONITOR]
+            bad = [k for k in keys if not math.isfinite(metrics.get(k, math.nan))]
+            if bad:
+                raise FloatingPointError(f"the objective's {bad} are not finite: {metrics}")
         except optuna.TrialPruned:
             raise
         except Exception as err:
@@ -138,9 +151,7 @@ class TrialRunner:
             self.walls.append(time.perf_counter() - start)
         for key, value in metrics.items():
             trial.set_user_attr(key, value)
-        if self.spec.multi_objective:
-            return tuple(metrics[f"val/{m}"] for m in self.spec.directions)
-        return metrics["val/objective"]
+        return tuple(metrics[k] for k in keys) if self.spec.multi_objective else metrics[MONITOR]
 
     def _fit(self, trial: optuna.Trial, folder: Path) -> dict[str, float]:
         from planrl.experiments.sweep_trial import fit_and_validate  # Lightning, only where trials run
@@ -169,8 +180,8 @@ def run_worker(
     resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)] + list(spec.args))
     resolved.pop("ckpt_path", None)  # a fit-subcommand key; the trial CLI runs without a subcommand
     study = open_study(spec, make_storage(storage_url, heartbeat, grace), worker)
-    for params in [*spec.enqueue, *(enqueue or [])]:
-        study.enqueue_trial(params, skip_if_exists=True)
+    if worker == 0:  # one worker enqueues, so that workers starting together cannot both
+        enqueue_once(study, spec, [*spec.enqueue, *(enqueue or [])])
     budget = Budget(n_trials)
     if budget.reached(study):
         log.info("%s: already holds %d finished trials", spec.study, n_trials)
@@ -195,6 +206,24 @@ def run_worker(
     return study
 
 
+def enqueue_once(study: optuna.Study, spec: SweepSpec, trials: list[dict]) -> None:
+    """Enqueue each parameter set unless a trial that did not fail already has it; values are cast to
+    their parameter's type first (Optuna tells 4 from 4.0, so a resumed study would enqueue it again)."""
+    kinds = {p.name: p.type for p in spec.space}
+    cast = {"float": float, "int": int}
+    have = [t.params for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL]
+    have += [
+        t.system_attrs.get("fixed_params", {})
+        for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+    ]
+    for params in trials:
+        typed = {k: cast.get(kinds.get(k, ""), lambda v: v)(v) for k, v in params.items()}
+        if any(all(h.get(k) == v for k, v in typed.items()) for h in have):
+            continue
+        study.enqueue_trial(typed)
+        have.append(typed)
+
+
 def _workers_running(study: optuna.Study) -> int:
     return len(
         {t.user_attrs.get("worker") for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
@@ -208,22 +237,26 @@ def _worker_argv(args: argparse.Namespace, n_trials: int) -> list[str]:
     return argv
 
 
-def _spawn_workers(argv: list[str], workers: int) -> None:
+def _spawn_workers(argv: list[str], workers: int) -> list[int]:
     """Start ``workers`` processes on one study, threads split over the cores; none outlives this one."""
     threads = max(1, (os.cpu_count() or 1) // workers)
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
-    procs = [
-        subprocess.Popen([sys.executable, "-m", "planrl.cli", "sweep", *argv, "--worker", str(i)], env=env)
-        for i in range(workers)
-    ]
+
+    def stop(signum, frame):  # a cancelled job (SIGTERM) ends its workers too
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    procs = []
     try:
-        codes = [p.wait() for p in procs]
+        for i in range(workers):
+            cmd = [sys.executable, "-m", "planrl.cli", "sweep", *argv, "--worker", str(i)]
+            procs.append(subprocess.Popen(cmd, env=env))
+        return [p.wait() for p in procs]
     finally:
+        signal.signal(signal.SIGTERM, previous)
         for p in procs:
             if p.poll() is None:
                 p.kill()
-    if any(codes):
-        raise PlanRLError(f"sweep workers exited with status {codes}; see their output above")
 
 
 def sweep_main(argv: list[str]) -> int:
@@ -267,6 +300,7 @@ def sweep_main(argv: list[str]) -> int:
     logging.basicConfig(
         level=logging.INFO, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S", force=True
     )
+    codes: list[int] = []
     if not args.report_only:
         if args.worker is not None or args.workers == 1:
             run_worker(spec, args.storage, args.out, args.worker or 0, n_trials, args.heartbeat, args.grace)
@@ -274,10 +308,12 @@ def sweep_main(argv: list[str]) -> int:
             open_study(
                 spec, make_storage(args.storage, args.heartbeat, args.grace)
             )  # created once, not raced
-            _spawn_workers(_worker_argv(args, n_trials), args.workers)
+            codes = _spawn_workers(_worker_argv(args, n_trials), args.workers)
         if args.worker is not None:
             return 0
     study = open_study(spec, make_storage(args.storage, args.heartbeat, args.grace))
     for path in write_report(study, spec, args.report_dir, args.allow_fewer_rows):
         log.info("wrote %s", path)
+    if any(codes):  # the report of what did finish is written first
+        raise PlanRLError(f"sweep workers exited with status {codes}; see their output above")
     return 0

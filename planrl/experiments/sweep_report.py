@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import time
 import warnings
@@ -13,7 +14,8 @@ import yaml
 from optuna.trial import FrozenTrial, TrialState
 
 from planrl.errors import PlanRLError
-from planrl.experiments.sweep_spec import SweepSpec
+from planrl.experiments.resolved import resolve
+from planrl.experiments.sweep_spec import SweepSpec, set_key
 from planrl.provenance import git_commit, machine
 
 
@@ -34,9 +36,12 @@ def option_of(key: str) -> str:
     return ".".join(parts[:2])
 
 
-def best_overlay(spec: SweepSpec, trial: FrozenTrial) -> dict:
-    """A ``-c`` overlay that sets the options a trial searched, whole, as its saved config had them."""
-    saved = yaml.safe_load((Path(trial.user_attrs["folder"]) / "config.yaml").read_text())
+def best_overlay(spec: SweepSpec, trial: FrozenTrial, resolved: dict) -> dict:
+    """A ``-c`` overlay that sets the options a trial searched, whole: the base's resolved values with
+    the trial's written in, and nothing of the sweep's ``fixed`` (shortened) protocol."""
+    saved = copy.deepcopy(resolved)
+    for key, value in spec.keys_of(trial.params).items():
+        set_key(saved, key, value, where=f"{spec.path}: {key}")
     overlay: dict = {}
     for option in dict.fromkeys(option_of(k) for k in spec.keys_of(trial.params)):
         node, out = saved, overlay
@@ -48,19 +53,29 @@ def best_overlay(spec: SweepSpec, trial: FrozenTrial) -> dict:
 
 
 def write_report(
-    study: optuna.Study, spec: SweepSpec, out: Path, allow_fewer_rows: bool = False
+    study: optuna.Study,
+    spec: SweepSpec,
+    out: Path,
+    allow_fewer_rows: bool = False,
+    resolved: dict | None = None,
 ) -> list[Path]:
-    """Write ``sweep_<study>.{csv,json}``, the plots and the best overlay under ``out``; returns the paths."""
+    """Write ``sweep_<study>.{csv,json}``, the plots and the best overlay under ``out``; returns the paths.
+    ``resolved``: the base's resolved config (default: asked of the CLI)."""
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"sweep_{spec.study}"
     trials = study.get_trials(deepcopy=False)
     table = study.trials_dataframe(multi_index=False)
     csv = stem.with_suffix(".csv")
     if csv.exists() and not allow_fewer_rows:
-        before = len(pd.read_csv(csv))
-        if before > len(table):
+        try:
+            old = pd.read_csv(csv)
+        except pd.errors.EmptyDataError:
+            old = pd.DataFrame({"state": []})
+        before = int(old["state"].isin(["COMPLETE", "PRUNED"]).sum()) if "state" in old else len(old)
+        now = sum(t.state in (TrialState.COMPLETE, TrialState.PRUNED) for t in trials)
+        if before > now:
             raise PlanRLError(
-                f"{csv} holds {before} trials, this study {len(table)}; --allow-fewer-rows replaces it"
+                f"{csv} holds {before} finished trials, this study {now}; --allow-fewer-rows replaces it"
             )
     table.to_csv(csv, index=False)
     paths = [csv, *_plots(study, stem)]
@@ -72,7 +87,9 @@ def write_report(
             f"# Apply it on top of the sweep's base: planrl fit {' '.join('-c ' + c for c in spec.configs)} "
             f"-c {_shown(overlay)}\n"
         )
-        overlay.write_text(header + yaml.safe_dump(best_overlay(spec, best), sort_keys=False))
+        if resolved is None:
+            resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)] + list(spec.args))
+        overlay.write_text(header + yaml.safe_dump(best_overlay(spec, best, resolved), sort_keys=False))
         paths.append(overlay)
     states = {s.name: sum(t.state == s for t in trials) for s in TrialState}
     walls = [(t.datetime_complete - t.datetime_start).total_seconds() for t in trials if t.datetime_complete]

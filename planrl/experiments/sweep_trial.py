@@ -17,6 +17,18 @@ from planrl.lit.evaluation import write_results
 MONITOR = "val/objective"
 
 
+class LastEpochSafePruning(PyTorchLightningPruningCallback):
+    """optuna-integration's pruning callback, except at the last epoch's validation: that value is
+    reported but never prunes, so a trial that trained to the end is always scored."""
+
+    def on_validation_end(self, trainer, pl_module) -> None:
+        if trainer.sanity_checking or pl_module.current_epoch + 1 < (trainer.max_epochs or 0):
+            return super().on_validation_end(trainer, pl_module)
+        score = trainer.callback_metrics.get(self.monitor)
+        if score is not None:
+            self._trial.report(float(score), step=pl_module.current_epoch)
+
+
 def fit_and_validate(config: Path, folder: Path, trial: optuna.Trial, prune: bool = True) -> dict[str, float]:
     """Train ``config`` (a complete resolved config), validate its best checkpoint, and write the
     metrics to ``folder/val_results.json``; returns them (``val/...``)."""
@@ -30,7 +42,7 @@ def fit_and_validate(config: Path, folder: Path, trial: optuna.Trial, prune: boo
         args=["-c", str(config)],
     )
     trainer, model, data = cli.trainer, cli.model, cli.datamodule
-    pruning = PyTorchLightningPruningCallback(trial, monitor=MONITOR) if prune else None
+    pruning = LastEpochSafePruning(trial, monitor=MONITOR) if prune else None
     if pruning is not None:
         trainer.callbacks.append(pruning)
     trainer.fit(model, datamodule=data)
