@@ -4,18 +4,16 @@ the encoder through the initial plan and the cost weights through the unrolled s
 
 from __future__ import annotations
 
-import lightning as L
-import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from planrl.lit.eval_loop import EvaluationLoop
+from planrl.lit.baseline import BaselineModule
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.context import forecast_presence
 from planrl.planners.dipp import TERMS, DIPPPlanner
 
 
-class DIPPModule(EvaluationLoop, L.LightningModule):
+class DIPPModule(BaselineModule):
     """The DIPP baseline's training and evaluation.
 
     Args:
@@ -23,10 +21,8 @@ class DIPPModule(EvaluationLoop, L.LightningModule):
             (:class:`planrl.planners.dipp.DIPPPlanner`).
         collision_weight: weight of the collision cost in the loss.
         cost_threshold, cost_eps: the collision cost's threshold and band, in m.
-        lr: Adam learning rate.
-        dt, collision_threshold, success_threshold, discomfort_threshold: the evaluation's (conf/eval/);
+        **kwargs: lr and the evaluation's settings (:class:`planrl.lit.baseline.BaselineModule`); its
             ``dt`` is also the dynamics' step.
-        eval_seed, results_path: as for every evaluated module.
     """
 
     def __init__(
@@ -42,23 +38,12 @@ class DIPPModule(EvaluationLoop, L.LightningModule):
         collision_weight: float = 0.1,
         cost_threshold: float = 0.6,
         cost_eps: float = 0.2,
-        lr: float = 1e-3,
-        dt: float = 0.4,
-        collision_threshold: float = 0.6,
-        success_threshold: float = 0.2,
-        discomfort_threshold: float = 3.1,
-        eval_seed: int = 1234,
-        results_path: str | None = None,
+        **kwargs,
     ) -> None:
-        super().__init__()
-        self.save_hyperparameters()
+        super().__init__(**kwargs)
         self.planner = DIPPPlanner(
-            t_obs, t_fut, dt, hidden, use_goal, safe_radius, train_iters, test_iters, damping
+            t_obs, t_fut, self.hparams.dt, hidden, use_goal, safe_radius, train_iters, test_iters, damping
         )
-        self.init_evaluation()
-
-    def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
-        return self.planner.plan(batch, generator=generator)
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         hp, fhat, gt = self.hparams, batch["forecast"], batch["ego_fut"]
@@ -73,6 +58,3 @@ class DIPPModule(EvaluationLoop, L.LightningModule):
         for name, w in zip(TERMS, self.planner.weights.detach(), strict=True):
             self.log(f"train/weight_{name}", w, batch_size=size)
         return loss
-
-    def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)

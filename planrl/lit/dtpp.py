@@ -7,12 +7,11 @@ always index 0 because its candidates came pre-sorted, which a network learns to
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from planrl.lit.eval_loop import EvaluationLoop
+from planrl.lit.baseline import BaselineModule
 from planrl.planners.dtpp import DTPPPlanner
 
 
@@ -28,17 +27,15 @@ def shuffled_with_label(
     return shuffled, label, perm
 
 
-class DTPPModule(EvaluationLoop, L.LightningModule):
+class DTPPModule(BaselineModule):
     """The DTPP baseline's training and evaluation.
 
     Args:
         t_obs, t_fut, hidden, use_goal, top_k, proximity_sigma: the planner's
             (:class:`planrl.planners.dtpp.DTPPPlanner`).
         prediction_weight: weight of the conditional prediction's L2 in the loss.
-        lr: Adam learning rate.
-        dt, collision_threshold, success_threshold, discomfort_threshold: the evaluation's (conf/eval/);
+        **kwargs: lr and the evaluation's settings (:class:`planrl.lit.baseline.BaselineModule`); its
             ``dt`` also spaces the candidates.
-        eval_seed, results_path: as for every evaluated module.
     """
 
     def __init__(
@@ -50,24 +47,12 @@ class DTPPModule(EvaluationLoop, L.LightningModule):
         top_k: int = 3,
         proximity_sigma: float = 0.6,
         prediction_weight: float = 1.0,
-        lr: float = 1e-3,
-        dt: float = 0.4,
-        collision_threshold: float = 0.6,
-        success_threshold: float = 0.2,
-        discomfort_threshold: float = 3.1,
-        eval_seed: int = 1234,
-        results_path: str | None = None,
+        **kwargs,
     ) -> None:
-        super().__init__()
-        self.save_hyperparameters()
+        super().__init__(**kwargs)
         self.planner = DTPPPlanner(
-            t_obs, t_fut, dt, hidden, use_goal, top_k=top_k, proximity_sigma=proximity_sigma
+            t_obs, t_fut, self.hparams.dt, hidden, use_goal, top_k=top_k, proximity_sigma=proximity_sigma
         )
-        self.init_evaluation()
-
-    def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
-        with torch.no_grad():
-            return self.planner.plan(batch, generator=generator)
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         planner, gt = self.planner, batch["ego_fut"]
@@ -87,6 +72,3 @@ class DTPPModule(EvaluationLoop, L.LightningModule):
         self.log_dict({"train/loss": loss, "train/ce_stage1": ce1, "train/ce_stage2": ce2,
                        "train/conditional_l2": l2}, prog_bar=True, batch_size=len(gt))  # fmt: skip
         return loss
-
-    def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)

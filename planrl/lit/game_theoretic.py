@@ -15,11 +15,10 @@ At validation and test the planner reads the frozen MLE forecaster's F̂, like e
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 from torch import Tensor, nn
 
-from planrl.lit.eval_loop import EvaluationLoop
+from planrl.lit.baseline import BaselineModule
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.context import forecast_presence
 from planrl.planners.game_theoretic import GameTheoreticPlanner
@@ -48,7 +47,7 @@ class AdversarialForecaster(nn.Module):
         return forecast + offset
 
 
-class GameTheoreticModule(EvaluationLoop, L.LightningModule):
+class GameTheoreticModule(BaselineModule):
     """The GameTheoretic baseline: its planner, its adversary and their two optimisers.
 
     Args:
@@ -57,12 +56,10 @@ class GameTheoreticModule(EvaluationLoop, L.LightningModule):
         game_weight: w, the weight of the regret in the planner's loss (theirs: 0.1).
         adversary_radius: the trust region, in m per step, around F̂.
         trust_weight: weight of MSE(f, F̂) in the adversary's loss.
-        lr: Adam learning rate of both (theirs: 1e-3).
         cost_threshold: the collision cost's threshold in m (the dataset's collision threshold).
         cost_eps: the collision cost's band in m (theirs: 0.2).
-        dt, collision_threshold, success_threshold, discomfort_threshold: the evaluation's (conf/eval/).
-        eval_seed: seed of the evaluation generator (unused by this deterministic planner, kept for the loop).
-        results_path: where ``test`` writes results.json (default: the logger's directory).
+        **kwargs: lr (of both optimisers; theirs: 1e-3) and the evaluation's settings
+            (:class:`planrl.lit.baseline.BaselineModule`).
     """
 
     def __init__(
@@ -75,26 +72,14 @@ class GameTheoreticModule(EvaluationLoop, L.LightningModule):
         game_weight: float = 0.1,
         adversary_radius: float = 0.3,
         trust_weight: float = 1.0,
-        lr: float = 1e-3,
         cost_threshold: float = 0.6,
         cost_eps: float = 0.2,
-        dt: float = 0.4,
-        collision_threshold: float = 0.6,
-        success_threshold: float = 0.2,
-        discomfort_threshold: float = 3.1,
-        eval_seed: int = 1234,
-        results_path: str | None = None,
+        **kwargs,
     ) -> None:
-        super().__init__()
-        self.save_hyperparameters()
+        super().__init__(**kwargs)
         self.automatic_optimization = False
         self.planner = GameTheoreticPlanner(t_obs, t_fut, hidden, use_goal)
         self.adversary = AdversarialForecaster(t_obs, t_fut, hidden, adversary_radius)
-        self.init_evaluation()
-
-    def plan(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
-        with torch.no_grad():
-            return self.planner.plan(batch, generator=generator)
 
     def regret(self, batch: dict[str, Tensor], plan: Tensor, forecast: Tensor) -> Tensor:
         """Mean of C(plan, f) − C(expert, f): what the plan costs beyond the expert's own plan."""
