@@ -168,3 +168,12 @@ def test_dipp_reads_no_future_presence_and_its_initial_plan_keeps_a_gradient() -
     planner(batch, batch["forecast"]).sum().backward()
     grad = sum(float(p.grad.norm()) for p in planner.initial.parameters())
     assert grad > 1e-2  # the refined plan still depends on the proposal (the prior term)
+
+
+def test_baselines_without_forecasts_name_the_command_that_makes_them() -> None:
+    from planrl.errors import ConfigError
+
+    batch = {k: v for k, v in scene().items() if k != "forecast"}
+    for name in ("game_theoretic", "dipp", "dtpp"):
+        with pytest.raises(ConfigError, match="conf/forecaster/<dataset>.yaml"):
+            build_planner(name, hidden=16).plan(batch)

@@ -38,6 +38,15 @@ class Planner(nn.Module):
         """(B, T_fut, 2) planned positions, one per scene."""
         raise NotImplementedError
 
+    def require_forecast(self, batch: dict[str, Tensor]) -> Tensor:
+        """The batch's F̂ (the frozen forecaster's cached forecasts), or one error naming what makes it."""
+        if "forecast" not in batch:
+            raise ConfigError(
+                f"{type(self).__name__} reads the frozen forecaster's F̂, and the batch has none: set "
+                "data.forecast_ckpt (planrl fit -c conf/forecaster/<dataset>.yaml makes it)"
+            )
+        return batch["forecast"]
+
 
 PLANNERS: dict[str, type[Planner]] = {}
 

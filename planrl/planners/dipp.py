@@ -158,8 +158,7 @@ class DIPPPlanner(Planner):
         return rollout(accel, *self.state_now(batch), self.dt)
 
     def plan(self, batch: dict[str, Tensor], *, generator: torch.Generator | None = None) -> Tensor:
-        if "forecast" not in batch:
-            raise ConfigError("DIPPPlanner reads the frozen forecaster's F̂; set data.forecast_ckpt")
+        self.require_forecast(batch)
         # The solver differentiates its residuals, also where evaluation runs under inference mode.
         with torch.inference_mode(False), torch.enable_grad():
             scene = {k: v.clone() for k, v in batch.items()}

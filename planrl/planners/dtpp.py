@@ -159,8 +159,7 @@ class DTPPPlanner(Planner):
         return torch.stack([progress, acc.pow(2).sum((2, 3)), jerk.pow(2).sum((2, 3)), proximity], dim=-1)
 
     def plan(self, batch: dict[str, Tensor], *, generator: torch.Generator | None = None) -> Tensor:
-        if "forecast" not in batch:
-            raise ConfigError("DTPPPlanner reads the frozen forecaster's F̂; set data.forecast_ckpt")
+        self.require_forecast(batch)
         scene = self.encode(batch)
         first, _ = self.candidates(batch)
         first_score, _ = self.score(batch, first, scene)

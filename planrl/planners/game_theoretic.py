@@ -86,9 +86,4 @@ class GameTheoreticPlanner(Planner):
         return position.unsqueeze(1) + steps.cumsum(dim=1)
 
     def plan(self, batch: dict[str, Tensor], *, generator: torch.Generator | None = None) -> Tensor:
-        if "forecast" not in batch:
-            raise ConfigError(
-                "GameTheoreticPlanner reads the frozen forecaster's F̂, and the batch has none: set "
-                "data.forecast_ckpt (planrl fit -c conf/forecaster/<dataset>.yaml makes it)"
-            )
-        return self(batch, batch["forecast"])
+        return self(batch, self.require_forecast(batch))
