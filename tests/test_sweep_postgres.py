@@ -97,10 +97,19 @@ def test_two_workers_one_killed_mid_trial(
             running = [
                 t for t in study.get_trials(states=(TrialState.RUNNING,)) if t.user_attrs.get("worker") == 0
             ]
-            if running:
-                time.sleep(1.5)  # well inside its fit
+            if not running:
+                continue
+            time.sleep(1.0)  # inside its fit
+            # Freeze, then confirm the trial is still RUNNING before the kill: a short trial can finish
+            # between the poll and the signal (CI once saw that), and then there is nothing to recover.
+            victim.send_signal(signal.SIGSTOP)
+            number = running[0].number
+            fresh = optuna.load_study(study_name="pg", storage=postgres_url).get_trials()
+            if fresh[number].state == TrialState.RUNNING:
                 victim.send_signal(signal.SIGKILL)
-                killed = running[0].number
+                killed = number
+            else:
+                victim.send_signal(signal.SIGCONT)
         assert killed is not None, (tmp_path / "worker0.log").read_text()[-2000:]
         assert survivor.wait(timeout=300) == 0, (tmp_path / "worker1.log").read_text()[-3000:]
     finally:
