@@ -1,0 +1,176 @@
+"""Does a stronger backbone change the picture? Two model sizes × two training lengths, on validation.
+
+    python -m reports.backbone_probe [--dataset crowdnav] [--jobs 2] [--windows 8192] [--finetune]
+
+DT's thresholds sit at the backbone's median behaviour, so a weak backbone (our CrowdNav success at 0.2 m
+is ~0.15, the paper's 0.354) may be what holds "Ours" back (issue #9, point 5). Each cell is the default
+pretraining config with the network widened or the epochs doubled (the cosine schedule follows
+``max_epochs``, so a longer run is trained from scratch). The default cell is the shipped backbone itself.
+Probe runs validate with DDIM-20 to save time; every cell is scored here the same way: DDIM-20 (η = 1),
+one plan per window on the first ``--windows`` validation windows, evaluation seed 1234, both its
+best-on-validation and its last checkpoint (so checkpoint selection cannot favour a cell).
+
+``--finetune`` also fine-tunes "Ours" (the table's chosen settings) on the cell with the best val ADE and
+compares it with Ours on the default backbone. Finished runs are reused. Writes
+``reports/out/backbone_probe_<dataset>.{json,md}``. Validation only: never the test split.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import torch
+
+from planrl.experiments.runner import REPO, Run, log, repo_relative, train
+from planrl.provenance import git_commit, machine
+from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
+from reports.table1_runs import OURS
+
+OUT = REPO / "reports" / "out"
+VAL_SAMPLER = ("--model.init_args.sampler", json.dumps(SAMPLERS["ddim20"]))
+#: Network overrides per size; "default" is conf/pretrain/<dataset>.yaml as shipped (d_model 128, 2 layers).
+SIZES: dict[str, dict[str, int]] = {
+    "default": {},
+    "wide": {"d_model": 192, "dim_feedforward": 384, "num_layers": 3},
+}
+EPOCHS = {"default": 16, "long": 32}
+
+
+def network_args(size: str, prefix: str = "--model.init_args.") -> tuple[str, ...]:
+    """The command-line overrides that give a config the network of ``size``."""
+    return tuple(a for k, v in SIZES[size].items() for a in (prefix + k, str(v)))
+
+
+def probe_run(dataset: str, size: str, length: str, seed: int = 0) -> Run:
+    """The pretraining run of one cell (the shipped backbone for default × default)."""
+    if size == "default" and length == "default":
+        return Run("pretrain", dataset, seed)
+    args = (*network_args(size), "--trainer.max_epochs", str(EPOCHS[length]), *VAL_SAMPLER)
+    return Run("pretrain", dataset, seed, extra_args=args, variant=f"probe_{size}_{length}")
+
+
+def finetune_run(backbone: Run) -> Run:
+    """Table 1's "Backbone + Ours" run, on top of ``backbone`` instead of the shipped one."""
+    ours = OURS[backbone.dataset](backbone.seed)
+    if not backbone.variant:
+        return ours
+    size = backbone.variant.split("_")[1]
+    old = f"runs/pretrain/{backbone.dataset}/seed{backbone.seed}/"
+    return Run(
+        "finetune",
+        backbone.dataset,
+        backbone.seed,
+        extra_args=(*ours.extra_args, *network_args(size)),
+        variant=f"{ours.variant}_{backbone.variant}",
+        substitutions=(*ours.substitutions, (old, repo_relative(backbone.folder).as_posix() + "/")),
+    )
+
+
+def evaluate(run: Run, windows: int) -> dict[str, dict[str, float]]:
+    """Val metrics of a run's best and last checkpoints under DDIM-20."""
+    data = batches(datamodule_of(run.config), "val", windows)
+    out = {}
+    for name in ("best", "last"):
+        ckpt = run.folder / "checkpoints" / f"{name}.ckpt"
+        if ckpt.exists():
+            module = load_planner(ckpt)
+            with torch.inference_mode():
+                out[name] = score(module, data, plan_batches(module, data, SAMPLERS["ddim20"]))
+    out["n_windows"] = sum(len(b["ego_hist"]) for b in data)
+    return out
+
+
+def _wall(run: Run) -> float | None:
+    done = run.folder / "fit_done.json"
+    return json.loads(done.read_text()).get("wall_s") if done.exists() else None
+
+
+def _params(run: Run) -> int:
+    state = torch.load(run.checkpoint(), map_location="cpu", weights_only=False)["state_dict"]
+    return sum(v.numel() for k, v in state.items() if k.startswith("net."))
+
+
+def render(record: dict) -> str:
+    """The probe as a Markdown table."""
+    lines = [
+        f"# Backbone probe ({record['dataset']}, seed {record['seed']}): {record['n_windows']} val windows, "
+        "DDIM-20 (η = 1)",
+        "",
+        "| run | size | epochs | params | fit s | ckpt | collision ↓ | success ↑ | ADE ↓ | FDE ↓ |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in record["rows"]:
+        for ckpt in ("best", "last"):
+            m = row["val"].get(ckpt)
+            if m:
+                lines.append(
+                    f"| {row['run']} | {row['size']} | {row['epochs']} | {row['params']:,} | "
+                    f"{row['fit_s'] or '—'} | {ckpt} | {m['collision_rate']:.4f} | {m['success_rate']:.4f} | "
+                    f"{m['ade']:.4f} | {m['fde']:.4f} |"
+                )
+    lines += ["", record["reading"], "", f"Command: `{record['command']}`; commit {record['git_commit']}."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--dataset", default="crowdnav", choices=("crowdnav", "eth_ucy"))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=2, help="trainings at once (1 thread each)")
+    parser.add_argument("--windows", type=int, default=8192, help="validation windows scored per cell")
+    parser.add_argument("--finetune", action="store_true", help="also fine-tune Ours on the best cell")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    cells = [(s, e) for s in SIZES for e in EPOCHS]
+    runs = [probe_run(args.dataset, s, e, args.seed) for s, e in cells]
+    # the longest first, so that two workers finish together
+    order = sorted(runs, key=lambda r: -(1 + ("wide" in r.variant)) * (1 + ("long" in r.variant)))
+    with ThreadPoolExecutor(args.jobs) as pool:
+        list(pool.map(train, order))
+    rows = []
+    for (size, length), run in zip(cells, runs, strict=True):
+        log(f"{run.name}: scoring on validation ...")
+        rows.append({
+            "run": run.name, "size": size, "epochs": EPOCHS[length], "params": _params(run),
+            "fit_s": _wall(run), "val": evaluate(run, args.windows),
+        })  # fmt: skip
+    best = min(rows, key=lambda r: r["val"]["best"]["ade"])
+    reading = f"Best val ADE: {best['run']} ({best['val']['best']['ade']:.4f})."
+    if args.finetune:
+        chosen = runs[rows.index(best)]
+        pairs = [(runs[0], finetune_run(runs[0])), (chosen, finetune_run(chosen))]
+        with ThreadPoolExecutor(args.jobs) as pool:
+            list(pool.map(train, dict.fromkeys(ft for _, ft in pairs)))
+        for backbone, ft in dict(pairs).items():
+            row = next(r for r in rows if r["run"] == backbone.name)
+            row["ours"] = {"run": ft.name, "fit_s": _wall(ft), "val": evaluate(ft, args.windows)}
+            rows.append({"run": ft.name, "size": row["size"], "epochs": row["epochs"], "params": _params(ft),
+                         "fit_s": _wall(ft), "val": row["ours"]["val"]})  # fmt: skip
+    record = {
+        "dataset": args.dataset,
+        "seed": args.seed,
+        "n_windows": rows[0]["val"]["n_windows"],
+        "rows": rows,
+        "reading": reading,
+        "git_commit": git_commit(),
+        "machine": machine(),
+        "wall_s": round(time.perf_counter() - start, 1),
+        "command": "python -m reports.backbone_probe " + " ".join(sys.argv[1:] if argv is None else argv),
+    }
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"backbone_probe_{args.dataset}.json").write_text(json.dumps(record, indent=2) + "\n")
+    (OUT / f"backbone_probe_{args.dataset}.md").write_text(render(record))
+    log(f"wrote {OUT / f'backbone_probe_{args.dataset}.md'}")
+
+
+if __name__ == "__main__":
+    main()
