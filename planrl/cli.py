@@ -2,14 +2,15 @@
 
 Commands:
     fit / validate / test   train or evaluate a model from composed configs (-c FILE ... --key value)
+    configs                 print the config files of a stage: planrl fit $(planrl configs pretrain crowdnav)
     data                    generate CrowdNav with ORCA, inspect ETH-UCY (planrl data --help)
     sweep                   an Optuna study over a sweep definition (planrl sweep --help)
 
 Bad input ends in one line, ``planrl: error: ...``, and exit status 2; add ``--debug`` for the traceback.
 
 Examples:
-    planrl fit -c conf/pretrain/crowdnav.yaml
-    planrl test -c conf/pretrain/crowdnav.yaml --ckpt_path runs/pretrain_crowdnav/.../best.ckpt
+    planrl fit $(planrl configs pretrain crowdnav)
+    planrl test $(planrl configs pretrain crowdnav) --ckpt_path runs/pretrain/crowdnav/seed0/.../best.ckpt
     planrl data crowdnav --episodes 10000 --seed 2000 --out data_cache/crowdnav
     planrl data stats --dataset eth_ucy --split eth
     planrl sweep sweeps/reward_weights.yaml --workers 2
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from lightning.pytorch.cli import LightningCLI
+from lightning.pytorch.utilities.exceptions import SIGTERMException
 
 from planrl.data.datamodule import PlanningDataModule
 from planrl.errors import MissingFileError, find_planrl_error
@@ -86,6 +88,10 @@ def main(argv: list[str] | None = None) -> None:
     if not given:  # LightningCLI reads sys.argv itself (and warns when also given args)
         sys.argv = [sys.argv[0], *argv]
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if argv and argv[0] == "configs":
+        from planrl.experiments.compose import configs_main
+
+        raise SystemExit(configs_main(argv[1:]))
     if argv and argv[0] == "data":
         from planrl.data.cli import data_main
 
@@ -108,6 +114,11 @@ def main(argv: list[str] | None = None) -> None:
                 "formatter_class": argparse.RawDescriptionHelpFormatter,
             },
         )
+    except SIGTERMException:
+        # Lightning stops gracefully on SIGTERM but exits 0, which would pass for a finished fit.
+        print("planrl: error: stopped by SIGTERM before it finished (exit 143); the make targets resume "
+              "a fit from its last checkpoint", file=sys.stderr)  # fmt: skip
+        raise SystemExit(143) from None
     except Exception as err:
         found = find_planrl_error(err)
         if found is None or debug:

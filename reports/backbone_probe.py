@@ -73,7 +73,7 @@ def finetune_run(backbone: Run) -> Run:
 
 def evaluate(run: Run, windows: int) -> dict[str, dict[str, float]]:
     """Val metrics of a run's best and last checkpoints under DDIM-20."""
-    data = batches(datamodule_of(run.config), "val", windows)
+    data = batches(datamodule_of(run.folder), "val", windows)
     out = {}
     for name in ("best", "last"):
         ckpt = run.folder / "checkpoints" / f"{name}.ckpt"

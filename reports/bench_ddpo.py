@@ -16,9 +16,9 @@ from pathlib import Path
 
 import lightning as L
 import torch
-import yaml
 from torch.utils.data import DataLoader
 
+from planrl.experiments.compose import composed
 from planrl.lit.ddpo import DDPOModule
 
 REPO = Path(__file__).resolve().parents[1]
@@ -27,7 +27,7 @@ _NOT_MODULE = ("init_ckpt", "reference_validation")
 
 def shipped_ddpo_options(**net) -> dict:
     """The shipped fine-tune config's model options (no backbone checkpoint), with ``net`` overrides."""
-    config = yaml.safe_load((REPO / "conf/finetune/crowdnav.yaml").read_text())
+    config = composed("finetune", "crowdnav")
     options = {k: v for k, v in config["model"]["init_args"].items() if k not in _NOT_MODULE}
     return {**options, **net, "reference_validation": False}
 

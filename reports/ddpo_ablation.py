@@ -17,7 +17,7 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
-from planrl.experiments.runner import REPO, Run, goal_substitutions, log, train
+from planrl.experiments.runner import REPO, Run, backbone_substitutions, log, train
 
 DATASET = "crowdnav"
 #: Ablation datasets: (Run dataset, goal variant or ""); eth_ucy_goal = eth_ucy with use_goal: true.
@@ -74,14 +74,16 @@ def ablation_run(variant: str, seed: int, dataset: str = DATASET) -> Run:
         path = overlay(name, dataset, base)
         args += ["-c", path] if path else []
     name = f"{goal}_abl_{variant}" if goal else f"abl_{variant}"
-    subs = goal_substitutions(base, goal) if goal else ()
-    return Run("finetune", base, seed, extra_args=tuple(args), variant=name, substitutions=subs)
+    subs = backbone_substitutions(base, goal)
+    return Run(
+        "finetune", base, seed, extra_args=tuple(args), variant=name, goal=bool(goal), substitutions=subs
+    )
 
 
 def backbone_run(dataset: str, seed: int) -> Run:
     """The pretrain run an ablation dataset fine-tunes."""
     base, goal = DATASETS[dataset]
-    return Run("pretrain", base, seed, variant=goal, substitutions=goal_substitutions(base, goal)[:1])
+    return Run("pretrain", base, seed, variant=goal, goal=bool(goal))
 
 
 def main(argv: list[str] | None = None) -> None:

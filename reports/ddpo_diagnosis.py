@@ -55,7 +55,7 @@ def measure(windows: int) -> dict:
     from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches
 
     backbone = Run("pretrain", "crowdnav", 0)
-    data = batches(datamodule_of(backbone.config), "val", windows)
+    data = batches(datamodule_of(backbone.folder), "val", windows)
     dt = float(load_planner(backbone.checkpoint()).hparams.dt)
     rows = {"expert (ground truth)": behaviour([b["ego_fut"] for b in data], data, dt)}
     planners = [("backbone", backbone)] + [(f"ours: {v}", ablation_run(v, 0)) for v, _ in LADDER]

@@ -9,6 +9,7 @@ import torch
 import yaml
 
 from planrl.data.datamodule import PlanningDataModule
+from planrl.experiments.resolved import saved_fit_config
 from planrl.lit.evaluation import metric_inputs, planning_metrics
 from planrl.lit.planner_base import PlannerModule
 
@@ -31,9 +32,13 @@ def load_planner(ckpt: Path) -> PlannerModule:
     return module.eval()
 
 
-def datamodule_of(run_config: Path, batch_size: int = 1024) -> PlanningDataModule:
-    """The data a run was configured with (its ``run_config.yaml``), split into eval batches."""
-    data = dict(yaml.safe_load(Path(run_config).read_text())["data"])
+def datamodule_of(folder: Path, batch_size: int = 1024) -> PlanningDataModule:
+    """The data a run was made with, split into eval batches: the ``data`` options of the config that
+    LightningCLI resolved and saved for its fit (or, for a run with no fit, its test)."""
+    saved = saved_fit_config(Path(folder)) or Path(folder) / "config.yaml"
+    if not saved.exists():
+        raise FileNotFoundError(f"{folder}: no resolved config (logs/version_*/config.yaml): train it first")
+    data = dict(yaml.safe_load(saved.read_text())["data"])
     data["eval_batch_size"] = batch_size
     dm = PlanningDataModule(**data)
     dm.prepare_data()

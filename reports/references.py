@@ -2,8 +2,8 @@
 
 They are the registered planners ``ground_truth`` and ``constant_velocity`` (``planrl.planners``),
 evaluated with exactly the metrics and thresholds of the other rows (``planrl.lit.evaluation``), on the
-data of the dataset's backbone config; ``planrl test -c conf/planners/<name>.yaml -c conf/data/<ds>.yaml
--c conf/eval/<ds>.yaml`` makes the same row as a run. They bound the table: ground truth shows what the
+data of the dataset's backbone config; ``planrl test $(planrl configs planners/<name>
+<ds>)`` makes the same row as a run. They bound the table: ground truth shows what the
 data itself scores (its collision rate is not 0: the ORCA expert and real pedestrians pass closer than the
 thresholds), and constant velocity is the floor that a learned planner's ADE must beat.
 """
@@ -12,9 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
 from planrl.data.datamodule import PlanningDataModule
+from planrl.experiments.compose import composed
 from planrl.lit.evaluation import metric_inputs, planning_metrics
 from planrl.planners import build_planner
 
@@ -26,7 +25,7 @@ _EVAL_KEYS = ("dt", "collision_threshold", "success_threshold", "discomfort_thre
 def reference_config(dataset: str) -> tuple[dict, dict]:
     """(data options, evaluation thresholds) of the dataset's backbone config, so the reference rows
     describe the same data and thresholds as the planners' rows."""
-    cfg = yaml.safe_load((REPO / "conf" / "pretrain" / f"{dataset}.yaml").read_text())
+    cfg = composed("pretrain", dataset)
     data = {k: v for k, v in cfg["data"].items() if k != "forecast_ckpt"}  # references need no F̂
     model = cfg["model"]["init_args"]
     return data, {k: model[k] for k in _EVAL_KEYS}

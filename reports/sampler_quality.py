@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--run", required=True, help="a run folder holding run_config.yaml and checkpoints/")
+    parser.add_argument("--run", required=True, help="a trained run folder (runs/<stage>/<dataset>/seed<k>)")
     parser.add_argument("--windows", type=int, default=8192, help="validation windows (default 8192)")
     parser.add_argument("--samplers", default="ddpm100 ddim20 ddim10", help=f"of {sorted(SAMPLERS)}")
     parser.add_argument("--threads", type=int, default=1)
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     ckpt = run / "checkpoints" / "best.ckpt"
     ckpt = ckpt if ckpt.exists() else run / "checkpoints" / "last.ckpt"
     module = load_planner(ckpt)
-    data = batches(datamodule_of(run / "run_config.yaml"), "val", args.windows)
+    data = batches(datamodule_of(run), "val", args.windows)
     rows = {}
     for name in args.samplers.split():
         start = time.perf_counter()

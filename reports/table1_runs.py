@@ -13,16 +13,13 @@ import yaml
 
 from planrl.experiments.guidance_scale import sweep, sweep_path
 from planrl.experiments.inputs import file_sha256
-from planrl.experiments.runner import REPO, USE_GOAL, Run, goal_substitutions, log, repo_relative, test, train
+from planrl.experiments.runner import REPO, Run, backbone_substitutions, log, repo_relative, test, train
 from reports.ddpo_ablation import ablation_run
 
 #: ETH-UCY plans with no goal by default (its goal is the ground-truth endpoint). Table 1 also reports
 #: the goal-conditioned planner (``use_goal: true``), the goal-directed setting that the paper's ETH-UCY
 #: ADE suggests; CrowdNav always plans toward its fixed goal, so it has no such variant.
 GOAL_VARIANT = {"eth_ucy": "goal"}
-#: The guidance configs' placeholder scale, replaced by the validation sweep's choice.
-_SCALE_DEFAULT = "guidance_scale: 1.0"
-
 
 #: The evaluation sampler per dataset, as a test overlay (conf/eval/); none: DDPM, all K steps. Both
 #: datasets plan with DDIM-20, chosen on validation (reports/out/sampler_quality_pretrain_<ds>_seed0.md:
@@ -63,7 +60,7 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = T
     rows = [(label, Run(stage, dataset, seed)) for label, stage in BASELINES.items()] if baselines else []
     if baselines and variant and goal_rows:
         rows += [
-            (f"{label} (goal)", Run(stage, dataset, seed, variant=variant, substitutions=(USE_GOAL,)))
+            (f"{label} (goal)", Run(stage, dataset, seed, variant=variant, goal=True))
             for label, stage in BASELINES.items()
         ]
     rows += [
@@ -74,21 +71,21 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = T
     if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
     if variant and goal_rows:
-        on_goal_backbone = goal_substitutions(dataset, variant)
+        on_goal = dict(goal=True, substitutions=backbone_substitutions(dataset, variant))  # goal backbone
         rows += [
             (
                 "Backbone (goal)",
-                Run("pretrain", dataset, seed, variant=variant, substitutions=(USE_GOAL,), test_args=ev),
+                Run("pretrain", dataset, seed, variant=variant, goal=True, test_args=ev),
             ),
             (
                 "Backbone + Ours (goal)",
                 ablation_run(OURS_GOAL_RUNG.get(dataset, OURS_RUNG[dataset]), seed, f"{dataset}_{variant}")
                 if dataset in OURS_RUNG
-                else Run("finetune", dataset, seed, variant=variant, substitutions=on_goal_backbone),
+                else Run("finetune", dataset, seed, variant=variant, **on_goal),
             ),
             (
                 "Backbone + guidance (goal)",
-                Run("guidance", dataset, seed, variant=variant, substitutions=on_goal_backbone, test_args=ev),
+                Run("guidance", dataset, seed, variant=variant, test_args=ev, **on_goal),
             ),
         ]
     return rows
@@ -109,8 +106,8 @@ def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
         why = "no record" if info is None else "its record is for another backbone or sampler"
         log(f"{run.name}: choosing the guidance scale on the validation split ({why}) ...")
         info = sweep(run.dataset, run.variant, run.seed, sampler=eval_sampler(run.dataset))
-    scale = (_SCALE_DEFAULT, f"guidance_scale: {info['chosen_scale']}")
-    return dataclasses.replace(run, substitutions=(*run.substitutions, scale))
+    scale = ("--model.init_args.guidance_scale", str(info["chosen_scale"]))
+    return dataclasses.replace(run, extra_args=(*run.extra_args, *scale))
 
 
 def _rel(path) -> str:

@@ -2,7 +2,8 @@
 # argument), J, δ and the DT mode, at the shipped λ (conf/finetune/crowdnav.yaml). Same shortened trials
 # and objective as reward_weights.yaml. Run it: planrl sweep sweeps/alpha_schedule.yaml --workers 2
 study: alpha_schedule_crowdnav
-configs: [conf/finetune/crowdnav.yaml]
+configs:   # the fine-tune stage as `planrl configs finetune crowdnav` composes it
+  [conf/finetune/crowdnav.yaml, conf/model/crowdnav.yaml, conf/data/crowdnav.yaml, conf/forecasts/crowdnav.yaml, conf/eval/crowdnav.yaml]
 fixed:
   trainer.max_epochs: 80
   trainer.check_val_every_n_epoch: 20

@@ -2,7 +2,8 @@
 # settings chosen on validation (conf/finetune/eth_ucy.yaml): 80 iterations per trial on the whole val
 # split (5,422 windows) every 20. Run it: planrl sweep sweeps/eth_ucy_reward_weights.yaml --workers 2
 study: reward_weights_eth_ucy
-configs: [conf/finetune/eth_ucy.yaml]
+configs:   # the fine-tune stage as `planrl configs finetune eth_ucy` composes it
+  [conf/finetune/eth_ucy.yaml, conf/model/eth_ucy.yaml, conf/data/eth_ucy.yaml, conf/forecasts/eth_ucy.yaml, conf/eval/eth_ucy.yaml]
 fixed:
   trainer.max_epochs: 80
   trainer.check_val_every_n_epoch: 20

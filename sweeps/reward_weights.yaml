@@ -4,7 +4,8 @@
 # objective that picks the best checkpoint: success − collision, minus 10 per unit of relative ADE past
 # 1.02 × the backbone's. Run it: planrl sweep sweeps/reward_weights.yaml --workers 2
 study: reward_weights_crowdnav
-configs: [conf/finetune/crowdnav.yaml]
+configs:   # the fine-tune stage as `planrl configs finetune crowdnav` composes it
+  [conf/finetune/crowdnav.yaml, conf/model/crowdnav.yaml, conf/data/crowdnav.yaml, conf/forecasts/crowdnav.yaml, conf/eval/crowdnav.yaml]
 fixed:
   trainer.max_epochs: 80
   trainer.check_val_every_n_epoch: 20

@@ -9,12 +9,22 @@ from pathlib import Path
 
 import lightning as L
 
+from planrl.experiments.compose import config_args
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def cfg(name: str) -> str:
     """Absolute path of a config under ``conf/``."""
     return str(REPO / "conf" / name)
+
+
+def stage(name: str) -> list[str]:
+    """``-c`` arguments (absolute paths) of a whole stage, ``"pretrain/crowdnav.yaml"`` style: its own file
+    and the dataset's shared ones, as ``planrl configs`` composes them."""
+    stage_name, dataset = name.removesuffix(".yaml").rsplit("/", 1)
+    args = config_args(stage_name, dataset)
+    return [a if a == "-c" else str(REPO / a) for a in args]
 
 
 TINY_MODEL = [
@@ -111,9 +121,20 @@ def ddpo_args(
     paper = [] if shipped else ["-c", cfg("finetune/ablation/crowdnav/paper.yaml")]
     samplers = TINY_DDIM if shipped else TINY_DDPM
     return [
-        "-c", cfg("finetune/crowdnav.yaml"), *paper, *samplers, *extra, *TINY_CROWDNAV, *TINY_MODEL,
+        *stage("finetune/crowdnav.yaml"), *paper, *samplers, *extra, *TINY_CROWDNAV, *TINY_MODEL,
         *tiny_trainer(root, epochs),
         "--data.forecast_ckpt", str(backbone["forecaster"]),
         "--model.init_args.init_ckpt", str(backbone["backbone"]),
         "--trainer.limit_train_batches", "1", "--trainer.check_val_every_n_epoch", "1",
     ]  # fmt: skip
+
+
+class TermAfter(L.Callback):
+    """Sends its own process SIGTERM when epoch ``epoch`` starts, as a scheduler stopping a job would."""
+
+    def __init__(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.current_epoch == self.epoch:
+            os.kill(os.getpid(), signal.SIGTERM)

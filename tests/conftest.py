@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from planrl.cli import main as cli_main
-from tests._support import TINY_CROWDNAV, TINY_MODEL, cfg, tiny_trainer
+from tests._support import TINY_CROWDNAV, TINY_MODEL, stage, tiny_trainer
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -39,8 +39,7 @@ def crowdnav_backbone(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Pat
     cli_main(
         [
             "fit",
-            "-c",
-            cfg("forecaster/crowdnav.yaml"),
+            *stage("forecaster/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *tiny_trainer(fc_dir, 1),
             "--trainer.callbacks.init_args.dirpath",
@@ -52,8 +51,7 @@ def crowdnav_backbone(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Pat
     cli_main(
         [
             "fit",
-            "-c",
-            cfg("pretrain/crowdnav.yaml"),
+            *stage("pretrain/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *TINY_MODEL,
             *tiny_trainer(pt_dir, 2),

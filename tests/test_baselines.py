@@ -11,7 +11,7 @@ import torch
 from planrl.cli import main as cli_main
 from planrl.lit.game_theoretic import GameTheoreticModule
 from planrl.planners import build_planner
-from tests._support import TINY_CROWDNAV, cfg, tiny_trainer
+from tests._support import TINY_CROWDNAV, stage, tiny_trainer
 
 
 def scene(b: int = 6, n: int = 3, t_obs: int = 8, t_fut: int = 8, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -140,14 +140,14 @@ def test_baseline_fit_and_test_through_the_cli(
     name: str, crowdnav_backbone: dict[str, Path], tmp_path: Path
 ) -> None:
     """A real (tiny) fit of each baseline's shipped config, its checkpoint tested into results.json."""
-    root, config = tmp_path / name, cfg(f"baselines/{name}/crowdnav.yaml")
+    root, config = tmp_path / name, stage(f"baselines/{name}/crowdnav.yaml")
     common = [*TINY_CROWDNAV, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]),
               "--model.init_args.hidden", "16"]  # fmt: skip
     extra = ["--model.init_args.mle_epochs", "1"] if name == "game_theoretic" else []  # one epoch of the game
-    cli_main(["fit", "-c", config, *common, *extra, *tiny_trainer(root, 2),
+    cli_main(["fit", *config, *common, *extra, *tiny_trainer(root, 2),
               "--trainer.callbacks.init_args.dirpath", str(root / "ckpt")])  # fmt: skip
     results = root / "results.json"
-    cli_main(["test", "-c", config, *common, "--ckpt_path", str(root / "ckpt" / "last.ckpt"),
+    cli_main(["test", *config, *common, "--ckpt_path", str(root / "ckpt" / "last.ckpt"),
               "--results_path", str(results), "--trainer.logger", "false"])  # fmt: skip
     metrics = json.loads(results.read_text())["metrics"]
     assert {"test/ade", "test/collision_rate", "test/success_rate"} <= set(metrics) and metrics[

@@ -9,7 +9,7 @@ import pytest
 from planrl.cli import main
 from planrl.data.cli import data_main
 from planrl.errors import ConfigError, DataError, MissingFileError, PlanRLError, find_planrl_error
-from tests._support import TINY_ETH, TINY_MODEL, cfg
+from tests._support import TINY_ETH, TINY_MODEL, stage
 
 
 def _one_line_error(capsys: pytest.CaptureFixture, argv: list[str], prefix: str = "planrl: error: ") -> str:
@@ -23,7 +23,7 @@ def _one_line_error(capsys: pytest.CaptureFixture, argv: list[str], prefix: str 
 
 
 def _eth_pretrain(*extra: str) -> list[str]:
-    return ["fit", "-c", cfg("pretrain/eth_ucy.yaml"), *TINY_ETH, *TINY_MODEL, *extra]
+    return ["fit", *stage("pretrain/eth_ucy.yaml"), *TINY_ETH, *TINY_MODEL, *extra]
 
 
 def test_missing_data_root_is_one_line(capsys: pytest.CaptureFixture) -> None:
@@ -34,23 +34,23 @@ def test_missing_data_root_is_one_line(capsys: pytest.CaptureFixture) -> None:
 
 def test_missing_forecaster_names_the_command_that_makes_it(capsys: pytest.CaptureFixture) -> None:
     line = _one_line_error(capsys, _eth_pretrain("--data.forecast_ckpt", "/tmp/no/forecaster.ckpt"))
-    assert "/tmp/no/forecaster.ckpt" in line and "planrl fit -c conf/forecaster/eth_ucy.yaml" in line
+    assert "/tmp/no/forecaster.ckpt" in line and "planrl fit $(planrl configs forecaster eth_ucy)" in line
 
 
 def test_missing_backbone_names_the_command_that_makes_it(capsys: pytest.CaptureFixture) -> None:
-    argv = ["fit", "-c", cfg("finetune/eth_ucy.yaml"), "--data.forecast_ckpt", "null"]
+    argv = ["fit", *stage("finetune/eth_ucy.yaml"), "--data.forecast_ckpt", "null"]
     line = _one_line_error(capsys, [*argv, "--model.init_args.init_ckpt", "/tmp/no/backbone.ckpt"])
-    assert "/tmp/no/backbone.ckpt" in line and "planrl fit -c conf/pretrain/" in line
+    assert "/tmp/no/backbone.ckpt" in line and "planrl fit $(planrl configs pretrain " in line
 
 
 def test_unknown_reward_is_one_line_that_lists_the_known_ones(capsys: pytest.CaptureFixture) -> None:
-    argv = ["fit", "-c", cfg("finetune/eth_ucy.yaml"), "--model.init_args.reward_weights", "{colision: 1}"]
+    argv = ["fit", *stage("finetune/eth_ucy.yaml"), "--model.init_args.reward_weights", "{colision: 1}"]
     line = _one_line_error(capsys, argv)
     assert "unknown reward 'colision'" in line and "'collision'" in line
 
 
 def test_missing_ckpt_path_fails_before_any_data_loads(capsys: pytest.CaptureFixture) -> None:
-    argv = ["test", "-c", cfg("pretrain/eth_ucy.yaml"), "--data.forecast_ckpt", "null"]
+    argv = ["test", *stage("pretrain/eth_ucy.yaml"), "--data.forecast_ckpt", "null"]
     line = _one_line_error(capsys, [*argv, "--data.data_root", "/tmp/nope", "--ckpt_path", "/tmp/no.ckpt"])
     assert line == "planrl: error: --ckpt_path /tmp/no.ckpt does not exist"  # not the data root's error
 

@@ -14,7 +14,7 @@ from planrl.experiments.guidance_scale import choose
 from planrl.lit.guidance import GuidedPlannerModule
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.guidance import collision_guidance
-from tests._support import TINY_CROWDNAV, TINY_MODEL, cfg
+from tests._support import TINY_CROWDNAV, TINY_MODEL, stage
 from tests.test_models import make_batch, small_planner
 
 
@@ -75,7 +75,7 @@ def test_guidance_config_tests_a_backbone_without_training(
     results = tmp_path / "results.json"
     main(
         [
-            "test", "-c", cfg("guidance/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL,
+            "test", *stage("guidance/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL,
             "--model.init_args.init_ckpt", str(crowdnav_backbone["backbone"]),
             "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]),
             "--results_path", str(results), "--trainer.enable_progress_bar", "false",

@@ -12,7 +12,7 @@ import yaml
 
 from planrl.cli import main
 from planrl.data.datamodule import PlanningDataModule
-from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, cfg, ddpo_args
+from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, cfg, ddpo_args, stage
 
 
 @pytest.mark.parametrize(
@@ -41,8 +41,7 @@ def test_fast_dev_run_of_each_config(config: str, data: list[str], tmp_path: Pat
     main(
         [
             "fit",
-            "-c",
-            cfg(config),
+            *stage(config),
             *data,
             *extra,
             "--trainer.fast_dev_run",
@@ -62,8 +61,7 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     main(
         [
             "test",
-            "-c",
-            cfg("pretrain/crowdnav.yaml"),
+            *stage("pretrain/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *TINY_MODEL,
             "--data.forecast_ckpt",
@@ -89,7 +87,7 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     assert payload["eval_sampler"] == {"kind": "ddpm"}
     # The evaluation overlay's sampler wins over the checkpoint's own (which --ckpt_path restores).
     ddim = pt_dir / "results_ddim.json"
-    args = ["test", "-c", cfg("pretrain/crowdnav.yaml"), "-c", cfg("eval/ddim20.yaml"), *TINY_CROWDNAV]
+    args = ["test", *stage("pretrain/crowdnav.yaml"), "-c", cfg("eval/ddim20.yaml"), *TINY_CROWDNAV]
     args += [*TINY_MODEL, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]), "--ckpt_path"]
     args += [str(crowdnav_backbone["backbone"]), "--results_path", str(ddim), "--trainer.logger", "false"]
     main([*args, "--eval_sampler", '{"kind": "ddim", "steps": 4, "eta": 1.0}'])  # the tiny model has K = 8

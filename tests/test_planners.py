@@ -100,16 +100,3 @@ def test_adding_a_planner_takes_one_class(tmp_path: Path) -> None:
         assert metrics["test/ade"] == pytest.approx(2**0.5) and metrics["test/collision_rate"] == 0.0
     finally:
         PLANNERS.pop("test_standstill")
-
-
-@pytest.mark.parametrize("dataset", ["crowdnav", "eth_ucy"])
-def test_every_stage_config_uses_the_datasets_evaluation_settings(dataset: str) -> None:
-    """conf/eval/<dataset>.yaml is the one place to read them; each stage config must agree with it."""
-    wanted = yaml.safe_load((REPO / f"conf/eval/{dataset}.yaml").read_text())["model"]["init_args"]
-    stages = ["pretrain", "finetune", "guidance"]
-    baselines = REPO.glob(f"conf/baselines/*/{dataset}.yaml")
-    stages += [p.parent.relative_to(REPO / "conf").as_posix() for p in baselines]
-    for stage in stages:
-        args = yaml.safe_load((REPO / f"conf/{stage}/{dataset}.yaml").read_text())["model"]["init_args"]
-        for key, value in wanted.items():
-            assert args.get(key, value) == value, f"conf/{stage}/{dataset}.yaml: {key}"

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from planrl.experiments.compose import GOAL
 from planrl.experiments.runner import Run
 from reports.render import collect_rows, paper_rows, write_table
 from reports.table1 import runs_of
@@ -53,9 +54,9 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert (
         "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/" in runs["Backbone + guidance (goal)"].render_config()
     )
-    plain, goal = runs["Backbone + Ours"].render_config(), runs["Backbone + Ours (goal)"].render_config()
-    assert "use_goal: false" in plain and "use_goal: true" not in plain
-    assert "use_goal: true" in goal and "use_goal: false" not in goal
+    goal = runs["Backbone + Ours (goal)"].render_config()
+    with_goal = {label for label, run in runs.items() if GOAL in run.shared_args}
+    assert with_goal == {label for label in runs if label.endswith("(goal)")}
     assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
     assert "default_root_dir: runs/finetune/eth_ucy_goal_abl_precision/seed2" in goal  # its own chosen rung
     assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
@@ -97,13 +98,13 @@ def test_untrained_runs_are_retested_when_their_config_changes(
 
     monkeypatch.setattr(pipeline, "RUNS", tmp_path)
     monkeypatch.setattr(pipeline, "run_cli", fake_cli)
-    scale = lambda s: Run("guidance", "crowdnav", 0, substitutions=(("guidance_scale: 1.0", s),))  # noqa: E731
-    pipeline.test(scale("guidance_scale: 3.0"))
-    pipeline.test(scale("guidance_scale: 3.0"))
+    scale = lambda s: Run("guidance", "crowdnav", 0, extra_args=("--model.init_args.guidance_scale", s))  # noqa: E731
+    pipeline.test(scale("3.0"))
+    pipeline.test(scale("3.0"))
     assert len(calls) == 1 and "--ckpt_path" not in calls[0]  # same config: reused; nothing to restore
-    pipeline.test(scale("guidance_scale: 10.0"))
+    pipeline.test(scale("10.0"))
     assert len(calls) == 2  # the chosen scale changed: re-tested
-    assert "guidance_scale: 10.0" in (tmp_path / "guidance/crowdnav/seed0/run_config.yaml").read_text()
+    assert calls[1][calls[1].index("--model.init_args.guidance_scale") + 1] == "10.0"
 
 
 def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
@@ -192,7 +193,8 @@ def test_baseline_rows_read_their_own_configs_and_goal_variants() -> None:
     for label, stage in (("DTPP", "dtpp"), ("DIPP", "dipp"), ("GameTheoretic", "game_theoretic")):
         plain, goal = runs[label].render_config(), runs[f"{label} (goal)"].render_config()
         assert f"runs/baselines/{stage}/eth_ucy/seed1" in plain and "use_goal: false" in plain
-        assert f"runs/baselines/{stage}/eth_ucy_goal/seed1" in goal and "use_goal: true" in goal
+        assert f"runs/baselines/{stage}/eth_ucy_goal/seed1" in goal
+        assert GOAL in runs[f"{label} (goal)"].shared_args and GOAL not in runs[label].shared_args
         assert "seed_everything: 1" in plain
     crowdnav = dict(runs_of("crowdnav", 0))
     assert {"DTPP", "DIPP", "GameTheoretic"} <= set(crowdnav) and "DTPP (goal)" not in crowdnav
@@ -233,3 +235,59 @@ def test_vs_paper_bolds_each_columns_best_and_gives_relative_changes(tmp_path: P
     assert "| DTPP | — / 0.0669 |" in md
     assert "| CrowdNav | -50.0% / -76.1% | +100.0% / +39.3% | -20.0% / -25.5% |" in md
     assert "\\textbf{0.0500}" in (tmp_path / "vs.tex").read_text()
+
+
+def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_changed(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    import json
+
+    import torch
+
+    import planrl.experiments.inputs as inputs
+    import planrl.experiments.resume as resume
+    import planrl.experiments.runner as runner
+
+    calls: list[list[str]] = []
+
+    def fake_cli(args: list[str], log_file: Path) -> float:
+        calls.append(args)
+        (log_file.parent / "checkpoints" / "best.ckpt").write_text("weights")
+        return 0.1
+
+    monkeypatch.setattr(runner, "RUNS", tmp_path / "runs")
+    monkeypatch.setattr(inputs, "REPO", tmp_path)
+    monkeypatch.setattr(runner, "run_cli", fake_cli)
+    same = {"value": True}
+    monkeypatch.setattr(resume, "same_as_saved", lambda *a: same["value"])
+    run = Run("pretrain", "crowdnav", 0)
+    last = run.folder / "checkpoints" / "last.ckpt"
+    last.parent.mkdir(parents=True)
+
+    def interrupted(after_epoch: int, started_inputs: dict | None) -> None:
+        torch.save({"epoch": after_epoch - 1}, last)
+        (run.folder / "fit_done.json").unlink(missing_ok=True)
+        if started_inputs is not None:
+            (run.folder / "fit_started.json").write_text(json.dumps({"inputs": started_inputs}))
+
+    current = inputs.input_checkpoints(run.config_texts(run.render_config()))
+    interrupted(3, current)
+    runner.train(run)
+    assert calls[-1][-2:] == ["--ckpt_path", str(last)]
+    done = json.loads((run.folder / "fit_done.json").read_text())
+    assert done["resumed_after_epoch"] == 3 and not (run.folder / "fit_started.json").exists()
+    assert "resuming after epoch 3" in capsys.readouterr().out
+
+    interrupted(3, {**current, "runs/forecaster/crowdnav/checkpoints/best.ckpt": "another forecaster"})
+    runner.train(run)  # its F̂ changed since it started: from scratch
+    assert "--ckpt_path" not in calls[-1] and "resumed_after_epoch" not in json.loads(
+        (run.folder / "fit_done.json").read_text()
+    )
+    same["value"] = False
+    interrupted(2, current)
+    runner.train(run)  # its resolved config changed: from scratch
+    assert "--ckpt_path" not in calls[-1]
+    interrupted(2, current)
+    same["value"] = True
+    runner.train(run, force=True)  # asked to retrain: from scratch
+    assert "--ckpt_path" not in calls[-1] and len(calls) == 4

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 import torch
 
-from tests._support import REPO, TINY_CROWDNAV, TINY_MODEL, cfg, ddpo_args, tiny_trainer
+from tests._support import REPO, TINY_CROWDNAV, TINY_MODEL, ddpo_args, stage, tiny_trainer
 
 #: Two gloo processes on the CPU.
 DDP_2_CPU = ["--trainer.strategy", "ddp", "--trainer.devices", "2", "--trainer.accelerator", "cpu"]
@@ -121,8 +121,7 @@ def test_ddp_pretraining_smoke(tmp_path: Path) -> None:
     out = run_cli(
         [
             "fit",
-            "-c",
-            cfg("pretrain/crowdnav.yaml"),
+            *stage("pretrain/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *TINY_MODEL,
             *tiny_trainer(tmp_path, 1),
@@ -175,3 +174,25 @@ def test_datamodule_setup_on_real_eth(phase: str) -> None:
     assert len(dm.datasets[phase]) == expected
     item = dm.datasets[phase][0]
     assert item["ego_hist"].shape == (8, 2) and item["nbr_mask"].shape == (8, 20)
+
+
+def test_sigterm_fails_the_fit_with_143_and_its_last_checkpoint_resumes_it(tmp_path: Path) -> None:
+    """Lightning stops gracefully on SIGTERM but exits 0; planrl must not let that pass for a finished fit."""
+    cb = tmp_path / "cb.yaml"
+    cb.write_text(
+        "trainer:\n  callbacks:\n"
+        "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint\n"
+        f"      init_args: {{dirpath: {tmp_path / 'ckpt'}, save_last: true}}\n"
+        "    - class_path: tests._support.TermAfter\n      init_args: {epoch: 1}\n"
+    )
+    base = ["fit", *stage("pretrain/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *tiny_trainer(tmp_path, 3),
+            "--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]  # fmt: skip
+    stopped = run_cli([*base, "-c", str(cb)])
+    assert stopped.returncode == 143, stopped.stderr[-2000:]
+    assert "stopped by SIGTERM" in stopped.stderr and "Traceback" not in stopped.stderr
+    last = tmp_path / "ckpt" / "last.ckpt"
+    assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] == 0
+    same_dir = ["--trainer.callbacks.init_args.dirpath", str(tmp_path / "ckpt")]
+    resumed = run_cli([*base, *same_dir, "--ckpt_path", str(last)])
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] == 2

@@ -11,6 +11,7 @@ import yaml
 from optuna.trial import TrialState
 
 from planrl.errors import ConfigError
+from planrl.experiments.compose import config_args
 from planrl.experiments.sweep import make_storage, run_worker, sweep_main
 from planrl.experiments.sweep_spec import load_spec
 from tests._support import REPO, TINY_CROWDNAV, TINY_DDIM, TINY_MODEL
@@ -22,7 +23,7 @@ def tiny_spec(tmp_path: Path, backbone: dict[str, Path], space: dict, name: str 
     args += ["--model.init_args.init_ckpt", str(backbone["backbone"])]
     spec = {
         "study": name,
-        "configs": ["conf/finetune/crowdnav.yaml"],
+        "configs": config_args("finetune", "crowdnav")[1::2],
         "args": args,
         "fixed": {
             "trainer.max_epochs": 2,

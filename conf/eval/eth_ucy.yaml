@@ -1,6 +1,6 @@
 # ETH-UCY's evaluation settings: the paper's collision and success thresholds, our discomfort one (the
 # 90th percentile of ground-truth mean jerk on train, 1.16 m/s³), the 12-step horizon at 0.4 s. Every
-# stage config of this dataset carries the same values (tests/test_planners.py checks it).
+# stage of this dataset composes this file and none sets these keys (tests/test_configs.py checks it).
 model:
   init_args:
     t_fut: 12

@@ -7,25 +7,9 @@ model:
   class_path: planrl.lit.ddpo.DDPOModule
   init_args:
     init_ckpt: runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt
-    # --- network: must equal the backbone's pretraining config ---
-    t_obs: 8
-    t_fut: 8
-    dt: 0.4
-    hidden: 64
-    d_model: 128
-    nhead: 4
-    dim_feedforward: 256
-    num_layers: 2
+    # network: conf/model/crowdnav.yaml (its backbone's); evaluation: conf/eval/crowdnav.yaml
     dropout: 0.0           # rollouts and updates both run without dropout, so old and new log-probs agree
-    num_steps: 100
-    beta_start: 0.0001
-    beta_end: 0.05
-    use_goal: true
-    use_forecast: true
     # --- evaluation (fixed; identical to the backbone's so rows are comparable) ---
-    collision_threshold: 0.6
-    success_threshold: 0.2
-    discomfort_threshold: 3.1
     # --- rewards: R = 4 r_collision + 5 r_success + 1 r_comfort (the paper's λ) ---
     reward_weights: {collision: 4.0, success: 5.0, comfort: 1.0}
     reward_thresholds: {collision: 0.6, success: 0.2, comfort: 3.1}   # eps_init; moved by DT below
@@ -82,13 +66,8 @@ model:
     ade_guard: 0.02            # −10 per unit of relative val ADE above 1.02 × the backbone's
     reference_validation: true # the backbone's val metrics at epoch −1 (the curves' dotted line)
 data:
-  dataset: crowdnav
-  episodes: 10000
-  crowdnav_seed: 2000
-  dt: 0.4
   batch_size: 16           # scenes per iteration; x group_size 8 = the paper's B = 128 plans
   eval_batch_size: 1024
-  forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
   max_epochs: 150          # DDPO iterations

@@ -8,23 +8,7 @@ model:
   class_path: planrl.lit.ddpo.DDPOModule
   init_args:
     init_ckpt: runs/pretrain/eth_ucy/seed0/checkpoints/best.ckpt
-    t_obs: 8
-    t_fut: 12
-    dt: 0.4
-    hidden: 64
-    d_model: 128
-    nhead: 4
-    dim_feedforward: 256
-    num_layers: 2
     dropout: 0.0
-    num_steps: 100
-    beta_start: 0.0001
-    beta_end: 0.05
-    use_goal: false
-    use_forecast: true
-    collision_threshold: 0.2
-    success_threshold: 0.5
-    discomfort_threshold: 1.2
     reward_weights: {collision: 3.0, success: 7.0}
     reward_thresholds: {collision: 0.2, success: 0.5}
     collision_target: forecast
@@ -68,12 +52,8 @@ model:
     ade_guard: 0.02            # −10 per unit of relative val ADE above 1.02 × the backbone's
     reference_validation: true # the backbone's val metrics at epoch −1 (the curves' dotted line)
 data:
-  dataset: eth_ucy
-  split: eth
-  max_neighbors: 8
   batch_size: 16           # scenes per iteration; x group_size 8 = 128 plans
   eval_batch_size: 1024
-  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
   max_epochs: 150

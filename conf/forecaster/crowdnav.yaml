@@ -1,5 +1,5 @@
 # GameTheoretic-style forecaster Φ of the 5 humans (LSTM + cross-agent attention, masked MSE).
-# planrl fit -c conf/forecaster/crowdnav.yaml   -> runs/forecaster/crowdnav/checkpoints/best.ckpt
+# planrl fit $(planrl configs forecaster crowdnav)   -> runs/forecaster/crowdnav/checkpoints/best.ckpt
 seed_everything: 0
 model:
   class_path: planrl.lit.forecaster.ForecasterModule
@@ -11,10 +11,6 @@ model:
     hidden: 64
     lr: 0.001
 data:
-  dataset: crowdnav
-  episodes: 10000
-  crowdnav_seed: 2000
-  dt: 0.4
   batch_size: 256
   eval_batch_size: 1024
 trainer:

@@ -16,9 +16,6 @@ model:
     sample_steps: 10
     lr: 0.001
 data:
-  dataset: eth_ucy
-  split: eth
-  max_neighbors: 8
   batch_size: 256
   eval_batch_size: 256
 trainer:

@@ -1,5 +1,5 @@
 # Constant-velocity extrapolation, evaluated like every planner (no training). Compose with a dataset:
-#   planrl test -c conf/planners/constant_velocity.yaml -c conf/data/crowdnav.yaml -c conf/eval/crowdnav.yaml
+#   planrl test $(planrl configs planners/constant_velocity crowdnav)
 model:
   class_path: planrl.lit.evaluate.EvaluationModule
   init_args:

@@ -1,5 +1,5 @@
 # The expert's own future (an oracle: a reference row, never a method), evaluated like every planner.
-#   planrl test -c conf/planners/ground_truth.yaml -c conf/data/eth_ucy.yaml -c conf/eval/eth_ucy.yaml
+#   planrl test $(planrl configs planners/ground_truth eth_ucy)
 model:
   class_path: planrl.lit.evaluate.EvaluationModule
   init_args:

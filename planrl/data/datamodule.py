@@ -71,7 +71,7 @@ class PlanningDataModule(L.LightningDataModule):
         if forecast_ckpt and not Path(forecast_ckpt).exists():
             raise MissingFileError(
                 f"data.forecast_ckpt {forecast_ckpt} does not exist; train the forecaster first: "
-                f"planrl fit -c conf/forecaster/{dataset}.yaml"
+                f"planrl fit $(planrl configs forecaster {dataset})"
             )
         self.save_hyperparameters()
         self.seed = int(os.environ.get("PL_GLOBAL_SEED", 0)) if seed is None else int(seed)

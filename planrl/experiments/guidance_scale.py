@@ -22,6 +22,7 @@ import pandas as pd
 import torch
 
 from planrl.data.datamodule import PlanningDataModule
+from planrl.experiments.compose import composed
 from planrl.experiments.inputs import file_sha256
 from planrl.experiments.runner import REPO, Run, log
 from planrl.lit.evaluation import metric_inputs
@@ -69,7 +70,8 @@ def sweep(
     ckpt = run.checkpoint()
     if not ckpt.exists():
         raise SystemExit(f"{run.name}: no checkpoint at {ckpt}; train the backbone first (make table1)")
-    dm = PlanningDataModule(dataset=dataset, forecast_ckpt=f"runs/forecaster/{dataset}/checkpoints/best.ckpt")
+    # the backbone's own data (split, scene seeds) and F̂, as its config composes them
+    dm = PlanningDataModule(**composed("pretrain", dataset)["data"])
     dm.prepare_data()
     dm.setup()
     batch = {k: v[:windows] for k, v in dm.datasets["val"].tensors.items()}

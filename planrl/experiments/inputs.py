@@ -4,6 +4,7 @@ and backbone it was made from are the same files: a retrained forecaster retrain
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from pathlib import Path
 
 import yaml
@@ -27,10 +28,12 @@ def _named(config: object) -> list[str]:
     return []
 
 
-def input_checkpoints(config_text: str, *extra: Path) -> dict[str, str]:
-    """``{path: content hash or "missing"}`` of every checkpoint the rendered config names, plus ``extra``
-    (e.g. the checkpoint a test restores)."""
-    paths = sorted({*_named(yaml.safe_load(config_text)), *(str(p) for p in extra)})
+def input_checkpoints(config_texts: str | Sequence[str], *extra: Path) -> dict[str, str]:
+    """``{path: content hash or "missing"}`` of every checkpoint the config files name (the rendered stage
+    file and every file composed with it), plus ``extra`` (e.g. the checkpoint a test restores)."""
+    texts = [config_texts] if isinstance(config_texts, str) else list(config_texts)
+    named = [p for text in texts for p in _named(yaml.safe_load(text))]
+    paths = sorted({*named, *(str(p) for p in extra)})
     out = {}
     for name in paths:
         path = Path(name) if Path(name).is_absolute() else REPO / name

@@ -54,4 +54,7 @@ def same_as_saved(subcommand: str, args: list[str], saved: Path | None) -> bool:
     """Whether ``planrl <subcommand> <args>`` resolves to the config saved at ``saved``."""
     if saved is None or not saved.exists():
         return False
-    return resolve(subcommand, args) == normalise(yaml.safe_load(saved.read_text()))
+    new, old = resolve(subcommand, args), normalise(yaml.safe_load(saved.read_text()))
+    if subcommand == "fit":  # a fit resumed from its own last.ckpt is the same run
+        new.pop("ckpt_path", None), old.pop("ckpt_path", None)
+    return new == old

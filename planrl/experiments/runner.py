@@ -2,6 +2,12 @@
 
 Each run gets its own folder ``runs/<stage>/<dataset>/seed<k>/`` holding the exact config it ran with,
 its logs, checkpoints and ``results_test.json``. A finished run is reused unless ``force`` is set.
+
+A run's command is its stage file, rendered into the folder as ``run_config.yaml``, then the dataset's
+shared files (:mod:`planrl.experiments.compose`), the goal overlay where asked, and its own overlays and
+overrides. Rendering only points the stage file's paths at the run's folder and sets its seed: LightningCLI
+has no interpolation to derive a checkpoint callback's ``dirpath`` from the seed, and a folder written into
+the file keeps ``run_config.yaml`` a config that runs as it stands.
 """
 
 from __future__ import annotations
@@ -16,8 +22,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from planrl.experiments.compose import GOAL, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
+from planrl.experiments.resume import STARTED, interrupted_fit, mark_started
 
 REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
@@ -47,6 +55,7 @@ class Run:
     seed: int = 0
     extra_args: tuple[str, ...] = ()
     variant: str = ""  # a name for config variants (ablations), "" for the default
+    goal: bool = False  # compose conf/variants/goal.yaml (plan toward the goal; ETH-UCY's "(goal)" rows)
     # (old, new) text replacements applied to the rendered config, so that run_config.yaml records the
     # variant in full (and test() re-renders the same file).
     substitutions: tuple[tuple[str, str], ...] = ()
@@ -87,6 +96,22 @@ class Run:
     def results(self) -> Path:
         return self.folder / "results_test.json"
 
+    @property
+    def shared_args(self) -> tuple[str, ...]:
+        """``-c`` arguments for the dataset's shared files (and the goal overlay) after the stage file."""
+        files = [*shared_files(self.stage, self.dataset), *([GOAL] if self.goal else [])]
+        return tuple(a for f in files for a in ("-c", f))
+
+    def cli_args(self, config: Path | None = None) -> list[str]:
+        """The run's config arguments for ``planrl fit``/``test``: its rendered file, then the rest."""
+        return ["-c", str(config or self.config), *self.shared_args, *self.extra_args]
+
+    def config_texts(self, rendered: str) -> list[str]:
+        """The text of every config file the run reads: its rendered stage file, then each ``-c`` file."""
+        args = [*self.shared_args, *self.extra_args]
+        files = [REPO / v for flag, v in zip(args, args[1:], strict=False) if flag in ("-c", "--config")]
+        return [rendered, *(f.read_text() for f in files if f.exists())]
+
     def checkpoint(self) -> Path:
         ckpt_dir = self.folder / "checkpoints"
         best = ckpt_dir / "best.ckpt"
@@ -118,24 +143,20 @@ class Run:
         return text
 
 
-#: The goal-conditioned variant of a config (Table 1's ETH-UCY "(goal)" rows).
-USE_GOAL = ("use_goal: false", "use_goal: true")
-
-
-def goal_substitutions(dataset: str, variant: str) -> tuple[tuple[str, str], ...]:
-    """Config substitutions that turn a run into its goal variant: ``use_goal: true`` and, for stages on
-    top of a backbone, that variant's backbone. Empty for ``variant == ""``."""
+def backbone_substitutions(dataset: str, variant: str) -> tuple[tuple[str, str], ...]:
+    """For a stage on top of a backbone: read the backbone of pretraining variant ``variant`` (e.g. the
+    goal variant's, ``runs/pretrain/<ds>_goal/``). Empty for ``variant == ""``."""
     if not variant:
         return ()
-    return (USE_GOAL, (f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"))
+    return ((f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"),)
 
 
 def config_digest(run: Run, config_text: str) -> str:
-    """Hash of what a run's result depends on in its configs: the rendered base, its extra arguments and
-    the contents of every overlay (``-c FILE``) among them."""
+    """Hash of what a run's result depends on in its configs: the rendered stage file, the other
+    arguments and the contents of every config file (``-c FILE``) among them."""
     h = hashlib.sha256(config_text.encode())
-    args = list(run.extra_args)
-    if args:  # (without any, the hash of the rendered config alone, as runs were always keyed)
+    args = [*run.shared_args, *run.extra_args]
+    if args:
         h.update(json.dumps(args).encode())
     for flag, value in zip(args, args[1:], strict=False):
         if flag in ("-c", "--config"):
@@ -178,7 +199,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     _wait_for_other_process(lock, run.name)
     config_text = run.render_config(substitutions)
     digest = config_digest(run, config_text)
-    inputs = input_checkpoints(config_text)
+    inputs = input_checkpoints(run.config_texts(config_text))
     if done.exists() and not force and run.checkpoint().exists():
         info = json.loads(done.read_text())
         changed = changed_inputs(info, inputs, done)
@@ -191,7 +212,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
                 done.write_text(json.dumps(info, indent=2) + "\n")
             return info | {"reused": True}
         elif same_as_saved(
-            "fit", ["-c", str(run.write_config(substitutions)), *run.extra_args], saved_fit_config(run.folder)
+            "fit", run.cli_args(run.write_config(substitutions)), saved_fit_config(run.folder)
         ):
             log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
             info |= {"config_sha256": digest, "inputs": inputs}
@@ -202,10 +223,17 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     config = run.write_config(substitutions)
     done.unlink(missing_ok=True)  # a fit that crashes must not leave the old record to be reused
     run.results.unlink(missing_ok=True)
+    args = ["fit", *run.cli_args(config)]
+    resume = None if force else interrupted_fit(run.folder, args[1:], inputs)
     lock.write_text(json.dumps({"pid": os.getpid()}))
+    mark_started(run.folder, inputs, digest)
     try:
-        log(f"{run.name}: training ({repo_relative(config)}) ...")
-        wall = run_cli(["fit", "-c", str(config), *run.extra_args], run.folder / "fit.log")
+        if resume:
+            log(f"{run.name}: resuming after epoch {resume[1]} ({repo_relative(resume[0])}) ...")
+            args += ["--ckpt_path", str(resume[0])]
+        else:
+            log(f"{run.name}: training ({repo_relative(config)}) ...")
+        wall = run_cli(args, run.folder / "fit.log" if not resume else run.folder / "fit_resumed.log")
     finally:
         lock.unlink(missing_ok=True)
     info = {
@@ -213,10 +241,13 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
         "config": repo_relative(config).as_posix(),
         "config_sha256": digest,
         "base": repo_relative(run.base_config).as_posix(),
+        "shared": list(run.shared_args[1::2]),
         "substitutions": [list(pair) for pair in run.substitutions],
         "inputs": inputs,
+        **({"resumed_after_epoch": resume[1]} if resume else {}),  # wall_s: the resumed part only
     }
     done.write_text(json.dumps(info, indent=2) + "\n")
+    (run.folder / STARTED).unlink(missing_ok=True)
     run.results.unlink(missing_ok=True)  # results of an older model are stale
     log(f"{run.name}: trained in {wall:.0f} s")
     return info
@@ -228,7 +259,7 @@ def test(run: Run, force: bool = False) -> dict:
     digest = config_digest(run, config_text)
     if run.test_args:
         digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
-    inputs = input_checkpoints(config_text, *([run.checkpoint()] if run.trains else []))
+    inputs = input_checkpoints(run.config_texts(config_text), *([run.checkpoint()] if run.trains else []))
     stale = False
     if run.results.exists() and not force:
         results = json.loads(run.results.read_text())
@@ -241,7 +272,7 @@ def test(run: Run, force: bool = False) -> dict:
             log(f"{run.name}: reusing test results")
             return results | {"reused": True}
     run.write_config()
-    args = ["-c", str(run.config), *run.extra_args, *run.test_args]
+    args = [*run.cli_args(), *run.test_args]
     args += ["--results_path", str(run.results), "--trainer.logger", "false"]
     if run.trains:
         args += ["--ckpt_path", str(run.checkpoint())]

@@ -3,7 +3,7 @@
 Example (``sweeps/reward_weights.yaml`` is the full one)::
 
     study: reward_weights_crowdnav
-    configs: [conf/finetune/crowdnav.yaml]      # composed in order, as ``planrl fit -c ... -c ...``
+    configs: [conf/finetune/crowdnav.yaml, conf/model/crowdnav.yaml, ...]   # as ``planrl fit -c .. -c ..``
     args: []                                    # further ``planrl fit`` options (``--key value``)
     fixed: {trainer.max_epochs: 100}            # dotted keys set in every trial
     space:

@@ -1,6 +1,6 @@
 """Evaluate any registered planner that needs no training: a planner is then only a config.
 
-    planrl test -c conf/planners/constant_velocity.yaml -c conf/data/crowdnav.yaml -c conf/eval/crowdnav.yaml
+    planrl test $(planrl configs planners/constant_velocity crowdnav)
 """
 
 from __future__ import annotations

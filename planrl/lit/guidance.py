@@ -1,6 +1,6 @@
 """The "Backbone + guidance" baseline: the pretrained planner, sampled with collision-cost gradient guidance.
 
-Nothing is trained: ``planrl test -c conf/guidance/<dataset>.yaml`` loads the backbone named by
+Nothing is trained: ``planrl test $(planrl configs guidance <dataset>)`` loads the backbone named by
 ``init_ckpt`` and evaluates it like any planner, one plan per scene.
 """
 

@@ -134,7 +134,7 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
         if not Path(path).exists():
             raise MissingFileError(
                 f"model.init_args.init_ckpt {path} does not exist: pretrain the backbone first "
-                "(planrl fit -c conf/pretrain/<dataset>.yaml) or point model.init_args.init_ckpt at its "
+                "(planrl fit $(planrl configs pretrain <dataset>)) or point model.init_args.init_ckpt at its "
                 "checkpoint"
             )
         state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
@@ -162,7 +162,8 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
             return batch.get("forecast")
         raise ConfigError(
             "the planner reads forecasts F̂ (use_forecast: true) but the data has none: set "
-            "data.forecast_ckpt to the frozen forecaster (planrl fit -c conf/forecaster/<dataset>.yaml), "
+            "data.forecast_ckpt to the frozen forecaster "
+            "(planrl fit $(planrl configs forecaster <dataset>)), "
             "or plan without them (model.init_args.use_forecast: false)"
         )
 

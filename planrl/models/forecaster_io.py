@@ -32,7 +32,7 @@ def load_forecaster(ckpt_path: str | Path) -> nn.Module:
     if not Path(ckpt_path).exists():
         raise MissingFileError(
             f"forecaster checkpoint {ckpt_path} does not exist; train it: "
-            "planrl fit -c conf/forecaster/<dataset>.yaml"
+            "planrl fit $(planrl configs forecaster <dataset>)"
         )
     ckpt = torch.load(str(ckpt_path), map_location="cpu", weights_only=False)
     options = dict(ckpt["hyper_parameters"])

@@ -43,7 +43,7 @@ class Planner(nn.Module):
         if "forecast" not in batch:
             raise ConfigError(
                 f"{type(self).__name__} reads the frozen forecaster's F̂, and the batch has none: set "
-                "data.forecast_ckpt (planrl fit -c conf/forecaster/<dataset>.yaml makes it)"
+                "data.forecast_ckpt (planrl fit $(planrl configs forecaster <dataset>) makes it)"
             )
         return batch["forecast"]
 

@@ -23,7 +23,7 @@ from planrl.rewards.registry import register_reward
 
 _HINTS = {
     "others": " (the other agents' futures: with collision_target forecast, the forecasts F̂, which need "
-    "data.forecast_ckpt; planrl fit -c conf/forecaster/<dataset>.yaml trains the forecaster)"
+    "data.forecast_ckpt; planrl fit $(planrl configs forecaster <dataset>) trains the forecaster)"
 }
 
 

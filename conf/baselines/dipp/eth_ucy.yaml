@@ -6,7 +6,6 @@ model:
   class_path: planrl.lit.dipp.DIPPModule
   init_args:
     t_obs: 8
-    t_fut: 12
     hidden: 64
     use_goal: false            # as the rows without "(goal)"; the goal variant sets true
     safe_radius: 0.2
@@ -17,17 +16,9 @@ model:
     cost_threshold: 0.2
     cost_eps: 0.2
     lr: 0.001
-    dt: 0.4                    # the evaluation's (conf/eval/eth_ucy.yaml), also the dynamics' step
-    collision_threshold: 0.2
-    success_threshold: 0.5
-    discomfort_threshold: 1.2
 data:
-  dataset: eth_ucy
-  split: eth
-  max_neighbors: 8
   batch_size: 128
   eval_batch_size: 1024
-  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch

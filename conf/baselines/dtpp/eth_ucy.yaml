@@ -6,24 +6,15 @@ model:
   class_path: planrl.lit.dtpp.DTPPModule
   init_args:
     t_obs: 8
-    t_fut: 12
     hidden: 64
     use_goal: false            # as the rows without "(goal)"; the goal variant sets true
     top_k: 3                   # first-stage nodes expanded at planning time
     proximity_sigma: 0.2
     prediction_weight: 1.0
     lr: 0.001
-    dt: 0.4                    # the evaluation's (conf/eval/eth_ucy.yaml), also the candidates' step
-    collision_threshold: 0.2
-    success_threshold: 0.5
-    discomfort_threshold: 1.2
 data:
-  dataset: eth_ucy
-  split: eth
-  max_neighbors: 8
   batch_size: 128
   eval_batch_size: 1024
-  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch

@@ -6,7 +6,6 @@ model:
   class_path: planrl.lit.game_theoretic.GameTheoreticModule
   init_args:
     t_obs: 8
-    t_fut: 8
     hidden: 64
     use_goal: true             # CrowdNav's fixed navigation goal (0, 4)
     mle_epochs: 6
@@ -16,18 +15,9 @@ model:
     lr: 0.001
     cost_threshold: 0.6
     cost_eps: 0.2
-    dt: 0.4                    # the evaluation's (conf/eval/crowdnav.yaml)
-    collision_threshold: 0.6
-    success_threshold: 0.2
-    discomfort_threshold: 3.1
 data:
-  dataset: crowdnav
-  episodes: 10000
-  crowdnav_seed: 2000
-  dt: 0.4
   batch_size: 128              # theirs
   eval_batch_size: 1024
-  forecast_ckpt: runs/forecaster/crowdnav/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch

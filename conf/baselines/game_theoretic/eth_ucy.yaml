@@ -6,7 +6,6 @@ model:
   class_path: planrl.lit.game_theoretic.GameTheoreticModule
   init_args:
     t_obs: 8
-    t_fut: 12
     hidden: 64
     use_goal: false
     mle_epochs: 6
@@ -16,17 +15,9 @@ model:
     lr: 0.001
     cost_threshold: 0.2
     cost_eps: 0.2
-    dt: 0.4                    # the evaluation's (conf/eval/eth_ucy.yaml)
-    collision_threshold: 0.2
-    success_threshold: 0.5
-    discomfort_threshold: 1.2
 data:
-  dataset: eth_ucy
-  split: eth
-  max_neighbors: 8
   batch_size: 128
   eval_batch_size: 1024
-  forecast_ckpt: runs/forecaster/eth_ucy/checkpoints/best.ckpt
 trainer:
   accelerator: cpu
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch

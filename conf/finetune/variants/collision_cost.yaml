@@ -1,6 +1,6 @@
 # A differentiable-metric reward (Table 3 "Collision cost"): R = −CollisionCost(threshold, eps = 0.2).
 # Dynamic thresholding needs a target for a continuous reward, so this variant runs with DT off.
-# planrl fit -c conf/finetune/crowdnav.yaml -c conf/finetune/variants/collision_cost.yaml
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/collision_cost.yaml
 model:
   init_args:
     reward_weights: {collision_cost: 1.0}

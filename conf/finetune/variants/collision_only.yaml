@@ -1,5 +1,5 @@
 # A single reward (Table 2 "Collision rate"): R = r_collision.
-# planrl fit -c conf/finetune/crowdnav.yaml -c conf/finetune/variants/collision_only.yaml
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/collision_only.yaml
 model:
   init_args:
     reward_weights: {collision: 1.0}

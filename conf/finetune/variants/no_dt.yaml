@@ -1,5 +1,5 @@
 # Dynamic thresholding off (Table 4 "w/o DT"): rewards use the fixed model.init_args.reward_thresholds.
-# planrl fit -c conf/finetune/crowdnav.yaml -c conf/finetune/variants/no_dt.yaml
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/no_dt.yaml
 model:
   init_args:
     thresholding: null

@@ -1,0 +1,103 @@
+"""Which config files make up a stage: one file per concern, composed with LightningCLI's repeated ``-c``.
+
+A stage file (``conf/<stage>/<dataset>.yaml``) holds only what that stage sets: its module, its own
+options, its batch sizes and its trainer. The rest comes once per dataset:
+
+- ``conf/model/<ds>.yaml``: the diffusion planner's network (pretraining, DDPO and guidance share it);
+- ``conf/data/<ds>.yaml``: which data (dataset, split or scene seeds, dt);
+- ``conf/forecasts/<ds>.yaml``: the frozen forecaster's checkpoint, read by every planner;
+- ``conf/eval/<ds>.yaml``: the evaluation's horizon, dt and thresholds.
+
+The stage file comes first because it names the module's ``class_path`` (jsonargparse refuses a module's
+options before it knows the class); the shared files follow it, and variant overlays come last. A stage
+file therefore never sets a shared key (``tests/test_configs.py`` checks that), so nothing overrides it.
+
+    planrl fit $(planrl configs pretrain crowdnav)      # = -c conf/pretrain/crowdnav.yaml -c conf/model/...
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+
+#: The shared files each kind of stage reads after its own, in order.
+CONCERNS: dict[str, tuple[str, ...]] = {
+    "forecaster": ("data",),
+    "pretrain": ("model", "data", "forecasts", "eval"),
+    "finetune": ("model", "data", "forecasts", "eval"),
+    "guidance": ("model", "data", "forecasts", "eval"),
+    "baselines": ("data", "forecasts", "eval"),
+    "planners": ("data", "eval"),
+}
+#: The goal-conditioned variant, an overlay on any planner stage (ETH-UCY's "(goal)" rows).
+GOAL = "conf/variants/goal.yaml"
+
+
+def kind(stage: str) -> str:
+    """The kind of a stage: its first path part (``baselines/dipp`` is a ``baselines`` stage)."""
+    head = stage.split("/")[0]
+    if head not in CONCERNS:
+        raise ValueError(f"unknown stage {stage!r}; stages are {sorted(CONCERNS)} (baselines/<name>)")
+    return head
+
+
+def stage_file(stage: str, dataset: str) -> str:
+    """The stage's own config, relative to the repository (``conf/planners/<name>.yaml`` for a planner)."""
+    if kind(stage) == "planners":
+        return f"conf/{stage}.yaml"
+    return f"conf/{stage}/{dataset}.yaml"
+
+
+def shared_files(stage: str, dataset: str) -> list[str]:
+    """The dataset's shared config files that ``stage`` reads after its own file."""
+    return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]]
+
+
+def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:
+    """``-c`` arguments for the whole stage: its file, the shared files and, optionally, the goal overlay."""
+    files = [stage_file(stage, dataset), *shared_files(stage, dataset), *([GOAL] if goal else [])]
+    missing = [f for f in files if not (REPO / f).exists()]
+    if missing:
+        raise FileNotFoundError(f"{stage} on {dataset}: no {', '.join(missing)}")
+    return [a for f in files for a in ("-c", f)]
+
+
+def merge(base: dict, overlay: dict) -> dict:
+    """``overlay`` over ``base`` as repeated ``-c`` files combine: mappings key by key, anything else
+    (a list of callbacks, a value) replaced whole."""
+    out = dict(base)
+    for key, value in overlay.items():
+        both = isinstance(value, dict) and isinstance(out.get(key), dict)
+        out[key] = merge(out[key], value) if both else value
+    return out
+
+
+def composed(stage: str, dataset: str, goal: bool = False) -> dict:
+    """The options a stage's files set, merged in order (without the modules' defaults: for those, ask
+    ``planrl fit ... --print_config``). Scripts that read a stage's data or thresholds use this."""
+    config: dict = {}
+    for path in config_args(stage, dataset, goal)[1::2]:
+        config = merge(config, yaml.safe_load((REPO / path).read_text()) or {})
+    return config
+
+
+def configs_main(argv: list[str] | None = None) -> int:
+    """``planrl configs <stage> <dataset> [--goal]``: print the ``-c`` list that makes up a stage."""
+    parser = argparse.ArgumentParser(
+        prog="planrl configs",
+        description="Print the config files of a stage, as -c arguments for planrl fit/test. "
+        "Example: planrl fit $(planrl configs pretrain crowdnav) --trainer.max_epochs 2",
+    )
+    parser.add_argument("stage", help=f"one of {sorted(CONCERNS)}; baselines/<name>, planners/<name>")
+    parser.add_argument("dataset", choices=("crowdnav", "eth_ucy"))
+    parser.add_argument("--goal", action="store_true", help="add the goal-conditioned overlay")
+    args = parser.parse_args(argv)
+    try:
+        print(" ".join(config_args(args.stage, args.dataset, args.goal)))
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(str(err))
+    return 0

@@ -1,0 +1,76 @@
+"""Configs are composed, one concern per file: no stage file sets what the dataset's shared files hold."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+from planrl.cli import main
+from planrl.experiments.compose import CONCERNS, composed, config_args, merge, shared_files
+from tests._support import REPO
+
+DATASETS = ("crowdnav", "eth_ucy")
+STAGES = ["forecaster", "pretrain", "finetune", "guidance"] + sorted(
+    f"baselines/{p.name}" for p in (REPO / "conf" / "baselines").iterdir()
+)
+
+
+def _keys(config: dict) -> set[tuple[str, str]]:
+    """(section, key) pairs a config file sets under ``model.init_args`` and ``data``."""
+    model = (config.get("model") or {}).get("init_args") or {}
+    return {("model", k) for k in model} | {("data", k) for k in config.get("data") or {}}
+
+
+@pytest.mark.parametrize("dataset", DATASETS)
+@pytest.mark.parametrize("stage", STAGES)
+def test_no_stage_file_sets_a_shared_key(stage: str, dataset: str) -> None:
+    own = yaml.safe_load((REPO / f"conf/{stage}/{dataset}.yaml").read_text())
+    for shared in shared_files(stage, dataset):
+        overlap = _keys(own) & _keys(yaml.safe_load((REPO / shared).read_text()))
+        assert not overlap, f"conf/{stage}/{dataset}.yaml sets {sorted(overlap)}, which {shared} holds"
+
+
+@pytest.mark.parametrize("dataset", DATASETS)
+def test_every_planner_stage_reads_the_datasets_evaluation_and_data(dataset: str) -> None:
+    evaluation = yaml.safe_load((REPO / f"conf/eval/{dataset}.yaml").read_text())["model"]["init_args"]
+    data = yaml.safe_load((REPO / f"conf/data/{dataset}.yaml").read_text())["data"]
+    for stage in STAGES:
+        if stage == "forecaster":
+            continue
+        config = composed(stage, dataset)
+        assert config["model"]["init_args"].items() >= evaluation.items(), stage
+        assert config["data"].items() >= data.items(), stage
+        assert config["data"]["forecast_ckpt"] == f"runs/forecaster/{dataset}/checkpoints/best.ckpt"
+
+
+def test_the_goal_overlay_comes_last_and_wins() -> None:
+    assert config_args("pretrain", "eth_ucy", goal=True)[-1] == "conf/variants/goal.yaml"
+    assert composed("pretrain", "eth_ucy")["model"]["init_args"]["use_goal"] is False
+    assert composed("pretrain", "eth_ucy", goal=True)["model"]["init_args"]["use_goal"] is True
+    assert composed("baselines/dipp", "eth_ucy", goal=True)["model"]["init_args"]["use_goal"] is True
+
+
+def test_merge_is_key_by_key_for_mappings_and_whole_for_the_rest() -> None:
+    base = {"model": {"init_args": {"a": 1, "b": 2}}, "trainer": {"callbacks": [1, 2]}}
+    out = merge(base, {"model": {"init_args": {"b": 3}}, "trainer": {"callbacks": [9]}})
+    assert out == {"model": {"init_args": {"a": 1, "b": 3}}, "trainer": {"callbacks": [9]}}
+    assert base["model"]["init_args"]["b"] == 2  # not modified
+
+
+def test_unknown_stage_and_missing_file_are_clear_errors() -> None:
+    with pytest.raises(ValueError, match="unknown stage 'pretrian'"):
+        config_args("pretrian", "crowdnav")
+    with pytest.raises(FileNotFoundError, match="conf/baselines/nope/crowdnav.yaml"):
+        config_args("baselines/nope", "crowdnav")
+    assert set(CONCERNS) >= {"pretrain", "finetune", "guidance", "baselines", "forecaster", "planners"}
+
+
+def test_planrl_configs_prints_the_composition(capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as done:
+        main(["configs", "finetune", "crowdnav"])
+    assert done.value.code == 0
+    printed = capsys.readouterr().out.split()
+    assert printed == config_args("finetune", "crowdnav")
+    assert printed[1::2] == [
+        f"conf/{c}/crowdnav.yaml" for c in ("finetune", "model", "data", "forecasts", "eval")
+    ]
