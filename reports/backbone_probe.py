@@ -33,7 +33,7 @@ from reports.table1_runs import OURS
 
 OUT = REPO / "reports" / "out"
 VAL_SAMPLER = ("--model.init_args.sampler", json.dumps(SAMPLERS["ddim20"]))
-#: Network overrides per size; "default" is conf/pretrain/<dataset>.yaml as shipped (d_model 128, 2 layers).
+#: Network overrides per size; "default" is conf/model/<dataset>.yaml as shipped (d_model 128, 2 layers).
 SIZES: dict[str, dict[str, int]] = {
     "default": {},
     "wide": {"d_model": 192, "dim_feedforward": 384, "num_layers": 3},
@@ -126,11 +126,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--jobs", type=int, default=2, help="trainings at once (1 thread each)")
     parser.add_argument("--windows", type=int, default=8192, help="validation windows scored per cell")
     parser.add_argument("--finetune", action="store_true", help="also fine-tune Ours on the best cell")
+    every = " ".join(f"{s}_{e}" for s in SIZES for e in EPOCHS)
+    parser.add_argument("--cells", default=every, help=f"size_length cells (default all: {every})")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     torch.set_num_threads(1)
     start = time.perf_counter()
-    cells = [(s, e) for s in SIZES for e in EPOCHS]
+    cells = [tuple(c.split("_")) for c in args.cells.split()]
+    unknown = [c for c in cells if len(c) != 2 or c[0] not in SIZES or c[1] not in EPOCHS]
+    if unknown or ("default", "default") not in cells:
+        parser.error(f"--cells: each of {every}, always with default_default; got {args.cells!r}")
     runs = [probe_run(args.dataset, s, e, args.seed) for s, e in cells]
     # the longest first, so that two workers finish together
     order = sorted(runs, key=lambda r: -(1 + ("wide" in r.variant)) * (1 + ("long" in r.variant)))
@@ -147,7 +152,8 @@ def main(argv: list[str] | None = None) -> None:
     reading = f"Best val ADE: {best['run']} ({best['val']['best']['ade']:.4f})."
     if args.finetune:
         chosen = runs[rows.index(best)]
-        pairs = [(runs[0], finetune_run(runs[0])), (chosen, finetune_run(chosen))]
+        shipped = runs[cells.index(("default", "default"))]
+        pairs = [(shipped, finetune_run(shipped)), (chosen, finetune_run(chosen))]
         with ThreadPoolExecutor(args.jobs) as pool:
             list(pool.map(train, dict.fromkeys(ft for _, ft in pairs)))
         for backbone, ft in dict(pairs).items():

@@ -170,6 +170,7 @@ def main(argv: list[str] | None = None) -> None:
                 "substitutions": info.get("substitutions", []),
                 "seed": None if name.startswith("forecaster") else int(name.rsplit("seed", 1)[-1]),
                 "rendered_as": info.get("config"),
+                "shared": info.get("shared", []),
                 "config_sha256": info.get("config_sha256"),
                 **{
                     k: info[k]
@@ -189,9 +190,10 @@ def main(argv: list[str] | None = None) -> None:
             }
             for name, info in timings.items()
         },
-        "config_rendering": "the base config with runs/<stage>/<dataset>/seed0 -> seed<k> and "
-        "seed_everything, "
-        "train_seed set to k (planrl/experiments/runner.py Run.render_config)",
+        "config_rendering": "each run is its stage file (runs/<stage>/<dataset>/seed0 -> seed<k>, "
+        "seed_everything and train_seed -> k: planrl/experiments/runner.py Run.render_config), then the "
+        "dataset's shared files (planrl configs <stage> <dataset>), the goal overlay for '(goal)' rows, "
+        "and the run's overlays",
         "notes": [n for info in timings.values() for n in [info.get("note")] if n],
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},

@@ -11,7 +11,7 @@ import json
 
 import yaml
 
-from planrl.experiments.guidance_scale import sweep, sweep_path
+from planrl.experiments.guidance_scale import backbone_data, data_identity, recorded_data, sweep, sweep_path
 from planrl.experiments.inputs import file_sha256
 from planrl.experiments.runner import REPO, Run, backbone_substitutions, log, repo_relative, test, train
 from reports.ddpo_ablation import ablation_run
@@ -98,12 +98,15 @@ def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
     key = {
         "checkpoint_sha256": file_sha256(backbone),
         "sampler": eval_sampler(run.dataset) or {"kind": "ddpm"},
+        "data": data_identity(backbone_data(run.dataset)),
     }
     info = json.loads(record.read_text()) if record.exists() and not force else None
+    if info is not None:
+        info.setdefault("data", recorded_data(info, run.dataset))
     if info is not None and all(info.get(k) == v for k, v in key.items()):
         log(f"{run.name}: guidance scale {info['chosen_scale']:g} (chosen on validation, {_rel(record)})")
     else:
-        why = "no record" if info is None else "its record is for another backbone or sampler"
+        why = "no record" if info is None else "its record is for another backbone, sampler or data"
         log(f"{run.name}: choosing the guidance scale on the validation split ({why}) ...")
         info = sweep(run.dataset, run.variant, run.seed, sampler=eval_sampler(run.dataset))
     scale = ("--model.init_args.guidance_scale", str(info["chosen_scale"]))
@@ -120,6 +123,7 @@ def run_record(run: Run) -> dict:
     record = json.loads(done.read_text()) if done.exists() else {}
     record.setdefault("base", _rel(run.base_config))
     record.setdefault("substitutions", [list(pair) for pair in run.substitutions])
+    record["shared"] = list(run.shared_args[1::2])
     record["overlays"] = list(run.extra_args)
     record["test_overlays"] = list(run.test_args)
     if not run.trains:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -175,5 +176,5 @@ def test_baselines_without_forecasts_name_the_command_that_makes_them() -> None:
 
     batch = {k: v for k, v in scene().items() if k != "forecast"}
     for name in ("game_theoretic", "dipp", "dtpp"):
-        with pytest.raises(ConfigError, match="conf/forecaster/<dataset>.yaml"):
+        with pytest.raises(ConfigError, match=re.escape("planrl fit $(planrl configs forecaster <dataset>)")):
             build_planner(name, hidden=16).plan(batch)

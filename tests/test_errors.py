@@ -9,7 +9,7 @@ import pytest
 from planrl.cli import main
 from planrl.data.cli import data_main
 from planrl.errors import ConfigError, DataError, MissingFileError, PlanRLError, find_planrl_error
-from tests._support import TINY_ETH, TINY_MODEL, stage
+from tests._support import TINY_CROWDNAV, TINY_DDIM, TINY_ETH, TINY_MODEL, stage
 
 
 def _one_line_error(capsys: pytest.CaptureFixture, argv: list[str], prefix: str = "planrl: error: ") -> str:
@@ -155,3 +155,14 @@ def test_table1_never_overwrites_results_with_fewer_rows(
     err = capsys.readouterr().err
     assert "refusing to overwrite" in err and "Backbone / crowdnav (3 seeds there, 1 now)" in err
     assert (out / "table1.csv").read_text() == before
+
+
+def test_a_fine_tune_with_another_network_than_its_backbone_names_the_options(
+    capsys: pytest.CaptureFixture, crowdnav_backbone: dict[str, Path]
+) -> None:
+    argv = ["fit", *stage("finetune/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *TINY_DDIM,
+            "--data.forecast_ckpt", "null",
+            "--model.init_args.init_ckpt", str(crowdnav_backbone["backbone"]),
+            "--model.init_args.d_model", "24"]  # fmt: skip
+    line = _one_line_error(capsys, argv)
+    assert "d_model: 24 here, 16 in the checkpoint" in line and "conf/model/<dataset>.yaml" in line

@@ -14,6 +14,7 @@ planner, and writes ``reports/out/guidance_scale/<dataset>[_<variant>]_seed<k>.{
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import time
 from pathlib import Path
@@ -50,6 +51,31 @@ def choose(rows: pd.DataFrame, max_ade_increase: float) -> float:
     return float(ok.sort_values(["collision_rate", "scale"]).iloc[0]["scale"])
 
 
+#: The data options that decide which windows (and which F̂) a sweep scores.
+DATA_IDENTITY = ("dataset", "data_root", "split", "max_neighbors", "rotate", "episodes", "crowdnav_seed",
+                 "dt", "forecast_ckpt", "limit_windows")  # fmt: skip
+
+
+def data_identity(options: dict) -> dict:
+    """Which data ``PlanningDataModule(**options)`` reads: the identity options, defaults filled in."""
+    defaults = {k: p.default for k, p in inspect.signature(PlanningDataModule.__init__).parameters.items()}
+    return {k: options.get(k, defaults.get(k)) for k in DATA_IDENTITY}
+
+
+def backbone_data(dataset: str) -> dict:
+    """The data options of the dataset's backbone, as its stage files compose them."""
+    return composed("pretrain", dataset)["data"]
+
+
+def recorded_data(record: dict, dataset: str) -> dict:
+    """The data a sweep record of ``dataset`` was made on. Records from before the key held it were made
+    on the module's defaults for their dataset and its forecaster (the code of that time)."""
+    if "data" in record:
+        return record["data"]
+    forecaster = f"runs/forecaster/{dataset}/checkpoints/best.ckpt"
+    return data_identity({"dataset": dataset, "forecast_ckpt": forecaster})
+
+
 def sweep_path(dataset: str, variant: str, seed: int) -> Path:
     """Where the sweep of one backbone writes its ``.csv`` and ``.json`` (without suffix)."""
     return OUT / "guidance_scale" / f"{dataset}{'_' + variant if variant else ''}_seed{seed}"
@@ -71,7 +97,7 @@ def sweep(
     if not ckpt.exists():
         raise SystemExit(f"{run.name}: no checkpoint at {ckpt}; train the backbone first (make table1)")
     # the backbone's own data (split, scene seeds) and F̂, as its config composes them
-    dm = PlanningDataModule(**composed("pretrain", dataset)["data"])
+    dm = PlanningDataModule(**backbone_data(dataset))
     dm.prepare_data()
     dm.setup()
     batch = {k: v[:windows] for k, v in dm.datasets["val"].tensors.items()}
@@ -99,6 +125,7 @@ def sweep(
         "checkpoint": ckpt.relative_to(REPO).as_posix(),
         "checkpoint_sha256": file_sha256(ckpt),
         "sampler": sampler or {"kind": "ddpm"},
+        "data": data_identity(backbone_data(dataset)),
         "val_windows": len(batch["ego_fut"]),
         "evaluation_seed": 1234,
         "git_commit": git_commit(),

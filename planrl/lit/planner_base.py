@@ -18,6 +18,11 @@ from planrl.models.planner import DiffusionPlanner
 log = logging.getLogger(__name__)
 
 
+#: The options that shape the network: a fine-tune or a guided planner must have its backbone's.
+NETWORK_OPTIONS = ("t_obs", "t_fut", "hidden", "d_model", "nhead", "dim_feedforward", "num_layers",
+                   "num_steps", "beta_start", "beta_end", "use_goal", "use_forecast")  # fmt: skip
+
+
 class PlannerModule(EvaluationLoop, L.LightningModule):
     """Holds a :class:`DiffusionPlanner` and evaluates one committed plan per scene.
 
@@ -137,7 +142,19 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
                 "(planrl fit $(planrl configs pretrain <dataset>)) or point model.init_args.init_ckpt at its "
                 "checkpoint"
             )
-        state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        theirs = ckpt.get("hyper_parameters", {})
+        differ = [
+            f"{k}: {self.hparams[k]!r} here, {theirs[k]!r} in the checkpoint"
+            for k in NETWORK_OPTIONS
+            if k in theirs and k in self.hparams and theirs[k] != self.hparams[k]
+        ]
+        if differ:
+            raise ConfigError(
+                f"backbone checkpoint {path} has another network ({'; '.join(differ)}): compose the "
+                "backbone's network file (planrl configs <stage> <dataset> lists conf/model/<dataset>.yaml)"
+            )
+        state = ckpt["state_dict"]
         keep = {k: v for k, v in state.items() if k.startswith("net.") or k == "normalizer_fitted"}
         missing, unexpected = self.load_state_dict(keep, strict=False)
         missing = [k for k in missing if k.startswith("net.")]
