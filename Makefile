@@ -8,12 +8,16 @@ SEEDS ?= 0 1 2
 FORCE ?= 0
 JOBS ?= 2
 
-.PHONY: setup test lint table1 bench ddpo-diagnosis sweep clean-runs help
+.PHONY: setup test lint table1 table2 table3 ablation-dt reports bench ddpo-diagnosis backbone-probe sweep clean-runs help
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
 	@echo "make test    - run the test suite"
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
+	@echo "make table2 / table3 - the single-reward and (non-)differentiable-reward ablations -> reports/out/table{2,3}.*"
+	@echo "make ablation-dt - Table 4 (DT on/off) and Fig. 5 (fixed thresholds vs DT) -> reports/out/table4.*, threshold_ablation.*"
+	@echo "make reports - all of the tables above"
+	@echo "make backbone-probe - two backbone sizes x two training lengths on val -> reports/out/backbone_probe_crowdnav.md"
 	@echo "make lint    - ruff"
 	@echo "make sweep SWEEP=reward_weights [WORKERS=2] - the Optuna study sweeps/\$$SWEEP.yaml -> reports/out/sweep_*"
 	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (5 rungs x SEEDS) -> reports/out/ddpo_diagnosis.{md,png}"
@@ -35,6 +39,14 @@ lint: $(STAMP)
 
 table1: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.table1
+
+table2 table3 ablation-dt: $(STAMP)
+	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.ablations $@
+
+reports: table1 table2 table3 ablation-dt
+
+backbone-probe: $(STAMP)
+	$(BIN)/python -m reports.backbone_probe --finetune --jobs $(JOBS)
 
 ddpo-diagnosis: $(STAMP)
 	SEEDS="$(SEEDS)" $(BIN)/python -m reports.ddpo_ablation --jobs 2

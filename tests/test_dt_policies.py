@@ -156,3 +156,26 @@ def test_clearance_is_the_collision_boundary() -> None:
     assert np.allclose(c.numpy(), ref) and np.isinf(c[0])
     for eps in (0.3, 0.6, 1.0):
         assert torch.equal(collision_per_sample(plan, others, mask, eps), c < eps)
+
+
+def test_a_penalty_is_balanced_by_its_untouched_plans() -> None:
+    """The collision cost (Table 4 "w/ DT") is ≤ 0, so Σr never reaches B/2: DT balances the plans clear
+    of its band instead, which is Algorithm 1 on 1[min distance > ε + band] (the NumPy reference)."""
+    from planrl.rewards import THRESHOLDED
+
+    assert THRESHOLDED["collision_cost"].dt_signal == "zero" and THRESHOLDED["collision"].dt_signal == "sum"
+    rng = np.random.default_rng(0)
+    min_dist = rng.uniform(0.3, 1.6, size=64)
+    band = 0.2
+
+    def cost_reward(eps: float) -> torch.Tensor:  # −cost: negative inside eps + band, 0 outside it
+        d = torch.as_tensor(min_dist)
+        return -torch.clamp(eps + band - d, min=0.0) ** 2
+
+    dt = DynamicThresholding(eps_init={"collision_cost": 0.6}, max_iter=10, delta=2.0, tie_break=False)
+    eps = dt.thresholds_for({"collision_cost": cost_reward}, 64)["collision_cost"]
+    alpha = make_schedule("inverse", alpha0=0.5)
+    want = reference_dt(min_dist - band, 0.6, below=False, max_iter=10, delta=2.0, alpha=alpha)
+    assert eps == pytest.approx(want)
+    before, after = (float((cost_reward(e) == 0).sum()) for e in (0.6, eps))
+    assert abs(after - 32) < abs(before - 32)  # it moved toward half of the batch clear

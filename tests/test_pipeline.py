@@ -185,3 +185,27 @@ def test_resolved_config_decides_reuse_when_config_files_change_shape(tmp_path: 
     # ...while a changed setting does not, and a run that saved nothing is never reused.
     assert not same_as_saved("fit", [*args, "--trainer.max_epochs", "999"], saved)
     assert not same_as_saved("fit", args, tmp_path / "missing.yaml")
+
+
+@pytest.mark.parametrize(
+    ("variant", "rewards", "moved"),
+    [
+        ("success_only", {"success"}, {"success"}),
+        ("comfort_only", {"comfort"}, set()),  # the shipped policy keeps comfort's threshold fixed
+        ("ade_only", {"ade"}, set()),
+        ("collision_cost_dt", {"collision_cost"}, {"collision_cost"}),
+        ("success_fixed_005", {"success"}, set()),
+        ("success_dt_paper", {"success"}, {"success"}),
+    ],
+)
+def test_ablation_variants_on_the_shipped_settings(
+    crowdnav_backbone: dict[str, Path], variant: str, rewards: set[str], moved: set[str], tmp_path: Path
+) -> None:
+    """Tables 2–4 and Fig. 5's overlays train the rewards they name, and DT moves exactly the ε it should."""
+    path = cfg(f"finetune/variants/{variant}.yaml")
+    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 1, (path,), shipped=True)])
+    df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
+    logged = {c.removeprefix("train/reward_") for c in df.columns if c.startswith("train/reward_")}
+    assert logged == rewards | {"mean"}
+    thresholds = {c.removeprefix("thresholds/") for c in df.columns if c.startswith("thresholds/")}
+    assert {t for t in thresholds if not t.endswith("_iters")} == moved

@@ -39,7 +39,8 @@ class DynamicThresholding(L.Callback):
             climbs to ~1.15 m against 0.6 m); bounds keep the reward about what is evaluated.
 
     DT on a subset of the rewards: name only those in ``eps_init``; the others keep the module's fixed
-    threshold.
+    threshold. A penalty registered with ``dt_signal="zero"`` (the collision cost) is balanced by its
+    untouched plans: ε moves until about half of the batch is clear of the cost's band (Table 4).
     """
 
     def __init__(
@@ -99,7 +100,10 @@ class DynamicThresholding(L.Callback):
             if name not in self.eps_init:
                 continue
             start = self.current[name] if self.warm_start else self.eps_init[name]
-            direction = THRESHOLDED[name].direction if self.tie_break and name in THRESHOLDED else None
+            info = THRESHOLDED.get(name)
+            direction = info.direction if self.tie_break and info else None
+            if info and info.dt_signal == "zero":  # balance the plans clear of the penalty, not Σr ≤ 0
+                fn = _clear_of_penalty(fn)
             result = dynamic_threshold_info(
                 fn,
                 start,
@@ -118,10 +122,10 @@ class DynamicThresholding(L.Callback):
         return out
 
     def log_to(self, module: L.LightningModule) -> None:
-        """Log ``thresholds/<reward>`` and ``thresholds/<reward>_iters`` for the last batch."""
-        for name, eps in self.current.items():
-            module.log(f"thresholds/{name}", eps, on_step=False, on_epoch=True)
+        """Log ``thresholds/<reward>`` and ``thresholds/<reward>_iters`` for the last batch, for the rewards
+        it thresholds (one named in ``eps_init`` but not trained on has no ε worth a curve)."""
         for name, n in self.last_iterations.items():
+            module.log(f"thresholds/{name}", self.current[name], on_step=False, on_epoch=True)
             module.log(f"thresholds/{name}_iters", float(n), on_step=False, on_epoch=True)
 
     def state_dict(self) -> dict[str, Any]:
@@ -135,6 +139,11 @@ class DynamicThresholding(L.Callback):
         self.current.update(state_dict.get("current", {}))
         self.last_iterations = dict(state_dict.get("last_iterations", {}))
         self.batches_seen = int(state_dict.get("batches_seen", 0))
+
+
+def _clear_of_penalty(reward_at: Callable[[float], torch.Tensor]) -> Callable[[float], torch.Tensor]:
+    """r(ε) -> 1[r(ε) = 0]: a penalty's "rewarded" plans are those it does not touch."""
+    return lambda eps: (reward_at(eps) == 0).to(torch.float32)
 
 
 def _check_policy(

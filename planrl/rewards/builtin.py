@@ -101,7 +101,7 @@ def jerk_reward(
     return -jerk_per_sample(plan, dt, origin)
 
 
-@register_reward("collision_cost", thresholded=True, direction=-1, default_threshold=0.6)
+@register_reward("collision_cost", thresholded=True, direction=-1, default_threshold=0.6, dt_signal="zero")
 @torch.no_grad()
 def collision_cost_reward(
     plan: Tensor,

@@ -23,10 +23,14 @@ class ThresholdInfo:
         direction: +1 if raising the threshold raises the reward (success, comfort), -1 if it lowers it
             (collision, collision_cost).
         default: the threshold used when none is given; None means the caller must supply one.
+        dt_signal: what dynamic thresholding balances at B/2: ``sum`` (Σr, the paper's, for 0/1 rewards
+            and fractions) or ``zero`` (the number of samples with r = 0: for a penalty that vanishes
+            outside its threshold, like the collision cost, whose Σr can never reach B/2).
     """
 
     direction: int
     default: float | None
+    dt_signal: str = "sum"
 
 
 #: The rewards that take a ``threshold`` (and so can be moved by dynamic thresholding).
@@ -39,6 +43,7 @@ def register_reward(
     thresholded: bool = False,
     direction: int = 0,
     default_threshold: float | None = None,
+    dt_signal: str = "sum",
     overwrite: bool = False,
 ) -> Callable[[RewardFn], RewardFn]:
     """Decorator registering ``fn`` under ``name``.
@@ -48,12 +53,15 @@ def register_reward(
         thresholded: whether ``fn`` takes a ``threshold`` keyword that dynamic thresholding may move.
         direction: +1 / -1, the sign of d(reward)/d(threshold); required when ``thresholded``.
         default_threshold: threshold used when the caller gives none (None = caller must give one).
+        dt_signal: ``sum`` or ``zero``, what dynamic thresholding balances (:class:`ThresholdInfo`).
         overwrite: allow replacing an existing registration (otherwise ``ValueError``).
     """
     if not isinstance(name, str) or not name:
         raise ConfigError(f"register_reward: `name` must be a non-empty string; got {name!r}")
     if thresholded and direction not in (-1, 1):
         raise ConfigError(f"register_reward({name!r}): a thresholded reward needs direction +1 or -1")
+    if dt_signal not in ("sum", "zero"):
+        raise ConfigError(f"register_reward({name!r}): dt_signal must be 'sum' or 'zero'; got {dt_signal!r}")
     if not thresholded and (direction != 0 or default_threshold is not None):
         raise ConfigError(f"register_reward({name!r}): direction/default_threshold need thresholded=True")
 
@@ -63,7 +71,7 @@ def register_reward(
         REWARDS[name] = fn
         THRESHOLDED.pop(name, None)
         if thresholded:
-            THRESHOLDED[name] = ThresholdInfo(direction=direction, default=default_threshold)
+            THRESHOLDED[name] = ThresholdInfo(direction, default_threshold, dt_signal)
         fn.reward_name = name  # type: ignore[attr-defined]
         fn.thresholded = thresholded  # type: ignore[attr-defined]
         return fn

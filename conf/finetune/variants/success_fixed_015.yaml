@@ -1,0 +1,7 @@
+# Fig. 5: the success reward alone at a fixed training threshold of 0.15 m (no DT); evaluation counts 0.2 m.
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/success_fixed_015.yaml
+model:
+  init_args:
+    reward_weights: {success: 1.0}
+    reward_thresholds: {success: 0.15}
+    thresholding: null

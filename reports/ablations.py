@@ -1,0 +1,123 @@
+"""``make table2``, ``make table3``, ``make ablation-dt``: the paper's ablations on CrowdNav, from real runs.
+
+    python -m reports.ablations {table2,table3,ablation-dt} [--seeds "0 1 2"] [--jobs 2] [--render-only]
+
+Trains what is missing (reusing every finished run: the forecaster, the backbones, Table 1's Ours, and a
+row's run shared between tables), tests the table rows on the test split, and renders from the saved
+``results_test.json`` files into ``reports/out/`` (each table as ``.csv``, ``.md`` and ``.tex``; Fig. 5 as
+``threshold_ablation.{png,csv,md}``). ``FORCE=1`` retrains. Rows and curves are declared in
+``reports/ablation_runs.py``. Settings were chosen on validation; the test split is only reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+
+import pandas as pd
+
+from planrl.experiments.runner import REPO, Run, log, test, train
+from planrl.provenance import git_commit, machine
+from reports import ablation_curves, ablation_render
+from reports.ablation_runs import DATASET, TABLES, TARGETS, runs_for
+
+OUT = REPO / "reports" / "out"
+NOTES = [
+    "Each row fine-tunes the CrowdNav backbone from the shipped settings (conf/finetune/crowdnav.yaml, "
+    "chosen on validation) with one overlay of conf/finetune/variants/ named after the row; 'Multi-reward "
+    "R' is Table 1's Backbone + Ours. Test split, one plan per scene, the evaluation's fixed thresholds "
+    "(collision 0.6 m, success 0.2 m, discomfort 3.1 m/s³), best-on-validation checkpoint.",
+]
+
+
+def _train_all(runs: list[Run], jobs: int, force: bool) -> dict[str, dict]:
+    """Fit every run (reused where finished), ``jobs`` at a time, with a progress line and an ETA each."""
+    start, walls, out = time.perf_counter(), [], {}
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(train, run, force): run for run in runs}
+        for done, fut in enumerate(as_completed(futures), 1):
+            run = futures[fut]
+            out[run.name] = info = fut.result()
+            if not info.get("reused"):
+                walls.append(info["wall_s"])
+            left = len(runs) - done
+            eta = f"; ETA {left * sum(walls) / len(walls) / jobs / 60:.0f} min" if walls and left else ""
+            log(f"[{done}/{len(runs)}] {run.name} ({time.perf_counter() - start:.0f} s elapsed{eta})")
+    return out
+
+
+def _previous_n(path) -> int:
+    """Finished (row, seed) cells of a committed table, so a rerun never writes fewer."""
+    if not path.exists():
+        return 0
+    frame = pd.read_csv(path)
+    return int(frame.drop_duplicates("row")["n"].sum()) if "n" in frame else 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("target", choices=sorted(TARGETS))
+    parser.add_argument("--seeds", default=os.environ.get("SEEDS", "0 1 2"))
+    parser.add_argument("--jobs", type=int, default=int(os.environ.get("JOBS", "2")), help="fits at once")
+    parser.add_argument("--force", action="store_true", default=os.environ.get("FORCE", "0") == "1")
+    parser.add_argument("--render-only", action="store_true", help="render from finished runs; train nothing")
+    parser.add_argument("--allow-fewer", action="store_true", help="overwrite outputs that have more results")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    seeds = [int(s) for s in args.seeds.split()]
+    start = time.perf_counter()
+    entries = runs_for(args.target, seeds)
+    unique = list({run.name: run for _, _, run in entries}.values())
+    tested = {run.name: run for part, _, run in entries if part != "fig5"}
+    walls: dict[str, dict] = {}
+    if not args.render_only:
+        train(Run("forecaster", DATASET))
+        for seed in seeds:
+            train(Run("pretrain", DATASET, seed))
+        walls = _train_all(unique, args.jobs, args.force)
+        for run in tested.values():
+            test(run, args.force)
+    results: dict[str, dict[str, list[dict]]] = {}
+    for part, row, run in entries:
+        if part != "fig5" and run.results.exists() and (run.folder / "fit_done.json").exists():
+            results.setdefault(part, {}).setdefault(row.label, []).append(json.loads(run.results.read_text()))
+    written = []
+    for part in TARGETS[args.target]:
+        if part == "fig5":
+            written += ablation_curves.write(seeds, OUT, NOTES[:0])
+            continue
+        table = TABLES[part]
+        frame = ablation_render.table_frame(table, results.get(part, {}), seeds)
+        have, before = int(frame.drop_duplicates("row")["n"].sum()), _previous_n(OUT / f"{part}.csv")
+        if have < before and not args.allow_fewer:
+            log(
+                f"{part}: {have} finished (row, seed) cells, fewer than the {before} in "
+                f"reports/out/{part}.csv; not overwritten (--allow-fewer to overwrite)"
+            )
+            continue
+        written += ablation_render.write(table, frame, OUT, NOTES)
+    record = {
+        "command": "python -m reports.ablations " + " ".join(sys.argv[1:] if argv is None else argv),
+        "seeds": seeds,
+        "runs": {
+            run.name: {"overlays": list(run.extra_args[1::2]), **walls.get(run.name, {})} for run in unique
+        },
+        "git_commit": git_commit(),
+        "machine": machine(),
+        "wall_s": round(time.perf_counter() - start, 1),
+        "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    (OUT / f"ablations_{args.target}_provenance.json").write_text(
+        json.dumps(record, indent=2, default=str) + "\n"
+    )
+    log(f"wrote {', '.join(p.relative_to(REPO).as_posix() for p in written)} in {record['wall_s']:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
