@@ -72,6 +72,22 @@ def test_concat_squash_linear_formula() -> None:
     torch.testing.assert_close(layer(ctx, x), expected)
 
 
+def test_a_plan_with_precomputed_gates_is_the_chain_of_eps_steps() -> None:
+    """A plan takes every step's context gates at once; a rollout (log-probs wanted) keeps eps()."""
+    net = small_planner().eval()
+    ctx = torch.randn(6, net.denoiser.context_dim)
+    with torch.no_grad():
+        fast = net.sample(ctx, torch.Generator().manual_seed(3))
+        exact = net.sample(ctx, torch.Generator().manual_seed(3), return_chain=True)
+        torch.testing.assert_close(fast.plan, exact.plan, rtol=0, atol=1e-5)
+        x = torch.randn(6, T_FUT, 2)
+        steps = torch.tensor([19, 7, 0])
+        cond = net.denoiser.condition(net.scheduler.betas[steps], ctx)
+        for k, t in enumerate(steps.tolist()):
+            at_once = net.denoiser.conditioned(x, [(g[k], s[k]) for g, s in cond])
+            torch.testing.assert_close(at_once, net.eps(x, t, ctx), rtol=0, atol=1e-6)
+
+
 def test_denoiser_shapes_and_mid_sizes() -> None:
     net = TransformerConcatLinear(context_dim=10, t_fut=T_FUT, d_model=32, nhead=2, dim_feedforward=64)
     eps = net(torch.randn(3, T_FUT, 2), torch.rand(3), torch.randn(3, 10))
@@ -212,6 +228,7 @@ def test_sampling_is_deterministic_and_chain_log_probs_match() -> None:
         a = planner.sample(context, torch.Generator().manual_seed(7), return_chain=True)
         b = planner.sample(context, torch.Generator().manual_seed(7))
         c = planner.sample(context, torch.Generator().manual_seed(8))
+        again = planner.sample(context, torch.Generator().manual_seed(7)).plan
     assert isinstance(a, SampleOutput)
     assert (
         a.plan.shape == (4, T_FUT, 2)
@@ -219,7 +236,9 @@ def test_sampling_is_deterministic_and_chain_log_probs_match() -> None:
         and a.log_probs.shape == (20, 4)
     )
     assert b.latents is None and b.log_probs is None and a.timesteps.tolist() == list(range(19, -1, -1))
-    assert torch.equal(a.plan, b.plan) and not torch.allclose(a.plan, c.plan)
+    assert torch.equal(b.plan, again) and not torch.allclose(a.plan, c.plan)
+    # a plan alone precomputes its gates (float rounding apart, the same chain as the rollout's)
+    torch.testing.assert_close(a.plan, b.plan, rtol=0, atol=1e-5)
     torch.testing.assert_close(a.plan, planner.to_positions(a.latents[-1], context))
     assert torch.isfinite(a.log_probs).all()
     for i, t in enumerate(a.timesteps.tolist()):

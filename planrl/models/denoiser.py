@@ -33,6 +33,19 @@ class ConcatSquashLinear(nn.Module):
         gate = torch.sigmoid(self._hyper_gate(ctx))
         return self._layer(x) * gate + self._hyper_bias(ctx)
 
+    def condition(self, time_emb: Tensor, context: Tensor) -> tuple[Tensor, Tensor]:
+        """The gate and the shift for every row of ``time_emb`` (K, n) and every scene of ``context``
+        (B, C) at once, the context vector being ``[time_emb, context]``: each (K, B, 1, out)."""
+        n = time_emb.shape[-1]
+        gate_w, shift_w = self._hyper_gate.weight, self._hyper_bias.weight
+        gate = (context @ gate_w[:, n:].T + self._hyper_gate.bias) + (time_emb @ gate_w[:, :n].T)[:, None]
+        shift = context @ shift_w[:, n:].T + (time_emb @ shift_w[:, :n].T)[:, None]
+        return torch.sigmoid(gate).unsqueeze(-2), shift.unsqueeze(-2)
+
+    def conditioned(self, x: Tensor, gate: Tensor, shift: Tensor) -> Tensor:
+        """The layer with a precomputed gate and shift (B, 1, out) each."""
+        return self._layer(x) * gate + shift
+
 
 class PositionalEncoding(nn.Module):
     """Sinusoidal positional encoding over the sequence axis of a batch-first (B, T, d) tensor."""
@@ -136,3 +149,21 @@ class TransformerConcatLinear(nn.Module):
         h = self.concat3(ctx_emb, h)
         h = self.concat4(ctx_emb, h)
         return self.linear(ctx_emb, h)
+
+    def condition(self, beta: Tensor, context: Tensor) -> list[tuple[Tensor, Tensor]]:
+        """Every gated layer's gate and shift for the noise levels ``beta`` (K,) and the scenes of
+        ``context`` (B, C) at once: (K, B, 1, d) each. A sampler computes them once per plan, leaving a
+        denoising step with the network's own work (~40% of a DDIM-10 plan at batch 1 on 1 thread).
+        Equal to :meth:`forward`'s to float rounding, not bitwise: log-probs (DDPO) use :meth:`forward`."""
+        beta = beta.unsqueeze(-1)
+        time_emb = torch.cat([beta, torch.sin(beta), torch.cos(beta)], dim=-1)
+        layers = (self.concat1, self.concat3, self.concat4, self.linear)
+        return [layer.condition(time_emb, context) for layer in layers]
+
+    def conditioned(self, x: Tensor, cond: list[tuple[Tensor, Tensor]]) -> Tensor:
+        """The noise prediction for ``x`` (B, T, point_dim) from one step's slice of :meth:`condition`."""
+        h = self.pos_emb(self.concat1.conditioned(x, *cond[0]))
+        h = self.transformer_encoder(h)
+        h = self.concat3.conditioned(h, *cond[1])
+        h = self.concat4.conditioned(h, *cond[2])
+        return self.linear.conditioned(h, *cond[3])

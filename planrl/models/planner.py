@@ -244,8 +244,16 @@ class DiffusionPlanner(nn.Module):
         timesteps = sched.timesteps()
         x = torch.randn((b, self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype)
         latents, log_probs = [x], []
-        for t in timesteps.tolist():
-            eps = self.eps(x, t, context)
+        # A plan alone (no log-probs wanted) takes every step's context gates at once; a DDPO rollout
+        # keeps eps(), so that its log-probs are the PPO update's to the bit.
+        fast = not return_chain
+        if fast:
+            cond = self.denoiser.condition(self.scheduler.betas[timesteps].to(context.dtype), context)
+        for k, t in enumerate(timesteps.tolist()):
+            if fast:
+                eps = self.denoiser.conditioned(x, [(gate[k], shift[k]) for gate, shift in cond])
+            else:
+                eps = self.eps(x, t, context)
             if guidance is not None:
                 eps = guidance(x, eps, t)
             out = sched.step(eps, t, x, generator=generator)
