@@ -47,9 +47,11 @@ def speed_table(data: pd.DataFrame) -> pd.DataFrame:
         per_seed = part.groupby("seed")
         area = per_seed[KEY].mean()
         last = part.loc[per_seed["iteration"].idxmax(), KEY]
-        rows.append({"curve": row.label, "seeds": len(area), "mean_success": area.mean(),
-                     "mean_success_std": area.std(ddof=0), "last_success": last.mean(),
-                     "last_success_std": last.std(ddof=0)})  # fmt: skip
+        rows.append({
+            "curve": row.label, "seeds": len(area),
+            "mean_success": area.mean(), "mean_success_std": area.std(ddof=1) if len(area) > 1 else 0.0,
+            "last_success": last.mean(), "last_success_std": last.std(ddof=1) if len(last) > 1 else 0.0,
+        })  # fmt: skip
     return pd.DataFrame(rows)
 
 
@@ -86,11 +88,23 @@ def plot(data: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def write(seeds: list[int], out: Path, notes: list[str]) -> list[Path]:
-    """Write ``threshold_ablation.{csv,md,png}`` under ``out`` from the finished runs."""
+def finished_cells(csv: Path) -> int:
+    """The (curve, seed) pairs with a curve in a written ``threshold_ablation.csv`` (0 if none)."""
+    if not csv.exists():
+        return 0
+    data = pd.read_csv(csv)
+    return len(data[data.iteration > 0].drop_duplicates(["curve", "seed"])) if len(data) else 0
+
+
+def write(seeds: list[int], out: Path, notes: list[str], allow_fewer: bool = False) -> list[Path]:
+    """Write ``threshold_ablation.{csv,md,png}`` under ``out`` from the finished runs; nothing when that
+    would replace a written figure that has more curves (unless ``allow_fewer``)."""
     data, missing = success_curves(seeds)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"threshold_ablation.{ext}" for ext in ("csv", "md", "png")]
+    have = len(data[data.iteration > 0].drop_duplicates(["curve", "seed"])) if len(data) else 0
+    if have < finished_cells(paths[0]) and not allow_fewer:
+        return []
     data.to_csv(paths[0], index=False)
     speed = speed_table(data)
     lines = [
@@ -106,9 +120,11 @@ def write(seeds: list[int], out: Path, notes: list[str]) -> list[Path]:
         lines += ["", "Missing or unfinished: " + ", ".join(missing) + "."]
     lines += [f"- {n}" for n in notes]
     paths[1].write_text("\n".join(lines) + "\n")
-    if not data.empty:
-        plot(data, paths[2])
-    return paths if not data.empty else paths[:2]
+    if data.empty:
+        paths[2].unlink(missing_ok=True)  # no figure rather than one of other runs
+        return paths[:2]
+    plot(data, paths[2])
+    return paths
 
 
 def ordering(speed: pd.DataFrame) -> str:

@@ -20,6 +20,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import pandas as pd
 
+from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.runner import REPO, Run, log, test, train
 from planrl.provenance import git_commit, machine
 from reports import ablation_curves, ablation_render
@@ -38,7 +39,8 @@ def _train_all(runs: list[Run], jobs: int, force: bool) -> dict[str, dict]:
     """Fit every run (reused where finished), ``jobs`` at a time, with a progress line and an ETA each."""
     start, walls, out = time.perf_counter(), [], {}
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(train, run, force): run for run in runs}
+        # FORCE retrains this target's own runs; Table 1's Ours (the row R) only `make table1 FORCE=1` does
+        futures = {pool.submit(train, run, force and run.variant.startswith("var_")): run for run in runs}
         for done, fut in enumerate(as_completed(futures), 1):
             run = futures[fut]
             out[run.name] = info = fut.result()
@@ -48,6 +50,21 @@ def _train_all(runs: list[Run], jobs: int, force: bool) -> dict[str, dict]:
             eta = f"; ETA {left * sum(walls) / len(walls) / jobs / 60:.0f} min" if walls and left else ""
             log(f"[{done}/{len(runs)}] {run.name} ({time.perf_counter() - start:.0f} s elapsed{eta})")
     return out
+
+
+def current_result(run: Run) -> dict | None:
+    """A finished run's test result, or None where it is missing or no longer describes the run (its
+    model or the checkpoints it read changed since it was tested; the next call without --render-only
+    re-tests it)."""
+    if not (run.results.exists() and (run.folder / "fit_done.json").exists()):
+        return None
+    result = json.loads(run.results.read_text())
+    inputs = input_checkpoints(run.config_texts(run.render_config()), run.checkpoint())
+    stale = changed_inputs(result, inputs, run.results)
+    if stale:
+        log(f"{run.name}: its test result predates {', '.join(stale)}; left out")
+        return None
+    return result
 
 
 def _previous_n(path) -> int:
@@ -82,15 +99,20 @@ def main(argv: list[str] | None = None) -> None:
             train(Run("pretrain", DATASET, seed))
         walls = _train_all(unique, args.jobs, args.force)
         for run in tested.values():
-            test(run, args.force)
+            test(run, args.force and run.variant.startswith("var_"))
     results: dict[str, dict[str, list[dict]]] = {}
     for part, row, run in entries:
-        if part != "fig5" and run.results.exists() and (run.folder / "fit_done.json").exists():
-            results.setdefault(part, {}).setdefault(row.label, []).append(json.loads(run.results.read_text()))
-    written = []
+        result = current_result(run) if part != "fig5" else None
+        if result is not None:
+            results.setdefault(part, {}).setdefault(row.label, []).append(result)
+    written, held_back = [], []
     for part in TARGETS[args.target]:
         if part == "fig5":
-            written += ablation_curves.write(seeds, OUT, NOTES[:0])
+            paths = ablation_curves.write(seeds, OUT, [], args.allow_fewer)
+            if not paths:
+                log("fig5: fewer finished curves than reports/out/threshold_ablation.csv; not overwritten")
+                held_back.append(part)
+            written += paths
             continue
         table = TABLES[part]
         frame = ablation_render.table_frame(table, results.get(part, {}), seeds)
@@ -100,6 +122,7 @@ def main(argv: list[str] | None = None) -> None:
                 f"{part}: {have} finished (row, seed) cells, fewer than the {before} in "
                 f"reports/out/{part}.csv; not overwritten (--allow-fewer to overwrite)"
             )
+            held_back.append(part)
             continue
         written += ablation_render.write(table, frame, OUT, NOTES)
     record = {
@@ -108,6 +131,8 @@ def main(argv: list[str] | None = None) -> None:
         "runs": {
             run.name: {"overlays": list(run.extra_args[1::2]), **walls.get(run.name, {})} for run in unique
         },
+        "written": [p.relative_to(REPO).as_posix() for p in written],
+        "held_back": held_back,
         "git_commit": git_commit(),
         "machine": machine(),
         "wall_s": round(time.perf_counter() - start, 1),

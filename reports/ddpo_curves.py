@@ -32,9 +32,16 @@ PANELS = [
 ]
 
 
+def metrics_csvs(folder: Path) -> list[Path]:
+    """A run's CSV-logger files in version order (numerically: version_10 after version_2), so that a
+    resumed run's later values win; a fit from scratch clears logs/ first (planrl/experiments/resume.py),
+    so no older run mixes in."""
+    return sorted(folder.glob("logs/version_*/metrics.csv"), key=lambda p: int(p.parent.name[8:]))
+
+
 def read_run(folder: Path) -> pd.DataFrame:
     """All CSV-logger versions of one run (a resumed run has several), one row per epoch and key."""
-    frames = [pd.read_csv(p) for p in sorted((folder / "logs").glob("version_*/metrics.csv"))]
+    frames = [pd.read_csv(p) for p in metrics_csvs(folder)]
     if not frames:
         return pd.DataFrame()
     df = pd.concat(frames, ignore_index=True)
@@ -49,7 +56,7 @@ def main(argv: list[str] | None = None) -> None:
     backbone = {}
     for folder in runs:
         res = RUNS / "pretrain" / args.dataset / folder.name / "checkpoints"
-        frames = [pd.read_csv(p) for p in sorted((res.parent / "logs").glob("version_*/metrics.csv"))]
+        frames = [pd.read_csv(p) for p in metrics_csvs(res.parent)]
         if frames:
             backbone[folder.name] = pd.concat(frames).dropna(subset=["val/ade"]).iloc[-1]
     fig, axes = plt.subplots(2, 4, figsize=(18, 7.5))

@@ -24,6 +24,7 @@ from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.provenance import git_commit
 from reports.ddpo_ablation import DATASETS, LADDER, ablation_run, ladder
+from reports.ddpo_curves import metrics_csvs
 
 OUT = REPO / "reports" / "out"
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
@@ -78,7 +79,7 @@ def curves(seeds: list[int], dataset: str = "crowdnav") -> dict[str, pd.DataFram
         frames = []
         for seed in seeds:
             folder = ablation_run(variant, seed, dataset).folder
-            csvs = sorted(folder.glob("logs/version_*/metrics.csv"))
+            csvs = metrics_csvs(folder)
             if csvs and not (folder / "fit_done.json").exists():  # killed or still running: not a result
                 log(f"{repo_relative(folder)}: unfinished (no fit_done.json); left out")
                 continue

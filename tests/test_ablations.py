@@ -98,3 +98,8 @@ def test_fig5_reads_finished_runs_only_and_orders_the_fixed_thresholds(
     data, _ = ablation_curves.success_curves([0, 1])
     assert ablation_curves.ordering(ablation_curves.speed_table(data)).startswith("stricter fixed thresholds")
     assert paths[2].stat().st_size > 10_000  # a real figure
+    (variant_run(CURVES[0].overlays, 0).folder / "fit_done.json").unlink()  # one run retraining
+    before = paths[0].read_text()
+    assert ablation_curves.write([0, 1], tmp_path / "out", ["n"]) == []  # fewer curves: kept
+    assert paths[0].read_text() == before
+    assert len(ablation_curves.write([0, 1], tmp_path / "out", ["n"], allow_fewer=True)) == 3

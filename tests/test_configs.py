@@ -50,11 +50,16 @@ def test_the_goal_overlay_comes_last_and_wins() -> None:
     assert composed("baselines/dipp", "eth_ucy", goal=True)["model"]["init_args"]["use_goal"] is True
 
 
-def test_merge_is_key_by_key_for_mappings_and_whole_for_the_rest() -> None:
-    base = {"model": {"init_args": {"a": 1, "b": 2}}, "trainer": {"callbacks": [1, 2]}}
-    out = merge(base, {"model": {"init_args": {"b": 3}}, "trainer": {"callbacks": [9]}})
-    assert out == {"model": {"init_args": {"a": 1, "b": 3}}, "trainer": {"callbacks": [9]}}
-    assert base["model"]["init_args"]["b"] == 2  # not modified
+def test_merge_is_key_by_key_for_sections_and_whole_for_option_values() -> None:
+    base = {"model": {"init_args": {"a": 1, "w": {"x": 1, "y": 2}}}, "trainer": {"callbacks": [1, 2]}}
+    out = merge(base, {"model": {"init_args": {"w": {"x": 5}}}, "trainer": {"callbacks": [9]}})
+    assert out == {"model": {"init_args": {"a": 1, "w": {"x": 5}}}, "trainer": {"callbacks": [9]}}
+    assert base["model"]["init_args"]["w"] == {"x": 1, "y": 2}  # not modified
+    # the same as the CLI: a variant's reward weights replace the stage's
+    variant = merge(
+        composed("finetune", "crowdnav"), {"model": {"init_args": {"reward_weights": {"ade": 1.0}}}}
+    )
+    assert variant["model"]["init_args"]["reward_weights"] == {"ade": 1.0}
 
 
 def test_unknown_stage_and_missing_file_are_clear_errors() -> None:

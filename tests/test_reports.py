@@ -241,6 +241,7 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
     import json
+    import os
 
     import torch
 
@@ -251,7 +252,12 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
     calls: list[list[str]] = []
 
     def fake_cli(args: list[str], log_file: Path) -> float:
+        """A fit as LightningCLI makes it: its resolved config saved, then checkpoints."""
         calls.append(args)
+        version = log_file.parent / "logs" / f"version_{len(calls)}"
+        version.mkdir(parents=True)
+        (version / "config.yaml").write_text("saved")
+        (log_file.parent / "checkpoints").mkdir(exist_ok=True)
         (log_file.parent / "checkpoints" / "best.ckpt").write_text("weights")
         return 0.1
 
@@ -262,15 +268,22 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
     monkeypatch.setattr(resume, "same_as_saved", lambda *a: same["value"])
     run = Run("pretrain", "crowdnav", 0)
     last = run.folder / "checkpoints" / "last.ckpt"
-    last.parent.mkdir(parents=True)
+    current = inputs.input_checkpoints(run.config_texts(run.render_config()))
 
-    def interrupted(after_epoch: int, started_inputs: dict | None) -> None:
-        torch.save({"epoch": after_epoch - 1}, last)
+    def interrupted(after_epoch: int, started_inputs: dict | None, stale: bool = False) -> None:
+        """A fit that started from ``started_inputs`` and was stopped after ``after_epoch`` epochs
+        (``stale``: its last.ckpt is older than its start, left by an earlier run)."""
         (run.folder / "fit_done.json").unlink(missing_ok=True)
+        (run.folder / "logs" / "version_0").mkdir(parents=True, exist_ok=True)
+        (run.folder / "logs" / "version_0" / "config.yaml").write_text("saved")
+        (run.folder / "fit_started.json").unlink(missing_ok=True)
         if started_inputs is not None:
             (run.folder / "fit_started.json").write_text(json.dumps({"inputs": started_inputs}))
+        last.parent.mkdir(parents=True, exist_ok=True)
+        torch.save({"epoch": after_epoch - 1}, last)
+        if stale:
+            os.utime(last, (1, 1))
 
-    current = inputs.input_checkpoints(run.config_texts(run.render_config()))
     interrupted(3, current)
     runner.train(run)
     assert calls[-1][-2:] == ["--ckpt_path", str(last)]
@@ -279,15 +292,20 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
     assert "resuming after epoch 3" in capsys.readouterr().out
 
     interrupted(3, {**current, "runs/forecaster/crowdnav/checkpoints/best.ckpt": "another forecaster"})
-    runner.train(run)  # its F̂ changed since it started: from scratch
-    assert "--ckpt_path" not in calls[-1] and "resumed_after_epoch" not in json.loads(
-        (run.folder / "fit_done.json").read_text()
-    )
+    runner.train(run)  # its F̂ changed since it started: from scratch, and the old checkpoint is gone
+    assert "--ckpt_path" not in calls[-1] and not last.exists()
+    assert "resumed_after_epoch" not in json.loads((run.folder / "fit_done.json").read_text())
     same["value"] = False
     interrupted(2, current)
     runner.train(run)  # its resolved config changed: from scratch
     assert "--ckpt_path" not in calls[-1]
-    interrupted(2, current)
     same["value"] = True
+    interrupted(2, current, stale=True)
+    runner.train(run)  # a last.ckpt older than the fit it would continue: from scratch
+    assert "--ckpt_path" not in calls[-1]
+    interrupted(2, None)  # a fit from before fit_started.json: its saved config dates its start
+    runner.train(run)
+    assert calls[-1][-2:] == ["--ckpt_path", str(last)]
+    interrupted(2, current)
     runner.train(run, force=True)  # asked to retrain: from scratch
-    assert "--ckpt_path" not in calls[-1] and len(calls) == 4
+    assert "--ckpt_path" not in calls[-1] and len(calls) == 6

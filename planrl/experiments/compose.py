@@ -66,13 +66,15 @@ def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:
     return [a for f in files for a in ("-c", f)]
 
 
-def merge(base: dict, overlay: dict) -> dict:
-    """``overlay`` over ``base`` as repeated ``-c`` files combine: mappings key by key, anything else
-    (a list of callbacks, a value) replaced whole."""
+def merge(base: dict, overlay: dict, depth: int = 0) -> dict:
+    """``overlay`` over ``base`` as repeated ``-c`` files combine in LightningCLI: the sections (``model``,
+    ``data``, ``trainer``) and a module's ``init_args`` merge key by key, while an option's value (a dict
+    of reward weights, a list of callbacks) is replaced whole."""
     out = dict(base)
     for key, value in overlay.items():
+        section = depth == 0 or key == "init_args"
         both = isinstance(value, dict) and isinstance(out.get(key), dict)
-        out[key] = merge(out[key], value) if both else value
+        out[key] = merge(out[key], value, depth + 1) if both and section else value
     return out
 
 

@@ -9,6 +9,7 @@ same input checkpoints. Anything else trains from scratch.
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import torch
@@ -21,21 +22,32 @@ STARTED = "fit_started.json"
 
 def interrupted_fit(folder: Path, fit_args: list[str], inputs: dict[str, str]) -> tuple[Path, int] | None:
     """``(last.ckpt, epochs done)`` of an unfinished fit in ``folder`` that ``planrl fit <fit_args>`` may
-    resume, or None (nothing to resume, or the config or inputs changed since it started)."""
+    resume, or None (nothing to resume, or the config or inputs changed since it started).
+
+    The checkpoint must be the interrupted fit's own: written after that fit started (its
+    ``fit_started.json``, or for a fit from before those records, its saved config), so a checkpoint
+    left by an older run is never taken for it (a fresh start also clears the folder: :func:`fresh_start`).
+    """
     last = folder / "checkpoints" / "last.ckpt"
-    if not last.exists():
+    saved = saved_fit_config(folder)
+    if not last.exists() or saved is None:
         return None
     started = folder / STARTED
     record = json.loads(started.read_text()) if started.exists() else {}
-    # without a record, inputs newer than the checkpoint count as changed
-    if changed_inputs(record, inputs, started if started.exists() else last):
+    since = started if started.exists() else saved
+    if last.stat().st_mtime < since.stat().st_mtime:
+        return None  # older than the fit it would continue
+    if changed_inputs(record, inputs, since):  # without a record: inputs newer than its start
         return None
-    if not same_as_saved("fit", fit_args, saved_fit_config(folder)):
+    if not same_as_saved("fit", fit_args, saved):
         return None
     epoch = int(torch.load(last, map_location="cpu", weights_only=False).get("epoch", 0))
     return last, epoch + 1  # Lightning's "epoch" counts from 0; the checkpoint is taken at the epoch's end
 
 
-def mark_started(folder: Path, inputs: dict[str, str], digest: str) -> None:
-    """Record what a fit starts from, so that a resume can check it."""
+def fresh_start(folder: Path, inputs: dict[str, str], digest: str) -> None:
+    """Before a fit from scratch: remove what an older run left (checkpoints, logs), so that nothing of
+    it is resumed, tested or plotted as this run's, and record what this fit starts from."""
+    for name in ("checkpoints", "logs"):
+        shutil.rmtree(folder / name, ignore_errors=True)
     (folder / STARTED).write_text(json.dumps({"inputs": inputs, "config_sha256": digest}, indent=2) + "\n")

@@ -25,7 +25,7 @@ from pathlib import Path
 from planrl.experiments.compose import GOAL, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
-from planrl.experiments.resume import STARTED, interrupted_fit, mark_started
+from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit
 
 REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
@@ -226,7 +226,8 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     args = ["fit", *run.cli_args(config)]
     resume = None if force else interrupted_fit(run.folder, args[1:], inputs)
     lock.write_text(json.dumps({"pid": os.getpid()}))
-    mark_started(run.folder, inputs, digest)
+    if not resume:  # a resumed fit keeps the record of when (and from what) it started
+        fresh_start(run.folder, inputs, digest)
     try:
         if resume:
             log(f"{run.name}: resuming after epoch {resume[1]} ({repo_relative(resume[0])}) ...")
