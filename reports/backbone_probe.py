@@ -85,9 +85,13 @@ def evaluate(run: Run, windows: int) -> dict[str, dict[str, float]]:
     return out
 
 
-def _wall(run: Run) -> float | None:
+def _wall(run: Run) -> float | str | None:
+    """The fit's wall seconds; for a fit resumed after an interruption only its last part is timed."""
     done = run.folder / "fit_done.json"
-    return json.loads(done.read_text()).get("wall_s") if done.exists() else None
+    info = json.loads(done.read_text()) if done.exists() else {}
+    if "resumed_after_epoch" in info:
+        return f"resumed after epoch {info['resumed_after_epoch']}"
+    return info.get("wall_s")
 
 
 def _params(run: Run) -> int:
