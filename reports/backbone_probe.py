@@ -26,6 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import torch
 
+from planrl.experiments.inputs import file_sha256
 from planrl.experiments.runner import REPO, Run, log, repo_relative, train
 from planrl.provenance import git_commit, machine
 from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
@@ -72,16 +73,22 @@ def finetune_run(backbone: Run) -> Run:
 
 
 def evaluate(run: Run, windows: int) -> dict[str, dict[str, float]]:
-    """Val metrics of a run's best and last checkpoints under DDIM-20."""
+    """Val metrics of a run's best and last checkpoints under DDIM-20 (kept beside the run, keyed by the
+    checkpoints' contents and the window count, so a second call scores nothing again)."""
+    ckpts = {n: run.folder / "checkpoints" / f"{n}.ckpt" for n in ("best", "last")}
+    key = {"windows": windows, **{n: file_sha256(c) for n, c in ckpts.items() if c.exists()}}
+    cache = run.folder / "probe_val.json"
+    if cache.exists() and json.loads(cache.read_text()).get("key") == key:
+        return json.loads(cache.read_text())["val"]
     data = batches(datamodule_of(run.folder), "val", windows)
     out = {}
-    for name in ("best", "last"):
-        ckpt = run.folder / "checkpoints" / f"{name}.ckpt"
+    for name, ckpt in ckpts.items():
         if ckpt.exists():
             module = load_planner(ckpt)
             with torch.inference_mode():
                 out[name] = score(module, data, plan_batches(module, data, SAMPLERS["ddim20"]))
     out["n_windows"] = sum(len(b["ego_hist"]) for b in data)
+    cache.write_text(json.dumps({"key": key, "val": out}, indent=2) + "\n")
     return out
 
 
@@ -157,10 +164,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.finetune:
         chosen = runs[rows.index(best)]
         shipped = runs[cells.index(("default", "default"))]
-        pairs = [(shipped, finetune_run(shipped)), (chosen, finetune_run(chosen))]
+        pairs = {b.name: (b, finetune_run(b)) for b in (shipped, chosen)}  # one pair if the same cell
         with ThreadPoolExecutor(args.jobs) as pool:
-            list(pool.map(train, dict.fromkeys(ft for _, ft in pairs)))
-        for backbone, ft in dict(pairs).items():
+            list(pool.map(train, [ft for _, ft in pairs.values()]))
+        for backbone, ft in pairs.values():
             row = next(r for r in rows if r["run"] == backbone.name)
             row["ours"] = {"run": ft.name, "fit_s": _wall(ft), "val": evaluate(ft, args.windows)}
             rows.append({"run": ft.name, "size": row["size"], "epochs": row["epochs"], "params": _params(ft),
