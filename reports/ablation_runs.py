@@ -120,7 +120,13 @@ CURVES: tuple[Row, ...] = (
     Row("DT (Algorithm 1 as written)", ("success_dt_paper", "curve_protocol")),
 )
 #: What each make target builds.
-TARGETS = {"table2": ("table2",), "table3": ("table3",), "ablation-dt": ("table4", "fig5")}
+TARGETS = {
+    "table2": ("table2",),
+    "table3": ("table3",),
+    "table4": ("table4",),
+    "fig5": ("fig5",),
+    "ablation-dt": ("table4", "fig5"),
+}
 
 
 def variant_run(overlays: tuple[str, ...], seed: int) -> Run:
