@@ -17,7 +17,7 @@ help:
 	@echo "make table2 / table3 - the single-reward and (non-)differentiable-reward ablations -> reports/out/table{2,3}.*"
 	@echo "make ablation-dt - Table 4 (DT on/off) and Fig. 5 (fixed thresholds vs DT) -> reports/out/table4.*, threshold_ablation.*"
 	@echo "make reports - all of the tables above"
-	@echo "make backbone-probe - two backbone sizes x two training lengths on val -> reports/out/backbone_probe_crowdnav.md"
+	@echo "make backbone-probe - two backbone sizes x two training lengths on val -> reports/out/backbone_probe_crowdnav_seed0.md"
 	@echo "make lint    - ruff"
 	@echo "make sweep SWEEP=reward_weights [WORKERS=2] - the Optuna study sweeps/\$$SWEEP.yaml -> reports/out/sweep_*"
 	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (5 rungs x SEEDS) -> reports/out/ddpo_diagnosis.{md,png}"

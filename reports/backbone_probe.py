@@ -12,7 +12,7 @@ best-on-validation and its last checkpoint (so checkpoint selection cannot favou
 
 ``--finetune`` also fine-tunes "Ours" (the table's chosen settings) on the cell with the best val ADE and
 compares it with Ours on the default backbone. Finished runs are reused. Writes
-``reports/out/backbone_probe_<dataset>.{json,md}``. Validation only: never the test split.
+``reports/out/backbone_probe_<dataset>_seed<k>.{json,md}``. Validation only: never the test split.
 """
 
 from __future__ import annotations
@@ -184,9 +184,10 @@ def main(argv: list[str] | None = None) -> None:
         "command": "python -m reports.backbone_probe " + " ".join(sys.argv[1:] if argv is None else argv),
     }
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f"backbone_probe_{args.dataset}.json").write_text(json.dumps(record, indent=2) + "\n")
-    (OUT / f"backbone_probe_{args.dataset}.md").write_text(render(record))
-    log(f"wrote {OUT / f'backbone_probe_{args.dataset}.md'}")
+    stem = OUT / f"backbone_probe_{args.dataset}_seed{args.seed}"
+    stem.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
+    stem.with_suffix(".md").write_text(render(record))
+    log(f"wrote {stem.with_suffix('.md')}")
 
 
 if __name__ == "__main__":
