@@ -167,6 +167,9 @@ def main(argv: list[str] | None = None) -> None:
         pairs = {b.name: (b, finetune_run(b)) for b in (shipped, chosen)}  # one pair if the same cell
         with ThreadPoolExecutor(args.jobs) as pool:
             list(pool.map(train, [ft for _, ft in pairs.values()]))
+        # Ours on any other cell that an earlier call fine-tuned is shown too
+        earlier = [(r, finetune_run(r)) for r in runs if r.name not in pairs]
+        pairs |= {r.name: (r, ft) for r, ft in earlier if (ft.folder / "fit_done.json").exists()}
         for backbone, ft in pairs.values():
             row = next(r for r in rows if r["run"] == backbone.name)
             row["ours"] = {"run": ft.name, "fit_s": _wall(ft), "val": evaluate(ft, args.windows)}
