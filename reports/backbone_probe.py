@@ -161,20 +161,20 @@ def main(argv: list[str] | None = None) -> None:
         })  # fmt: skip
     best = min(rows, key=lambda r: r["val"]["best"]["ade"])
     reading = f"Best val ADE: {best['run']} ({best['val']['best']['ade']:.4f})."
-    if args.finetune:
-        chosen = runs[rows.index(best)]
-        shipped = runs[cells.index(("default", "default"))]
+    pairs: dict[str, tuple[Run, Run]] = {}
+    if args.finetune:  # Ours on the shipped backbone and on the best cell
+        chosen, shipped = runs[rows.index(best)], runs[cells.index(("default", "default"))]
         pairs = {b.name: (b, finetune_run(b)) for b in (shipped, chosen)}  # one pair if the same cell
         with ThreadPoolExecutor(args.jobs) as pool:
             list(pool.map(train, [ft for _, ft in pairs.values()]))
-        # Ours on any other cell that an earlier call fine-tuned is shown too
-        earlier = [(r, finetune_run(r)) for r in runs if r.name not in pairs]
-        pairs |= {r.name: (r, ft) for r, ft in earlier if (ft.folder / "fit_done.json").exists()}
-        for backbone, ft in pairs.values():
-            row = next(r for r in rows if r["run"] == backbone.name)
-            row["ours"] = {"run": ft.name, "fit_s": _wall(ft), "val": evaluate(ft, args.windows)}
-            rows.append({"run": ft.name, "size": row["size"], "epochs": row["epochs"], "params": _params(ft),
-                         "fit_s": _wall(ft), "val": row["ours"]["val"]})  # fmt: skip
+    # Ours on any cell that this or an earlier call fine-tuned
+    finished = [(r, finetune_run(r)) for r in runs if (finetune_run(r).folder / "fit_done.json").exists()]
+    pairs |= {r.name: (r, ft) for r, ft in finished}
+    for backbone, ft in pairs.values():
+        row = next(r for r in rows if r["run"] == backbone.name)
+        row["ours"] = {"run": ft.name, "fit_s": _wall(ft), "val": evaluate(ft, args.windows)}
+        rows.append({"run": ft.name, "size": row["size"], "epochs": row["epochs"], "params": _params(ft),
+                     "fit_s": _wall(ft), "val": row["ours"]["val"]})  # fmt: skip
     record = {
         "dataset": args.dataset,
         "seed": args.seed,
