@@ -77,12 +77,20 @@ def tiny_trainer(root: Path, epochs: int) -> list[str]:
 class KillAfter(L.Callback):
     """SIGKILLs its own process when epoch ``epoch`` starts (after the previous one was checkpointed)."""
 
+    signal = signal.SIGKILL
+
     def __init__(self, epoch: int) -> None:
         self.epoch = epoch
 
     def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if trainer.current_epoch == self.epoch:
-            os.kill(os.getpid(), signal.SIGKILL)
+            os.kill(os.getpid(), self.signal)
+
+
+class TermAfter(KillAfter):
+    """Sends its own process SIGTERM when epoch ``epoch`` starts, as a scheduler stopping a job would."""
+
+    signal = signal.SIGTERM
 
 
 class DumpThresholds(L.Callback):
@@ -127,14 +135,3 @@ def ddpo_args(
         "--model.init_args.init_ckpt", str(backbone["backbone"]),
         "--trainer.limit_train_batches", "1", "--trainer.check_val_every_n_epoch", "1",
     ]  # fmt: skip
-
-
-class TermAfter(L.Callback):
-    """Sends its own process SIGTERM when epoch ``epoch`` starts, as a scheduler stopping a job would."""
-
-    def __init__(self, epoch: int) -> None:
-        self.epoch = epoch
-
-    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        if trainer.current_epoch == self.epoch:
-            os.kill(os.getpid(), signal.SIGTERM)
