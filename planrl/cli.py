@@ -3,6 +3,7 @@
 Commands:
     fit / validate / test   train or evaluate a model from composed configs (-c FILE ... --key value)
     configs                 print the config files of a stage: planrl fit $(planrl configs pretrain crowdnav)
+    relocate                move finished runs to other folders, reused there (planrl relocate --help)
     data                    generate CrowdNav with ORCA, inspect ETH-UCY (planrl data --help)
     sweep                   an Optuna study over a sweep definition (planrl sweep --help)
 
@@ -92,6 +93,10 @@ def main(argv: list[str] | None = None) -> None:
         from planrl.experiments.compose import configs_main
 
         raise SystemExit(configs_main(argv[1:]))
+    if argv and argv[0] == "relocate":
+        from planrl.experiments.relocate import relocate_main
+
+        raise SystemExit(relocate_main(argv[1:]))
     if argv and argv[0] == "data":
         from planrl.data.cli import data_main
 

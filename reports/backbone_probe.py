@@ -4,8 +4,10 @@
 
 DT's thresholds sit at the backbone's median behaviour, so a weak backbone (our CrowdNav success at 0.2 m
 is ~0.15, the paper's 0.354) may be what holds "Ours" back (issue #9, point 5). Each cell is the default
-pretraining config with the network widened or the epochs doubled (the cosine schedule follows
-``max_epochs``, so a longer run is trained from scratch). The default cell is the shipped backbone itself.
+pretraining config with the network widened or the epochs halved (the cosine schedule follows
+``max_epochs``, so each length is trained from scratch). The default cell is the shipped backbone itself.
+The probe made 32 epochs the default (it was 16, and the "long" cell 32): those runs were moved to their
+new names with ``planrl relocate`` (the committed reports name the folders as they were then).
 Probe runs validate with DDIM-20 to save time; every cell is scored here the same way: DDIM-20 (η = 1),
 one plan per window on the first ``--windows`` validation windows, evaluation seed 1234, both its
 best-on-validation and its last checkpoint (so checkpoint selection cannot favour a cell).
@@ -25,6 +27,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import torch
+import yaml
 
 from planrl.experiments.inputs import file_sha256
 from planrl.experiments.runner import REPO, Run, log, repo_relative, train
@@ -39,7 +42,14 @@ SIZES: dict[str, dict[str, int]] = {
     "default": {},
     "wide": {"d_model": 192, "dim_feedforward": 384, "num_layers": 3},
 }
-EPOCHS = {"default": 16, "long": 32}
+#: Training lengths as a fraction of conf/pretrain/<dataset>.yaml's max_epochs (CrowdNav's: 32).
+EPOCHS = {"short": 0.5, "default": 1.0}
+
+
+def epochs(dataset: str, length: str) -> int:
+    """The epochs of a length on ``dataset``."""
+    config = yaml.safe_load((REPO / "conf" / "pretrain" / f"{dataset}.yaml").read_text())
+    return round(config["trainer"]["max_epochs"] * EPOCHS[length])
 
 
 def network_args(size: str, prefix: str = "--model.init_args.") -> tuple[str, ...]:
@@ -51,7 +61,8 @@ def probe_run(dataset: str, size: str, length: str, seed: int = 0) -> Run:
     """The pretraining run of one cell (the shipped backbone for default × default)."""
     if size == "default" and length == "default":
         return Run("pretrain", dataset, seed)
-    args = (*network_args(size), "--trainer.max_epochs", str(EPOCHS[length]), *VAL_SAMPLER)
+    length_args = ("--trainer.max_epochs", str(epochs(dataset, length))) if length != "default" else ()
+    args = (*network_args(size), *length_args, *VAL_SAMPLER)
     return Run("pretrain", dataset, seed, extra_args=args, variant=f"probe_{size}_{length}")
 
 
@@ -149,14 +160,14 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--cells: each of {every}, always with default_default; got {args.cells!r}")
     runs = [probe_run(args.dataset, s, e, args.seed) for s, e in cells]
     # the longest first, so that two workers finish together
-    order = sorted(runs, key=lambda r: -(1 + ("wide" in r.variant)) * (1 + ("long" in r.variant)))
+    order = sorted(runs, key=lambda r: -(1 + ("wide" in r.variant)) * (1 + ("short" not in r.variant)))
     with ThreadPoolExecutor(args.jobs) as pool:
         list(pool.map(train, order))
     rows = []
     for (size, length), run in zip(cells, runs, strict=True):
         log(f"{run.name}: scoring on validation ...")
         rows.append({
-            "run": run.name, "size": size, "epochs": EPOCHS[length], "params": _params(run),
+            "run": run.name, "size": size, "epochs": epochs(args.dataset, length), "params": _params(run),
             "fit_s": _wall(run), "val": evaluate(run, args.windows),
         })  # fmt: skip
     best = min(rows, key=lambda r: r["val"]["best"]["ade"])

@@ -1,0 +1,122 @@
+"""Move finished runs to another run folder, so the runner reuses them under their new name.
+
+    planrl relocate SRC DST [SRC DST ...]
+
+A run's records name its own folder (the checkpoint callback's ``dirpath``, the logger's ``save_dir``,
+``run_config.yaml``) and the folders of the runs it reads (a fine-tune's ``init_ckpt``). A probe cell
+that becomes the default (``runs/pretrain/crowdnav_probe_default_long`` → ``runs/pretrain/crowdnav``), or
+a variant that is renamed, would otherwise be retrained to the same weights just to live elsewhere.
+
+Every move of one call is applied to the text records (``*.yaml``, ``*.json``) of every moved run, so a
+fine-tune moved together with its backbone keeps pointing at it. Checkpoints are never rewritten: runs
+are keyed by their checkpoints' contents, which stay the same. Each moved run's ``fit_done.json`` keeps
+``relocated_from``. The runner still decides reuse as always: by the resolved config and the inputs'
+hashes, so a relocated run whose config differs from the one its new folder renders is retrained.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+from pathlib import Path
+
+from planrl.experiments import runner
+
+RECORDS = ("*.yaml", "*.json")
+
+
+class RelocateError(ValueError):
+    """A move that would lose or mix up runs."""
+
+
+def _rel(path: Path) -> Path:
+    return path.relative_to(runner.REPO) if path.is_relative_to(runner.REPO) else path
+
+
+def _folder(name: str) -> Path:
+    path = Path(name)
+    return (path if path.is_absolute() else runner.REPO / path).absolute()
+
+
+def check_moves(moves: list[tuple[Path, Path]]) -> None:
+    """Refuse a move that would overwrite a run, move a run that is training, or move nothing."""
+    sources = {src for src, _ in moves}
+    for src, dst in moves:
+        if not (src / "fit_done.json").exists():
+            raise RelocateError(f"{_rel(src)}: not a finished run (no fit_done.json)")
+        if (src / "fit_running.json").exists():
+            raise RelocateError(f"{_rel(src)}: a fit is running in it (fit_running.json)")
+        if dst.exists() and dst not in sources:
+            raise RelocateError(
+                f"{_rel(dst)} exists: move it away first (planrl relocate "
+                f"{_rel(dst)} <elsewhere> in the same call or before)"
+            )
+        if dst.is_relative_to(src) or src.is_relative_to(dst):
+            raise RelocateError(f"{_rel(src)} -> {_rel(dst)}: one holds the other")
+    if len({dst for _, dst in moves}) != len(moves):
+        raise RelocateError("two runs moved to the same folder")
+
+
+def rewrite_records(folder: Path, renames: list[tuple[str, str]]) -> int:
+    """Apply every ``(old, new)`` folder rename to the text records under ``folder``; files changed.
+
+    A name is renamed only where it ends (``.../seed1`` is not ``.../seed10``), and all renames are
+    applied at once, so a swap (A -> B, B -> A) does not rename twice."""
+    table = dict(renames)
+    pattern = re.compile(
+        "|".join(re.escape(old) + r"(?![\w.-])" for old in sorted(table, key=len, reverse=True))
+    )
+    changed = 0
+    for glob in RECORDS:
+        for path in folder.rglob(glob):
+            text = path.read_text()
+            new = pattern.sub(lambda m: table[m.group(0)], text)
+            if new != text:
+                path.write_text(new)
+                changed += 1
+    return changed
+
+
+def relocate(moves: list[tuple[Path, Path]]) -> list[str]:
+    """Move each run folder ``src`` to ``dst`` and rewrite the records of all of them; log lines."""
+    check_moves(moves)
+    renames = [(_rel(s).as_posix(), _rel(d).as_posix()) for s, d in moves]
+    renames += [(str(s), str(d)) for s, d in moves]  # records that hold absolute paths
+    staging = [(src, src.with_name(src.name + ".relocating"), dst) for src, dst in moves]
+    for src, tmp, _ in staging:  # via a temporary name, so that moves may swap two folders
+        src.rename(tmp)
+    lines = []
+    for src, tmp, dst in staging:
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(tmp, dst)
+        files = rewrite_records(dst, renames)
+        done = dst / "fit_done.json"
+        info = json.loads(done.read_text())
+        info["relocated_from"] = [*info.get("relocated_from", []), _rel(src).as_posix()]
+        done.write_text(json.dumps(info, indent=2) + "\n")
+        lines.append(f"{_rel(src)} -> {_rel(dst)} ({files} records rewritten)")
+    return lines
+
+
+def relocate_main(argv: list[str]) -> int:
+    """``planrl relocate``: parse SRC DST pairs and move them."""
+    parser = argparse.ArgumentParser(
+        prog="planrl relocate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("folders", nargs="+", metavar="SRC DST", help="pairs of run folders")
+    args = parser.parse_args(argv)
+    if len(args.folders) % 2:
+        parser.error("give folders in pairs: SRC DST [SRC DST ...]")
+    pairs = list(zip(args.folders[::2], args.folders[1::2], strict=True))
+    try:
+        for line in relocate([(_folder(s), _folder(d)) for s, d in pairs]):
+            print(line)
+    except RelocateError as err:
+        parser.error(str(err))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(relocate_main(__import__("sys").argv[1:]))
