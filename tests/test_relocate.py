@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 import yaml
 
 import planrl.experiments.resolved as resolved
@@ -28,14 +29,21 @@ def fake_fits(repo_copy: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:  #
         folder = log_file.parent
         calls.append(folder.relative_to(repo_copy).as_posix())
         (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-        (folder / "checkpoints" / "best.ckpt").write_text(f"weights of {calls[-1]}")
+        config = resolved.resolve(args[0], args[1:])
+        options = {"init_ckpt": config["model"]["init_args"].get("init_ckpt"), "folder": calls[-1]}
+        weights = {"w": torch.full((3,), float(len(calls)))}
+        torch.save({"state_dict": weights, "hyper_parameters": options}, folder / "checkpoints" / "best.ckpt")
         saved = folder / "logs" / "version_0" / "config.yaml"
         saved.parent.mkdir(parents=True, exist_ok=True)
-        saved.write_text(yaml.safe_dump(resolved.resolve(args[0], args[1:])))
+        saved.write_text(yaml.safe_dump(config))
         return 0.1
 
     monkeypatch.setattr(runner, "run_cli", fake_cli)
     return calls
+
+
+def _load(folder: Path) -> dict:
+    return torch.load(folder / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)
 
 
 def _set_epochs(repo: Path, epochs: int) -> None:
@@ -61,7 +69,7 @@ def test_a_probe_cell_made_the_default_is_reused_with_its_fine_tune(
     )
     runner.train(probe), runner.train(probe_tune)
     assert fake_fits == ["runs/pretrain/crowdnav_probe/seed1", "runs/finetune/crowdnav_probe/seed1"]
-    weights = (probe.folder / "checkpoints" / "best.ckpt").read_text()
+    weights = _load(probe.folder)["state_dict"]["w"]
 
     _set_epochs(repo_copy, 32)  # the probe's cell becomes the default
     default, tune = Run("pretrain", "crowdnav", 1), Run("finetune", "crowdnav", 1)
@@ -76,7 +84,11 @@ def test_a_probe_cell_made_the_default_is_reused_with_its_fine_tune(
     ]
     lines = relocate(moves)
     assert len(lines) == 3 and not probe.folder.exists() and not probe_tune.folder.exists()
-    assert (default.folder / "checkpoints" / "best.ckpt").read_text() == weights  # never rewritten
+    assert torch.equal(_load(default.folder)["state_dict"]["w"], weights)  # the weights are untouched
+    # ... and the options saved in the checkpoints name the new folders (planrl test restores them)
+    assert _load(default.folder)["hyper_parameters"]["folder"] == "runs/pretrain/crowdnav/seed1"
+    moved_init = _load(tune.folder)["hyper_parameters"]["init_ckpt"]
+    assert moved_init == "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt"
     saved = yaml.safe_load((tune.folder / "logs" / "version_0" / "config.yaml").read_text())
     assert saved["model"]["init_args"]["init_ckpt"] == "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt"
     assert "crowdnav_probe" not in (tune.folder / "fit_done.json").read_text().split("relocated_from")[0]
@@ -84,7 +96,7 @@ def test_a_probe_cell_made_the_default_is_reused_with_its_fine_tune(
     assert info["relocated_from"] == ["runs/pretrain/crowdnav_probe/seed1"]
 
     calls = len(fake_fits)
-    runner.train(default), runner.train(tune)
+    runner.train(default), runner.train(tune)  # the fine-tune's record has its backbone's new hash
     assert len(fake_fits) == calls  # both reused, nothing retrained
     out = capsys.readouterr().out
     assert out.count("resolved config did not; reusing trained run") == 2
@@ -116,7 +128,9 @@ def test_relocate_refuses_what_would_lose_a_run(tmp_path: Path, monkeypatch) -> 
 
 
 def test_a_rename_matches_whole_folder_names_only(tmp_path: Path) -> None:
-    (tmp_path / "config.yaml").write_text("a: runs/x/seed1\nb: runs/x/seed10/best.ckpt\nc: runs/x/seed1.bak\n")
+    (tmp_path / "config.yaml").write_text(
+        "a: runs/x/seed1\nb: runs/x/seed10/best.ckpt\nc: runs/x/seed1.bak\n"
+    )
     assert rewrite_records(tmp_path, [("runs/x/seed1", "runs/y/seed1")]) == 1
     expected = "a: runs/y/seed1\nb: runs/x/seed10/best.ckpt\nc: runs/x/seed1.bak\n"
     assert (tmp_path / "config.yaml").read_text() == expected

@@ -8,10 +8,13 @@ that becomes the default (``runs/pretrain/crowdnav_probe_default_long`` → ``ru
 a variant that is renamed, would otherwise be retrained to the same weights just to live elsewhere.
 
 Every move of one call is applied to the text records (``*.yaml``, ``*.json``) of every moved run, so a
-fine-tune moved together with its backbone keeps pointing at it. Checkpoints are never rewritten: runs
-are keyed by their checkpoints' contents, which stay the same. Each moved run's ``fit_done.json`` keeps
-``relocated_from``. The runner still decides reuse as always: by the resolved config and the inputs'
-hashes, so a relocated run whose config differs from the one its new folder renders is retrained.
+fine-tune moved together with its backbone keeps pointing at it. A checkpoint's weights are never
+touched, but the paths in its saved options are renamed too (``planrl test --ckpt_path`` restores a
+module's options, its backbone's ``init_ckpt`` among them, from the checkpoint); runs are keyed by their
+checkpoints' content hashes, so every record of the moved runs gets the renamed checkpoints' new hashes.
+Each moved run's ``fit_done.json`` keeps ``relocated_from``. The runner still decides reuse as always
+(by the resolved config and the inputs' hashes), so a relocated run whose config differs from the one
+its new folder renders is retrained.
 """
 
 from __future__ import annotations
@@ -22,7 +25,10 @@ import re
 import shutil
 from pathlib import Path
 
+import torch
+
 from planrl.experiments import runner
+from planrl.experiments.inputs import file_sha256
 
 RECORDS = ("*.yaml", "*.json")
 
@@ -59,24 +65,72 @@ def check_moves(moves: list[tuple[Path, Path]]) -> None:
         raise RelocateError("two runs moved to the same folder")
 
 
-def rewrite_records(folder: Path, renames: list[tuple[str, str]]) -> int:
-    """Apply every ``(old, new)`` folder rename to the text records under ``folder``; files changed.
+def _pattern(table: dict[str, str]) -> re.Pattern:
+    """Any of the names, where it ends (followed by no name character), the longest first."""
+    names = sorted(table, key=len, reverse=True)
+    return re.compile("|".join(re.escape(old) + r"(?![\w.-])" for old in names))
+
+
+def rewrite_records(
+    folder: Path, renames: list[tuple[str, str]], hashes: dict[str, str] | None = None
+) -> int:
+    """Apply every ``(old, new)`` folder rename, and each checkpoint's ``{old: new}`` content hash, to the
+    text records under ``folder``; returns the number of files changed.
 
     A name is renamed only where it ends (``.../seed1`` is not ``.../seed10``), and all renames are
     applied at once, so a swap (A -> B, B -> A) does not rename twice."""
     table = dict(renames)
-    pattern = re.compile(
-        "|".join(re.escape(old) + r"(?![\w.-])" for old in sorted(table, key=len, reverse=True))
-    )
+    pattern = _pattern(table)
     changed = 0
     for glob in RECORDS:
         for path in folder.rglob(glob):
             text = path.read_text()
             new = pattern.sub(lambda m: table[m.group(0)], text)
+            for old_hash, new_hash in (hashes or {}).items():
+                new = new.replace(f'"{old_hash}"', f'"{new_hash}"')
             if new != text:
                 path.write_text(new)
                 changed += 1
     return changed
+
+
+def _renamed(value: object, rename) -> object:
+    """``value`` with ``rename`` applied to every string inside it (tensors and numbers untouched)."""
+    if isinstance(value, str):
+        return rename(value)
+    if isinstance(value, dict):
+        return type(value)({k: _renamed(v, rename) for k, v in value.items()})
+    if isinstance(value, list | tuple) and not hasattr(value, "_fields"):
+        return type(value)(_renamed(v, rename) for v in value)
+    return value
+
+
+def rewrite_checkpoints(folder: Path, renames: list[tuple[str, str]]) -> dict[str, str]:
+    """Apply the renames to every checkpoint's saved options (never its weights) under ``folder``;
+    returns ``{old content hash: new}`` of the checkpoints that changed."""
+    table = dict(renames)
+    pattern = _pattern(table)
+    changed: list[str] = []
+
+    def rename(text: str) -> str:
+        new = pattern.sub(lambda m: table[m[0]], text)
+        if new != text:
+            changed.append(new)
+        return new
+
+    hashes = {}
+    for path in sorted(folder.rglob("*.ckpt")):
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        changed.clear()
+        new = {k: v if k == "state_dict" else _renamed(v, rename) for k, v in ckpt.items()}
+        if not changed:
+            continue
+        old_hash = file_sha256(path)
+        tmp = path.with_suffix(".relocating")
+        torch.save(new, tmp)
+        tmp.replace(path)
+        hashes[old_hash] = file_sha256(path)
+    return hashes
 
 
 def relocate(moves: list[tuple[Path, Path]]) -> list[str]:
@@ -87,11 +141,14 @@ def relocate(moves: list[tuple[Path, Path]]) -> list[str]:
     staging = [(src, src.with_name(src.name + ".relocating"), dst) for src, dst in moves]
     for src, tmp, _ in staging:  # via a temporary name, so that moves may swap two folders
         src.rename(tmp)
-    lines = []
-    for src, tmp, dst in staging:
+    hashes: dict[str, str] = {}
+    for _, tmp, dst in staging:
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(tmp, dst)
-        files = rewrite_records(dst, renames)
+        hashes |= rewrite_checkpoints(dst, renames)
+    lines = []
+    for src, _, dst in staging:
+        files = rewrite_records(dst, renames, hashes)
         done = dst / "fit_done.json"
         info = json.loads(done.read_text())
         info["relocated_from"] = [*info.get("relocated_from", []), _rel(src).as_posix()]
