@@ -12,7 +12,13 @@ import yaml
 
 import planrl.experiments.resolved as resolved
 import planrl.experiments.runner as runner
-from planrl.experiments.relocate import RelocateError, relocate, relocate_main, rewrite_records
+from planrl.experiments.relocate import (
+    RelocateError,
+    relocate,
+    relocate_main,
+    rewrite_records,
+    save_checkpoint,
+)
 from planrl.experiments.runner import Run
 from tests.test_reuse_keys import repo_copy  # noqa: F401  (fixture)
 
@@ -32,7 +38,10 @@ def fake_fits(repo_copy: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:  #
         config = resolved.resolve(args[0], args[1:])
         options = {"init_ckpt": config["model"]["init_args"].get("init_ckpt"), "folder": calls[-1]}
         weights = {"w": torch.full((3,), float(len(calls)))}
-        torch.save({"state_dict": weights, "hyper_parameters": options}, folder / "checkpoints" / "best.ckpt")
+        for name in ("best", "last"):  # one state in both, as Lightning saves it: the same bytes
+            save_checkpoint(
+                {"state_dict": weights, "hyper_parameters": options}, folder / "checkpoints" / f"{name}.ckpt"
+            )
         saved = folder / "logs" / "version_0" / "config.yaml"
         saved.parent.mkdir(parents=True, exist_ok=True)
         saved.write_text(yaml.safe_dump(config))

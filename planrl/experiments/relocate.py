@@ -20,6 +20,7 @@ its new folder renders is retrained.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import re
 import shutil
@@ -126,11 +127,19 @@ def rewrite_checkpoints(folder: Path, renames: list[tuple[str, str]]) -> dict[st
         if not changed:
             continue
         old_hash = file_sha256(path)
-        tmp = path.with_suffix(".relocating")
-        torch.save(new, tmp)
-        tmp.replace(path)
+        save_checkpoint(new, path)
         hashes[old_hash] = file_sha256(path)
     return hashes
+
+
+def save_checkpoint(ckpt: dict, path: Path) -> None:
+    """Save as Lightning does, through a buffer: ``torch.save`` to a file names its archive after the file,
+    so ``best.ckpt`` and ``last.ckpt`` of one state would differ in bytes (and in content hash)."""
+    buffer = io.BytesIO()
+    torch.save(ckpt, buffer)
+    tmp = path.with_suffix(".relocating")
+    tmp.write_bytes(buffer.getvalue())
+    tmp.replace(path)
 
 
 def relocate(moves: list[tuple[Path, Path]]) -> list[str]:
