@@ -6,6 +6,7 @@ Commands:
     relocate                move finished runs to other folders, reused there (planrl relocate --help)
     data                    generate CrowdNav with ORCA, inspect ETH-UCY (planrl data --help)
     sweep                   an Optuna study over a sweep definition (planrl sweep --help)
+    sim                     closed-loop CrowdNav episodes for a planner (planrl sim --help)
 
 Bad input ends in one line, ``planrl: error: ...``, and exit status 2; add ``--debug`` for the traceback.
 
@@ -106,6 +107,10 @@ def main(argv: list[str] | None = None) -> None:
             from planrl.experiments.sweep import sweep_main
 
             raise SystemExit(sweep_main(argv[1:]))
+        if argv and argv[0] == "sim":
+            from planrl.experiments.sim_cli import sim_main
+
+            raise SystemExit(sim_main(argv[1:]))
         PlanRLCLI(
             model_class=None,
             datamodule_class=PlanningDataModule,

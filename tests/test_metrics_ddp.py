@@ -25,6 +25,14 @@ def make_metrics() -> dict[str, pm.PlanMetric]:
         "fde": pm.FDE(),
         "jerk": pm.Jerk(DT),
         "collision_cost": pm.CollisionCost(),
+        "episode_success": pm.EpisodeSuccessRate(),
+        "episode_collision": pm.EpisodeCollisionRate(),
+        "episode_timeout": pm.EpisodeTimeoutRate(),
+        "time_to_goal": pm.TimeToGoal(),
+        "min_separation": pm.MinSeparation(),
+        "path_length": pm.PathLength(),
+        "path_length_success": pm.PathLength(only_success=True),
+        "discomfort_frequency": pm.DiscomfortFrequency(),
     }
 
 
@@ -37,6 +45,14 @@ KEYS = {
     "fde": ("plan", "target"),
     "discomfort": ("plan", "origin"),
     "jerk": ("plan", "origin"),
+    "episode_success": ("outcome",),
+    "episode_collision": ("outcome",),
+    "episode_timeout": ("outcome",),
+    "time_to_goal": ("outcome", "duration"),
+    "min_separation": ("separation",),
+    "path_length": ("path_length",),
+    "path_length_success": ("path_length", "outcome"),
+    "discomfort_frequency": ("discomfort_steps", "steps"),
 }
 
 
@@ -47,13 +63,24 @@ def make_batch(seed: int, batch: int, agents: int = 3, steps: int = 6) -> dict[s
     others = plan[:, None] + 0.8 * torch.randn(batch, agents, steps, 2, generator=g)
     mask = torch.rand(batch, agents, steps, generator=g) > 0.3
     mask[:, -1] = False  # a padded agent slot in every sample: the pair total must skip it
-    return {
+    out = {
         "plan": plan,
         "target": plan + 0.15 * torch.randn(batch, steps, 2, generator=g),
         "others": others,
         "others_mask": mask,
         "origin": path[:, :3],
     }
+    # Closed-loop episode fields, one per sample (drawn last so the plan fields above are unchanged).
+    episode_steps = torch.randint(10, 60, (batch,), generator=g)
+    out |= {
+        "outcome": torch.randint(0, 3, (batch,), generator=g),
+        "duration": 0.4 * episode_steps.float(),
+        "separation": torch.rand(batch, generator=g) - 0.1,
+        "path_length": 8 + 4 * torch.rand(batch, generator=g),
+        "discomfort_steps": (torch.rand(batch, generator=g) * episode_steps).long(),
+        "steps": episode_steps,
+    }
+    return out
 
 
 def update_all(metrics: dict[str, pm.PlanMetric], batch: dict[str, torch.Tensor]) -> None:

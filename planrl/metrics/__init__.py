@@ -10,10 +10,17 @@ from planrl.metrics._base import PlanMetric, RateMetric
 from planrl.metrics.classes.ade import ADE
 from planrl.metrics.classes.collision_cost import CollisionCost
 from planrl.metrics.classes.collision_rate import CollisionRate
+from planrl.metrics.classes.discomfort_frequency import DiscomfortFrequency
 from planrl.metrics.classes.discomfort_rate import DiscomfortRate
+from planrl.metrics.classes.episode_collision_rate import EpisodeCollisionRate
+from planrl.metrics.classes.episode_success_rate import EpisodeSuccessRate
+from planrl.metrics.classes.episode_timeout_rate import EpisodeTimeoutRate
 from planrl.metrics.classes.fde import FDE
 from planrl.metrics.classes.jerk import Jerk
+from planrl.metrics.classes.min_separation import MinSeparation
+from planrl.metrics.classes.path_length import PathLength
 from planrl.metrics.classes.success_rate import SuccessRate
+from planrl.metrics.classes.time_to_goal import TimeToGoal
 from planrl.metrics.functional import (
     ade,
     ade_per_sample,
@@ -22,14 +29,21 @@ from planrl.metrics.functional import (
     collision_cost_per_sample,
     collision_per_sample,
     collision_rate,
+    discomfort_frequency,
     discomfort_per_sample,
     discomfort_rate,
+    episode_collision_rate,
+    episode_success_rate,
+    episode_timeout_rate,
     fde,
     fde_per_sample,
     jerk,
     jerk_per_sample,
+    min_separation,
+    path_length,
     success_per_sample,
     success_rate,
+    time_to_goal,
 )
 
 __all__ = [
@@ -37,11 +51,18 @@ __all__ = [
     "FDE",
     "CollisionCost",
     "CollisionRate",
+    "DiscomfortFrequency",
     "DiscomfortRate",
+    "EpisodeCollisionRate",
+    "EpisodeSuccessRate",
+    "EpisodeTimeoutRate",
     "Jerk",
+    "MinSeparation",
+    "PathLength",
     "PlanMetric",
     "RateMetric",
     "SuccessRate",
+    "TimeToGoal",
     "ade",
     "ade_per_sample",
     "colliding_pairs",
@@ -49,12 +70,19 @@ __all__ = [
     "collision_cost_per_sample",
     "collision_per_sample",
     "collision_rate",
+    "discomfort_frequency",
     "discomfort_per_sample",
     "discomfort_rate",
+    "episode_collision_rate",
+    "episode_success_rate",
+    "episode_timeout_rate",
     "fde",
     "fde_per_sample",
     "jerk",
     "jerk_per_sample",
+    "min_separation",
+    "path_length",
     "success_per_sample",
     "success_rate",
+    "time_to_goal",
 ]

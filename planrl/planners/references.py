@@ -32,3 +32,24 @@ class GroundTruth(Planner):
 
     def plan(self, batch: dict[str, Tensor], *, generator: torch.Generator | None = None) -> Tensor:
         return batch["ego_fut"]
+
+
+@register_planner("goal_straight")
+class GoalStraight(Planner):
+    """Straight at the navigation goal at a constant speed, stopping on it: "constant velocity toward the
+    goal", the closed-loop floor that ignores everyone."""
+
+    reads = frozenset({"nav_goal"})
+    use_goal = True
+
+    def __init__(self, t_fut: int = 8, speed: float = 1.0, dt: float = 0.4) -> None:
+        super().__init__()
+        self.t_fut, self.step = int(t_fut), float(speed) * float(dt)
+
+    def plan(self, batch: dict[str, Tensor], *, generator: torch.Generator | None = None) -> Tensor:
+        goal = batch["nav_goal"]  # (B, 2) in the ego frame
+        dist = goal.norm(dim=-1, keepdim=True)  # (B, 1)
+        travelled = self.step * torch.arange(1, self.t_fut + 1, dtype=goal.dtype, device=goal.device)
+        along = torch.minimum(travelled[None], dist)  # (B, T)
+        direction = goal / dist.clamp_min(1e-9)
+        return along[..., None] * direction[:, None]

@@ -1,0 +1,11 @@
+# Straight at the navigation goal at 1 m/s, stopping on it ("constant velocity toward the goal"): ignores
+# everyone, so it bounds closed-loop success from above and safety from below. No training:
+#   planrl sim $(planrl configs planners/goal_straight crowdnav)
+model:
+  class_path: planrl.lit.evaluate.EvaluationModule
+  init_args:
+    planner: goal_straight
+    planner_options: {speed: 1.0, dt: 0.4}
+trainer:
+  accelerator: cpu
+  logger: false
