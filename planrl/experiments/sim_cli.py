@@ -88,6 +88,9 @@ def build_planner_from_config(args: list[str], ckpt_path: str | None):
         save_config_callback=None,
     )
     model = cli.model
+    sampler = cli.config.get("eval_sampler")  # a test overlay's (conf/eval/ddim20.yaml), as in planrl test
+    if sampler and hasattr(model, "set_eval_sampler"):
+        model.set_eval_sampler(dict(sampler))
     if ckpt_path:
         if not Path(ckpt_path).exists():
             raise MissingFileError(f"--ckpt_path {ckpt_path} does not exist: train it (make table1)")
@@ -118,14 +121,15 @@ def sim_main(argv: list[str]) -> int:
                 f"planrl sim runs CrowdNav only; the config's data.dataset is {data.get('dataset')!r}"
             )
         check_seeds(opts.seed, opts.episodes, data)
-        if opts.eval_sampler and hasattr(model, "set_eval_sampler"):
+        if opts.eval_sampler and hasattr(model, "set_eval_sampler"):  # the command line's wins
             model.set_eval_sampler(json.loads(opts.eval_sampler))
         forecaster = load_forecaster(data["forecast_ckpt"]) if data.get("forecast_ckpt") else None
         t_fut, dt = int(model.hparams.get("t_fut", 8)), float(data.get("dt", 0.4))
         plan = model.plan
         record |= {"planner": type(model).__name__, "config_args": rest, "ckpt_path": opts.ckpt_path,
                    "ckpt_sha256": file_sha256(Path(opts.ckpt_path)) if opts.ckpt_path else None,
-                   "forecast_ckpt": data.get("forecast_ckpt"), "eval_sampler": opts.eval_sampler}  # fmt: skip
+                   "forecast_ckpt": data.get("forecast_ckpt"),
+                   "sampler": getattr(model, "eval_sampler_spec", None)}  # fmt: skip
     config = EnvConfig(CrowdNavParams(dt=dt), t_fut=t_fut, humans_react=opts.humans == "react")
     start, max_steps = time.perf_counter(), config.params.max_steps
 
