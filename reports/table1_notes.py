@@ -3,7 +3,17 @@ from the table's declarations), so that they cannot go stale."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import yaml
+
 NAMES = {"crowdnav": "CrowdNav", "eth_ucy": "ETH-UCY"}
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _epochs(dataset: str) -> int:
+    config = yaml.safe_load((REPO / "conf" / "pretrain" / f"{dataset}.yaml").read_text())
+    return int(config["trainer"]["max_epochs"])
 
 
 def _test_windows(results: dict[tuple[str, str], list[dict]], dataset: str) -> str:
@@ -33,6 +43,12 @@ def table_notes(
         "plan with no goal input (use_goal: false), because its goal would be the ground-truth endpoint; "
         "the '(goal)' rows are the same configs with use_goal: true, planning toward the endpoint 4.8 s "
         "ahead.",
+        "Backbone = DDPM pretraining (conf/pretrain/<dataset>.yaml), best checkpoint by val ADE: "
+        + "; ".join(f"{NAMES[ds]} {_epochs(ds)} epochs" for ds in datasets)
+        + (". CrowdNav's 32 (16 before issue #9) were chosen on validation by the backbone probe "
+           "(reports/out/backbone_probe_crowdnav_seed<k>.md), which also showed Ours on it better than its "
+           "backbone on all three; the DDPO settings themselves were chosen on the 16-epoch backbone "
+           "(reports/out/ddpo_diagnosis.md)." if "crowdnav" in datasets else "."),
         "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
         "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
     ]  # fmt: skip
