@@ -39,6 +39,8 @@ TINY_MODEL = [
     "--model.init_args.num_steps",
     "8",
 ]
+#: CrowdNav's pretraining validates with DDIM-20; a tiny K = 8 chain holds at most 8 steps.
+TINY_PRETRAIN_SAMPLER = ["--model.init_args.sampler", '{"kind": "ddim", "steps": 4, "eta": 1.0}']
 TINY_CROWDNAV = [
     "--data.episodes",
     "8",

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from planrl.cli import main as cli_main
-from tests._support import TINY_CROWDNAV, TINY_MODEL, stage, tiny_trainer
+from tests._support import TINY_CROWDNAV, TINY_MODEL, TINY_PRETRAIN_SAMPLER, stage, tiny_trainer
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -54,6 +54,7 @@ def crowdnav_backbone(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Pat
             *stage("pretrain/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *TINY_MODEL,
+            *TINY_PRETRAIN_SAMPLER,
             *tiny_trainer(pt_dir, 2),
             "--data.forecast_ckpt",
             str(fc_ckpt),

@@ -12,13 +12,13 @@ import yaml
 
 from planrl.cli import main
 from planrl.data.datamodule import PlanningDataModule
-from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, cfg, ddpo_args, stage
+from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, TINY_PRETRAIN_SAMPLER, cfg, ddpo_args, stage
 
 
 @pytest.mark.parametrize(
     ("config", "data"),
     [
-        ("pretrain/crowdnav.yaml", TINY_CROWDNAV),
+        ("pretrain/crowdnav.yaml", [*TINY_CROWDNAV, *TINY_PRETRAIN_SAMPLER]),
         ("pretrain/eth_ucy.yaml", TINY_ETH),
         ("forecaster/crowdnav.yaml", TINY_CROWDNAV),
         ("forecaster/eth_ucy.yaml", TINY_ETH),
@@ -64,6 +64,7 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
             *stage("pretrain/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *TINY_MODEL,
+            *TINY_PRETRAIN_SAMPLER,
             "--data.forecast_ckpt",
             str(crowdnav_backbone["forecaster"]),
             "--ckpt_path",
@@ -84,14 +85,14 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     dm.setup()
     assert payload["n_test_scenes"] == len(dm.windows["test"]) > 0 and payload["seed"] == 0
     assert payload["git_commit"] and payload["model_config"]["num_steps"] == 8
-    assert payload["eval_sampler"] == {"kind": "ddpm"}
+    assert payload["eval_sampler"] == {"kind": "ddim", "steps": 4, "eta": 1.0}  # the checkpoint's own
     # The evaluation overlay's sampler wins over the checkpoint's own (which --ckpt_path restores).
     ddim = pt_dir / "results_ddim.json"
     args = ["test", *stage("pretrain/crowdnav.yaml"), "-c", cfg("eval/ddim20.yaml"), *TINY_CROWDNAV]
     args += [*TINY_MODEL, "--data.forecast_ckpt", str(crowdnav_backbone["forecaster"]), "--ckpt_path"]
     args += [str(crowdnav_backbone["backbone"]), "--results_path", str(ddim), "--trainer.logger", "false"]
-    main([*args, "--eval_sampler", '{"kind": "ddim", "steps": 4, "eta": 1.0}'])  # the tiny model has K = 8
-    assert json.loads(ddim.read_text())["eval_sampler"] == {"kind": "ddim", "steps": 4, "eta": 1.0}
+    main([*args, "--eval_sampler", '{"kind": "ddim", "steps": 2, "eta": 1.0}'])  # the tiny model has K = 8
+    assert json.loads(ddim.read_text())["eval_sampler"] == {"kind": "ddim", "steps": 2, "eta": 1.0}
     assert 0.0 <= payload["metrics"]["test/collision_rate"] <= 1.0
 
 

@@ -13,7 +13,15 @@ import pandas as pd
 import pytest
 import torch
 
-from tests._support import REPO, TINY_CROWDNAV, TINY_MODEL, ddpo_args, stage, tiny_trainer
+from tests._support import (
+    REPO,
+    TINY_CROWDNAV,
+    TINY_MODEL,
+    TINY_PRETRAIN_SAMPLER,
+    ddpo_args,
+    stage,
+    tiny_trainer,
+)
 
 #: Two gloo processes on the CPU.
 DDP_2_CPU = ["--trainer.strategy", "ddp", "--trainer.devices", "2", "--trainer.accelerator", "cpu"]
@@ -124,6 +132,7 @@ def test_ddp_pretraining_smoke(tmp_path: Path) -> None:
             *stage("pretrain/crowdnav.yaml"),
             *TINY_CROWDNAV,
             *TINY_MODEL,
+            *TINY_PRETRAIN_SAMPLER,
             *tiny_trainer(tmp_path, 1),
             "--data.forecast_ckpt",
             "null",
@@ -185,7 +194,8 @@ def test_sigterm_fails_the_fit_with_143_and_its_last_checkpoint_resumes_it(tmp_p
         f"      init_args: {{dirpath: {tmp_path / 'ckpt'}, save_last: true}}\n"
         "    - class_path: tests._support.TermAfter\n      init_args: {epoch: 1}\n"
     )
-    base = ["fit", *stage("pretrain/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *tiny_trainer(tmp_path, 3),
+    base = ["fit", *stage("pretrain/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *TINY_PRETRAIN_SAMPLER,
+            *tiny_trainer(tmp_path, 3),
             "--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]  # fmt: skip
     stopped = run_cli([*base, "-c", str(cb)])
     assert stopped.returncode == 143, stopped.stderr[-2000:]

@@ -9,8 +9,8 @@ from __future__ import annotations
 import torch
 
 from planrl.errors import ConfigError
-from planrl.lit.evaluation import forecast_inputs
 from planrl.lit.planner_base import PlannerModule
+from planrl.models.context import forecast_presence
 from planrl.models.guidance import Guidance, collision_guidance
 
 
@@ -41,14 +41,17 @@ class GuidedPlannerModule(PlannerModule):
 
     def guidance_for(self, batch: dict[str, torch.Tensor], context: torch.Tensor) -> Guidance:
         """Collision-cost guidance against F̂, never the ground truth (used by :meth:`plan`)."""
-        view = forecast_inputs(batch["ego_fut"], batch)  # raises a clear KeyError without F̂
+        if "forecast" not in batch:
+            raise KeyError("guidance: the batch has no 'forecast' F̂ to steer by (set data.forecast_ckpt)")
+        # Only what a planner may see: F̂ and the neighbours' presence now (closed loop has no future).
+        others_mask = forecast_presence(batch["nbr_mask"], batch["ego_hist"].shape[1])
         hp = self.hparams
         threshold = hp.collision_threshold if hp.guidance_threshold is None else hp.guidance_threshold
         return collision_guidance(
             self.net,
             context,
-            view["others"],
-            view["others_mask"],
+            batch["forecast"],
+            others_mask,
             scale=float(hp.guidance_scale),
             threshold=float(threshold),
             eps_band=float(hp.guidance_eps),
