@@ -59,6 +59,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="(seed, dataset) chains run at once, the cores split among them (default $JOBS or 1)",
     )
     parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads per chain (default: the cores / --jobs); 1 leaves a core to another job",
+    )
+    parser.add_argument(
         "--render-only",
         action="store_true",
         help="train nothing: tabulate the finished runs' results and say which are missing",
@@ -121,7 +127,7 @@ def main(argv: list[str] | None = None) -> None:
     # --jobs chains at once, the cores split among them. Results are gathered in chain order.
     chains = [(seed, ds) for seed in seeds for ds in datasets] if not args.render_only else []
     jobs = max(1, min(args.jobs, len(chains) or 1))
-    threads = max(1, (os.cpu_count() or 1) // jobs)
+    threads = args.threads or max(1, (os.cpu_count() or 1) // jobs)
     os.environ["OMP_NUM_THREADS"] = str(threads)  # the training subprocesses'
     torch.set_num_threads(threads)  # this process's own (the guidance-scale sweeps)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
