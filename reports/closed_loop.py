@@ -50,8 +50,8 @@ def learned_jobs(seeds: list[int]) -> list[tuple[str, int, Path, list[str], Path
             if not run.trains:
                 run = with_chosen_guidance_scale(run)
             ckpt = run.checkpoint() if run.trains else None
-            if ckpt is not None and not ckpt.exists():
-                log(f"{label}, seed {seed}: {repo_relative(ckpt)} is missing (make table1); skipped")
+            if ckpt is not None and not (run.folder / "fit_done.json").exists():  # not a fit's last.ckpt
+                log(f"{label}, seed {seed}: {run.name} has not finished training (make table1); skipped")
                 continue
             run.write_config()
             jobs.append((label, seed, run.folder, [*run.cli_args(), *run.test_args], ckpt))
