@@ -141,14 +141,16 @@ def write_figures(results: list[tuple], out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     table = aggregate(results)
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = plt.subplots(figsize=(9, 5))
+    labels = list(dict.fromkeys(label for label, _ in table))
+    colours = {label: plt.get_cmap("tab10")(i % 10) for i, label in enumerate(labels)}
     for mode, marker in (("ignore", "o"), ("react", "^")):
         for (label, m), cell in table.items():
             if m == mode:
                 x, y = cell["collision_rate"], cell["success_rate"]
-                ax.errorbar(x[0], y[0], xerr=x[1], yerr=y[1], fmt=marker, capsize=2)
-                ax.annotate(label, (cell["collision_rate"][0], cell["success_rate"][0]), fontsize=6,
-                            xytext=(3, 3), textcoords="offset points")  # fmt: skip
+                ax.errorbar(x[0], y[0], xerr=x[1], yerr=y[1], fmt=marker, capsize=2, color=colours[label],
+                            label=label if mode == "ignore" else None)  # fmt: skip
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_xlabel("collision rate (closed loop) ↓")
     ax.set_ylabel("success rate (closed loop) ↑")
     ax.set_title("CrowdNav closed loop: o humans ignore the robot, ^ humans react")
