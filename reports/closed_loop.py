@@ -16,6 +16,7 @@ ignore the robot). Trains nothing: the rows must exist (``make table1``).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import subprocess
@@ -24,8 +25,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from planrl.experiments.inputs import file_sha256
-from planrl.experiments.runner import REPO, RUNS, log, repo_relative
+from planrl.experiments.inputs import changed_inputs, file_sha256, input_checkpoints
+from planrl.experiments.runner import REPO, RUNS, Run, config_digest, log, repo_relative
 from planrl.provenance import git_commit, machine
 from reports.closed_loop_render import render, write_figures
 from reports.table1_runs import runs_of, with_chosen_guidance_scale
@@ -42,37 +43,79 @@ REFERENCES = {
 }  # fmt: skip
 
 
-def learned_jobs(seeds: list[int]) -> list[tuple[str, int, Path, list[str], Path | None]]:
-    """``(label, seed, folder, sim args, checkpoint)`` for every learned Table 1 row on CrowdNav."""
+#: Bump when the simulator or the episode rules change, so that every cached result is simulated again.
+SIM_VERSION = 1
+
+
+def _stale(run: Run) -> str:
+    """Why a trained run's fit is not the one its config renders now ("" when it is)."""
+    done = run.folder / "fit_done.json"
+    if not done.exists():
+        return "has not finished training"
+    info, rendered = json.loads(done.read_text()), run.render_config()
+    if changed_inputs(info, input_checkpoints(run.config_texts(rendered)), done):
+        return "was trained from other checkpoints than its config names now"
+    if info.get("config_sha256") not in (None, config_digest(run, rendered)):
+        return "was trained with another config"
+    return ""
+
+
+def _config_key(run: Run, ckpt: Path | None) -> dict:
+    """What a row's result depends on besides its command: its configs' contents and the checkpoints they
+    name (the backbone of a guided planner, the forecaster), as the runner keys a test result."""
+    rendered = run.render_config()
+    digest = config_digest(run, rendered)
+    if run.test_args:
+        digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
+    inputs = input_checkpoints(run.config_texts(rendered), *([ckpt] if ckpt else []))
+    return {"config_sha256": digest, "inputs": inputs}
+
+
+def learned_jobs(seeds: list[int], prepare: bool = True) -> list[tuple]:
+    """``(label, seed, folder, sim args, checkpoint, key)`` for every learned Table 1 row on CrowdNav;
+    ``prepare=False`` (render only) names the folders and touches nothing."""
     jobs = []
     for seed in seeds:
         for label, run in runs_of("crowdnav", seed, goal_rows=False):
+            if not prepare:
+                jobs.append((label, seed, run.folder, [], None, {}))
+                continue
+            trained = run if run.trains else Run("pretrain", run.dataset, seed, variant=run.variant)
+            why = _stale(trained)
+            if why:
+                log(f"{label}, seed {seed}: {trained.name} {why} (make table1); skipped")
+                continue
             if not run.trains:
                 run = with_chosen_guidance_scale(run)
             ckpt = run.checkpoint() if run.trains else None
-            if ckpt is not None and not (run.folder / "fit_done.json").exists():  # not a fit's last.ckpt
-                log(f"{label}, seed {seed}: {run.name} has not finished training (make table1); skipped")
-                continue
             run.write_config()
-            jobs.append((label, seed, run.folder, [*run.cli_args(), *run.test_args], ckpt))
+            jobs.append(
+                (label, seed, run.folder, [*run.cli_args(), *run.test_args], ckpt, _config_key(run, ckpt))
+            )
     return jobs
 
 
-def reference_jobs() -> list[tuple[str, int, Path, list[str], Path | None]]:
+def reference_jobs() -> list[tuple]:
     folder = RUNS / "closed_loop"
     names = {label: label.split(" (")[0].lower().replace(" ", "_") for label in REFERENCES}
-    return [(label, 0, folder / names[label], args, None) for label, args in REFERENCES.items()]
+    out = []
+    for label, args in REFERENCES.items():
+        files = [REPO / v for flag, v in zip(args, args[1:], strict=False) if flag == "-c"]
+        digest = hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
+        out.append((label, 0, folder / names[label], args, None, {"config_sha256": digest}))
+    return out
 
 
 def sim_once(job: tuple, mode: str, episodes: int, force: bool) -> dict:
     """The closed-loop result of one job, reused while its key holds."""
-    label, seed, folder, args, ckpt = job
+    label, seed, folder, args, ckpt, config_key = job
     out = folder / f"results_closed_loop_{mode}.json"
     command = [*args, *(["--ckpt_path", str(ckpt)] if ckpt else []), "--episodes", str(episodes),
                "--seed", str(FIRST_SEED), "--humans", mode, "--results_path", str(out),
                "--quiet"]  # fmt: skip
     key = {"args": [repo_relative(Path(a)).as_posix() if a.startswith(str(REPO)) else a for a in command],
-           "ckpt_sha256": file_sha256(ckpt) if ckpt else None}  # fmt: skip
+           "ckpt_sha256": file_sha256(ckpt) if ckpt else None, "sim_version": SIM_VERSION,
+           **config_key}  # fmt: skip
     if out.exists() and not force:
         record = json.loads(out.read_text())
         if record.get("key") == key:
@@ -115,7 +158,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     seeds, modes = [int(s) for s in args.seeds.split()], args.modes.split()
     start = time.perf_counter()
-    jobs = [*reference_jobs(), *learned_jobs(seeds)]
+    jobs = [*reference_jobs(), *learned_jobs(seeds, prepare=not args.render_only)]
     tasks = [(job, mode) for mode in modes for job in jobs]
 
     def one(task: tuple) -> tuple | None:

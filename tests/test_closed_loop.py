@@ -145,3 +145,11 @@ def test_planrl_sim_runs_the_expert_and_a_planner_config(tmp_path: Path) -> None
 def test_planrl_sim_refuses_seeds_the_data_was_made_from() -> None:
     with pytest.raises(ConfigError, match="overlap the data's scene seeds 2000..11999"):
         sim_main(["--planner", EXPERT, "--episodes", "5", "--seed", "11998"])
+
+
+def test_planrl_sim_refuses_a_trained_planner_without_its_weights() -> None:
+    files = ("pretrain/crowdnav.yaml", "model/crowdnav.yaml", "data/crowdnav.yaml", "eval/crowdnav.yaml")
+    config = [a for f in files for a in ("-c", str(REPO / "conf" / f))]
+    no_forecaster = ["--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]
+    with pytest.raises(ConfigError, match="give its weights with --ckpt_path"):
+        sim_main([*config, *no_forecaster, "--episodes", "1", "--quiet"])

@@ -55,7 +55,7 @@ def test_the_report_tabulates_means_over_seeds_and_ranks_against_table_1(tmp_pat
 
 
 def test_a_sim_result_is_reused_while_its_key_holds(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    job = ("ORCA expert", 0, tmp_path / "expert", ["--planner", "orca_expert"], None)
+    job = ("ORCA expert", 0, tmp_path / "expert", ["--planner", "orca_expert"], None, {"config_sha256": "x"})
     first = closed_loop.sim_once(job, "ignore", 2, force=False)
     assert first["episodes"] == 2 and first["key"]["args"][-1] == "--quiet"
     calls = []

@@ -36,7 +36,8 @@ def fake_fits(repo_copy: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:  #
         calls.append(folder.relative_to(repo_copy).as_posix())
         (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
         config = resolved.resolve(args[0], args[1:])
-        options = {"init_ckpt": config["model"]["init_args"].get("init_ckpt"), "folder": calls[-1]}
+        options = {"init_ckpt": config["model"]["init_args"].get("init_ckpt"), "folder": calls[-1],
+                   "best_k_models": {f"{calls[-1]}/checkpoints/best.ckpt": 0.5}}  # fmt: skip
         weights = {"w": torch.full((3,), float(len(calls)))}
         for name in ("best", "last"):  # one state in both, as Lightning saves it: the same bytes
             save_checkpoint(
@@ -96,6 +97,9 @@ def test_a_probe_cell_made_the_default_is_reused_with_its_fine_tune(
     assert torch.equal(_load(default.folder)["state_dict"]["w"], weights)  # the weights are untouched
     # ... and the options saved in the checkpoints name the new folders (planrl test restores them)
     assert _load(default.folder)["hyper_parameters"]["folder"] == "runs/pretrain/crowdnav/seed1"
+    assert list(_load(default.folder)["hyper_parameters"]["best_k_models"]) == [  # keys are paths too
+        "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt"
+    ]
     moved_init = _load(tune.folder)["hyper_parameters"]["init_ckpt"]
     assert moved_init == "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt"
     saved = yaml.safe_load((tune.folder / "logs" / "version_0" / "config.yaml").read_text())

@@ -5,7 +5,7 @@ model:
   class_path: planrl.lit.evaluate.EvaluationModule
   init_args:
     planner: goal_straight
-    planner_options: {speed: 1.0, dt: 0.4}
+    planner_options: {speed: 1.0}   # m/s; the step's dt is the dataset's (conf/data, conf/eval)
 trainer:
   accelerator: cpu
   logger: false

@@ -115,6 +115,12 @@ class CrowdNavEnv:
             human_starts: (E, N, 2) scripted starts instead of the spawns (each walks to the opposite point).
         """
         p = self.params
+        seeds = list(seeds)
+        if human_starts is not None and np.shape(human_starts) != (len(seeds), p.n_humans, 2):
+            raise ConfigError(
+                f"CrowdNavEnv.reset: human_starts of shape {np.shape(human_starts)}; expected "
+                f"({len(seeds)}, n_humans={p.n_humans}, 2)"
+            )
         self.episodes, self._rngs, self._sims, self._experts = [], [], [], []
         for e, seed in enumerate(seeds):
             rng = np.random.default_rng(int(seed))

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -44,7 +45,8 @@ def _rel(path: Path) -> Path:
 
 def _folder(name: str) -> Path:
     path = Path(name)
-    return (path if path.is_absolute() else runner.REPO / path).absolute()
+    # normpath, not resolve: ``..`` is folded, while a symlinked runs/ keeps the name the records use
+    return Path(os.path.normpath((path if path.is_absolute() else runner.REPO / path).absolute()))
 
 
 def check_moves(moves: list[tuple[Path, Path]]) -> None:
@@ -87,8 +89,9 @@ def rewrite_records(
         for path in folder.rglob(glob):
             text = path.read_text()
             new = pattern.sub(lambda m: table[m.group(0)], text)
-            for old_hash, new_hash in (hashes or {}).items():
-                new = new.replace(f'"{old_hash}"', f'"{new_hash}"')
+            if hashes:  # one pass: a new hash that equals another file's old one is not mapped again
+                quoted = re.compile("|".join(f'"{re.escape(h)}"' for h in hashes))
+                new = quoted.sub(lambda m: f'"{hashes[m[0][1:-1]]}"', new)
             if new != text:
                 path.write_text(new)
                 changed += 1
@@ -99,8 +102,8 @@ def _renamed(value: object, rename) -> object:
     """``value`` with ``rename`` applied to every string inside it (tensors and numbers untouched)."""
     if isinstance(value, str):
         return rename(value)
-    if isinstance(value, dict):
-        return type(value)({k: _renamed(v, rename) for k, v in value.items()})
+    if isinstance(value, dict):  # keys too: a checkpoint callback keys its best models by path
+        return type(value)({_renamed(k, rename): _renamed(v, rename) for k, v in value.items()})
     if isinstance(value, list | tuple) and not hasattr(value, "_fields"):
         return type(value)(_renamed(v, rename) for v in value)
     return value

@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 import yaml
 
 from planrl.data.closed_loop import EnvConfig
@@ -77,6 +76,8 @@ def build_planner_from_config(args: list[str], ckpt_path: str | None):
     """The planner module and datamodule that ``planrl test <args>`` would evaluate, weights loaded."""
     from planrl.cli import PlanRLCLI
     from planrl.data.datamodule import PlanningDataModule
+    from planrl.lit.evaluate import EvaluationModule
+    from planrl.lit.guidance import GuidedPlannerModule
 
     cli = PlanRLCLI(
         model_class=None,
@@ -88,14 +89,20 @@ def build_planner_from_config(args: list[str], ckpt_path: str | None):
         save_config_callback=None,
     )
     model = cli.model
-    sampler = cli.config.get("eval_sampler")  # a test overlay's (conf/eval/ddim20.yaml), as in planrl test
-    if sampler and hasattr(model, "set_eval_sampler"):
-        model.set_eval_sampler(dict(sampler))
     if ckpt_path:
         if not Path(ckpt_path).exists():
             raise MissingFileError(f"--ckpt_path {ckpt_path} does not exist: train it (make table1)")
-        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)["state_dict"]
-        model.load_state_dict(state)
+        # As planrl test does: the checkpoint's own options (its sampler, frame, thresholds) and weights,
+        # then the evaluation overlay's sampler on top.
+        model = type(model).load_from_checkpoint(ckpt_path, map_location="cpu")
+    elif not isinstance(model, EvaluationModule | GuidedPlannerModule):
+        raise ConfigError(
+            f"{type(model).__name__} is a trained planner: give its weights with --ckpt_path (planrl sim "
+            "would otherwise drive with its random initial weights)"
+        )
+    sampler = cli.config.get("eval_sampler")  # a test overlay's (conf/eval/ddim20.yaml), as in planrl test
+    if sampler and hasattr(model, "set_eval_sampler"):
+        model.set_eval_sampler(dict(sampler))
     return model.eval(), cli.datamodule
 
 
@@ -109,7 +116,7 @@ def sim_main(argv: list[str]) -> int:
             raise ConfigError(f"--planner {EXPERT} takes no config; got {rest}")
         data = yaml.safe_load(DATA_CONFIG.read_text())["data"]
         check_seeds(opts.seed, opts.episodes, data)
-        plan, forecaster, t_fut, dt = EXPERT, None, 8, float(data.get("dt", 0.4))
+        plan, forecaster, t_obs, t_fut, dt = EXPERT, None, 8, 8, float(data.get("dt", 0.4))
         record["planner"] = EXPERT
     else:
         if not rest:
@@ -124,13 +131,14 @@ def sim_main(argv: list[str]) -> int:
         if opts.eval_sampler and hasattr(model, "set_eval_sampler"):  # the command line's wins
             model.set_eval_sampler(json.loads(opts.eval_sampler))
         forecaster = load_forecaster(data["forecast_ckpt"]) if data.get("forecast_ckpt") else None
-        t_fut, dt = int(model.hparams.get("t_fut", 8)), float(data.get("dt", 0.4))
+        t_obs, t_fut = int(model.hparams.get("t_obs", 8)), int(model.hparams.get("t_fut", 8))
+        dt = float(data.get("dt", 0.4))
         plan = model.plan
         record |= {"planner": type(model).__name__, "config_args": rest, "ckpt_path": opts.ckpt_path,
                    "ckpt_sha256": file_sha256(Path(opts.ckpt_path)) if opts.ckpt_path else None,
                    "forecast_ckpt": data.get("forecast_ckpt"),
                    "sampler": getattr(model, "eval_sampler_spec", None)}  # fmt: skip
-    config = EnvConfig(CrowdNavParams(dt=dt), t_fut=t_fut, humans_react=opts.humans == "react")
+    config = EnvConfig(CrowdNavParams(dt=dt), t_obs=t_obs, t_fut=t_fut, humans_react=opts.humans == "react")
     start, max_steps = time.perf_counter(), config.params.max_steps
 
     def progress(step: int, running: int) -> None:

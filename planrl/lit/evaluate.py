@@ -1,6 +1,6 @@
 """Evaluate any registered planner that needs no training: a planner is then only a config.
 
-    planrl test $(planrl configs planners/constant_velocity crowdnav)
+planrl test $(planrl configs planners/constant_velocity crowdnav)
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ class EvaluationModule(EvaluationLoop, L.LightningModule):
         planner_options: its constructor's keyword arguments.
         t_fut: the evaluated horizon in steps; given to planners whose constructor takes ``t_fut``, and
             every plan must have it.
-        dt: seconds per step (the jerk metrics).
+        dt: seconds per step (the jerk metrics); given to planners whose constructor takes ``dt``.
         collision_threshold: evaluation collision threshold in m.
         success_threshold: evaluation success threshold in m.
         discomfort_threshold: evaluation mean-jerk threshold in m/s³.
@@ -47,8 +47,10 @@ class EvaluationModule(EvaluationLoop, L.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         options = dict(planner_options or {})
-        if "t_fut" in inspect.signature(PLANNERS.get(planner, object)).parameters:
-            options.setdefault("t_fut", t_fut)
+        takes = inspect.signature(PLANNERS.get(planner, object)).parameters
+        for name, value in (("t_fut", t_fut), ("dt", dt)):  # the dataset's horizon and clock
+            if name in takes:
+                options.setdefault(name, value)
         self.planner = build_planner(planner, **options)
         self.init_evaluation()
 
