@@ -26,7 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from planrl.experiments.inputs import changed_inputs, file_sha256, input_checkpoints
-from planrl.experiments.runner import REPO, RUNS, Run, config_digest, log, repo_relative
+from planrl.experiments.runner import REPO, RUNS, Run, config_digest, log, repo_relative, test_key
 from planrl.provenance import git_commit, machine
 from reports.closed_loop_render import render, write_figures
 from reports.table1_runs import runs_of, with_chosen_guidance_scale
@@ -60,14 +60,9 @@ def _stale(run: Run) -> str:
     return ""
 
 
-def _config_key(run: Run, ckpt: Path | None) -> dict:
-    """What a row's result depends on besides its command: its configs' contents and the checkpoints they
-    name (the backbone of a guided planner, the forecaster), as the runner keys a test result."""
-    rendered = run.render_config()
-    digest = config_digest(run, rendered)
-    if run.test_args:
-        digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
-    inputs = input_checkpoints(run.config_texts(rendered), *([ckpt] if ckpt else []))
+def _config_key(run: Run) -> dict:
+    """What a row's result depends on besides its command, keyed as the runner keys a test result."""
+    digest, inputs = test_key(run)
     return {"config_sha256": digest, "inputs": inputs}
 
 
@@ -89,9 +84,7 @@ def learned_jobs(seeds: list[int], prepare: bool = True) -> list[tuple]:
                 run = with_chosen_guidance_scale(run)
             ckpt = run.checkpoint() if run.trains else None
             run.write_config()
-            jobs.append(
-                (label, seed, run.folder, [*run.cli_args(), *run.test_args], ckpt, _config_key(run, ckpt))
-            )
+            jobs.append((label, seed, run.folder, [*run.cli_args(), *run.test_args], ckpt, _config_key(run)))
     return jobs
 
 

@@ -254,13 +254,20 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     return info
 
 
-def test(run: Run, force: bool = False) -> dict:
-    """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
+def test_key(run: Run) -> tuple[str, dict[str, str]]:
+    """What an evaluation of ``run`` depends on: its configs' digest (test overlays included) and the
+    content hashes of every checkpoint it reads (its own, a backbone's, the forecaster's)."""
     config_text = run.render_config()
     digest = config_digest(run, config_text)
     if run.test_args:
         digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
     inputs = input_checkpoints(run.config_texts(config_text), *([run.checkpoint()] if run.trains else []))
+    return digest, inputs
+
+
+def test(run: Run, force: bool = False) -> dict:
+    """Evaluate ``run``'s checkpoint on the test split; returns the results JSON."""
+    digest, inputs = test_key(run)
     stale = False
     if run.results.exists() and not force:
         results = json.loads(run.results.read_text())
