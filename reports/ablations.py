@@ -16,7 +16,7 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 
 import pandas as pd
 
@@ -35,20 +35,41 @@ NOTES = [
 ]
 
 
-def _train_all(runs: list[Run], jobs: int, force: bool) -> dict[str, dict]:
-    """Fit every run (reused where finished), ``jobs`` at a time, with a progress line and an ETA each."""
+def _fit_and_test(run: Run, force: bool, tested: bool, after: Future | None) -> dict:
+    """Fit ``run`` once ``after`` (its backbone's fit) is done, and test it in the same lane if it is a
+    table row."""
+    if after is not None:
+        after.result()  # a failed backbone fails its fine-tunes with the backbone's own error
+    info = train(run, force)
+    if tested:
+        test(run, force)
+    return info
+
+
+def _train_all(
+    backbones: list[Run], runs: list[Run], jobs: int, force: bool, tested: set[str]
+) -> dict[str, dict]:
+    """Fit the backbones, then every run on them (reused where finished), ``jobs`` at a time, with a
+    progress line and an ETA each. Runs go by seed, so a lane starts seed 0's fine-tunes while a later
+    seed's backbone still trains; table rows are tested as their fit ends."""
     start, walls, out = time.perf_counter(), [], {}
+    todo = backbones + sorted(runs, key=lambda r: r.seed)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        # FORCE retrains this target's own runs; Table 1's Ours (the row R) only `make table1 FORCE=1` does
-        futures = {pool.submit(train, run, force and run.variant.startswith("var_")): run for run in runs}
+        first = {b.seed: pool.submit(_fit_and_test, b, False, False, None) for b in backbones}
+        futures = {first[b.seed]: b for b in backbones}
+        for run in todo[len(backbones) :]:
+            # FORCE retrains this target's own runs; Table 1's Ours (row R) only `make table1 FORCE=1` does
+            own = force and run.variant.startswith("var_")
+            fut = pool.submit(_fit_and_test, run, own, run.name in tested, first.get(run.seed))
+            futures[fut] = run
         for done, fut in enumerate(as_completed(futures), 1):
             run = futures[fut]
             out[run.name] = info = fut.result()
             if not info.get("reused"):
                 walls.append(info["wall_s"])
-            left = len(runs) - done
+            left = len(todo) - done
             eta = f"; ETA {left * sum(walls) / len(walls) / jobs / 60:.0f} min" if walls and left else ""
-            log(f"[{done}/{len(runs)}] {run.name} ({time.perf_counter() - start:.0f} s elapsed{eta})")
+            log(f"[{done}/{len(todo)}] {run.name} ({time.perf_counter() - start:.0f} s elapsed{eta})")
     return out
 
 
@@ -95,11 +116,8 @@ def main(argv: list[str] | None = None) -> None:
     walls: dict[str, dict] = {}
     if not args.render_only:
         train(Run("forecaster", DATASET))
-        for seed in seeds:
-            train(Run("pretrain", DATASET, seed))
-        walls = _train_all(unique, args.jobs, args.force)
-        for run in tested.values():
-            test(run, args.force and run.variant.startswith("var_"))
+        backbones = [Run("pretrain", DATASET, seed) for seed in seeds]
+        walls = _train_all(backbones, unique, args.jobs, args.force, set(tested))
     results: dict[str, dict[str, list[dict]]] = {}
     for part, row, run in entries:
         result = current_result(run) if part != "fig5" else None

@@ -25,6 +25,7 @@ import torch
 
 from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
+from planrl.models.realtime import RealtimePlanner
 from planrl.provenance import git_commit, machine
 from reports.bench_ddpo import ddpo_iteration
 
@@ -34,6 +35,7 @@ SIZES = {
     "mid-paper": dict(hidden=128, d_model=512, nhead=4, dim_feedforward=1024, num_layers=3),
     "tiny": dict(hidden=16, d_model=16, nhead=4, dim_feedforward=32, num_layers=1),
 }
+PATHS = ("realtime", "eager")
 SAMPLERS = {
     "ddpm100": {"kind": "ddpm"},
     "ddim20": {"kind": "ddim", "steps": 20},
@@ -70,8 +72,19 @@ def planner(size: str) -> DiffusionPlanner:
     return DiffusionPlanner(8, 8, 0.4, dropout=0.0, logprob_reduction="sum", **SIZES[size]).eval()
 
 
-def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int) -> float:
-    """Median wall seconds of one plan per scene (encode once, then the sampler's chain)."""
+def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int, path: str) -> float:
+    """Median wall seconds of one plan per scene: ``path`` "eager" (encode once, then the sampler's
+    chain, as evaluation runs) or "realtime" (:class:`RealtimePlanner`'s traced graph; DDPM-100 as its
+    equal, DDIM-100 at η = 1; tracing happens in the warm-up)."""
+    if path == "realtime":
+        fast = RealtimePlanner(net, steps=sampler.get("steps", net.scheduler.num_steps))
+
+        def plan() -> None:
+            fast.plan(batch, batch["forecast"], torch.Generator().manual_seed(0))
+
+        for _ in range(3):  # tracing, then TorchScript's profiling runs, before the timed ones
+            plan()
+        return median_s(plan, repeats)
     sched = make_scheduler(net.scheduler, **sampler)
 
     def plan() -> None:
@@ -81,6 +94,14 @@ def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int
             )
 
     return median_s(plan, repeats)
+
+
+def timings(net: DiffusionPlanner, batch: dict, repeats: int, scale: float) -> dict[str, dict[str, float]]:
+    """``scale`` x seconds per call, per path and sampler."""
+    return {
+        path: {k: scale * plan_seconds(net, batch, s, repeats, path) for k, s in SAMPLERS.items()}
+        for path in PATHS
+    }
 
 
 def pretrain_samples_per_s(net: DiffusionPlanner, batch: dict, repeats: int) -> float:
@@ -103,20 +124,23 @@ def run(tiny: bool, repeats: int) -> dict:
     big, train_b, scenes, iterations = (64, 32, 2, 1) if tiny else (1024, 256, 16, 3)
     net, one = planner(size), fake_batch(1)
     torch.set_num_threads(1)
-    latency = {k: 1000 * plan_seconds(net, one, s, repeats) for k, s in SAMPLERS.items()}
-    anchor_net = planner(anchor)
-    anchor_latency = {k: 1000 * plan_seconds(anchor_net, one, s, repeats) for k, s in SAMPLERS.items()}
+    latency = timings(net, one, repeats, 1000.0)
+    anchor_latency = timings(planner(anchor), one, repeats, 1000.0)
     pretrain = pretrain_samples_per_s(net, fake_batch(train_b), repeats)
     ddpo = ddpo_iteration(fake_batch(scenes), SIZES[size], iterations, repeats)
     torch.set_num_threads(2)
-    many = fake_batch(big)
-    throughput = {k: big / plan_seconds(net, many, s, max(1, repeats // 2)) for k, s in SAMPLERS.items()}
+    per_plan = timings(net, fake_batch(big), max(1, repeats // 2), 1.0 / big)
+    throughput = {path: {k: 1.0 / v for k, v in walls.items()} for path, walls in per_plan.items()}
     return {
-        "latency_ms_batch1": latency,
-        "throughput_plans_per_s_batch1024": throughput,
+        # the fastest path a user can call (RealtimePlanner); the eager sampler's figures beside it
+        "latency_ms_batch1": latency["realtime"],
+        "latency_ms_batch1_eager": latency["eager"],
+        "throughput_plans_per_s_batch1024": throughput["realtime"],
+        "throughput_plans_per_s_batch1024_eager": throughput["eager"],
         **ddpo,
         "pretrain_samples_per_s": pretrain,
-        "mid_paper_latency_ms_batch1": anchor_latency,
+        "mid_paper_latency_ms_batch1": anchor_latency["realtime"],
+        "mid_paper_latency_ms_batch1_eager": anchor_latency["eager"],
         "threads": {"latency": 1, "ddpo": 1, "pretrain": 1, "throughput": 2},
         "sizes": {"planner": {size: SIZES[size]}, "anchor": {anchor: SIZES[anchor]}},
         "batches": {
@@ -132,19 +156,25 @@ def run(tiny: bool, repeats: int) -> dict:
 
 def render(info: dict) -> str:
     lat, thr, anc = (
-        info["latency_ms_batch1"],
-        info["throughput_plans_per_s_batch1024"],
-        info["mid_paper_latency_ms_batch1"],
+        (info[key], info[key + "_eager"])
+        for key in ("latency_ms_batch1", "throughput_plans_per_s_batch1024", "mid_paper_latency_ms_batch1")
     )
     it = info["ddpo_iteration_s"]
     lines = [
         f"# make bench ({info['machine']['platform']}, {info['machine']['cpus']} CPUs, torch "
         f"{info['machine']['torch']}; commit {info['git_commit']})",
         "",
+        "Each cell: `RealtimePlanner` (one traced, frozen graph per plan; planrl/models/realtime.py) / the "
+        "eager sampler that evaluation runs. Same plans to float rounding.",
+        "",
         "| sampler | latency, batch 1, 1 thread (ms) | throughput, batch 1024, 2 threads (plans/s) "
         "| MID paper size, batch 1 (ms) |",
         "|---|---|---|---|",
-        *(f"| {k} | {lat[k]:.1f} | {thr[k]:.0f} | {anc[k]:.1f} |" for k in SAMPLERS),
+        *(
+            f"| {k} | {lat[0][k]:.1f} / {lat[1][k]:.1f} | {thr[0][k]:.0f} / {thr[1][k]:.0f} "
+            f"| {anc[0][k]:.1f} / {anc[1][k]:.1f} |"
+            for k in SAMPLERS
+        ),
         "",
         "| DDPO iteration (shipped config, 1 thread) | rollout | reward + DT | update | total "
         "| overhead ratio |",

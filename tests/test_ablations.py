@@ -103,3 +103,39 @@ def test_fig5_reads_finished_runs_only_and_orders_the_fixed_thresholds(
     assert ablation_curves.write([0, 1], tmp_path / "out", ["n"]) == []  # fewer curves: kept
     assert paths[0].read_text() == before
     assert len(ablation_curves.write([0, 1], tmp_path / "out", ["n"], allow_fewer=True)) == 3
+
+
+def test_train_all_orders_fits_after_their_backbone(monkeypatch) -> None:
+    """Fine-tunes start only once their seed's backbone is fitted, table rows are tested in the same
+    lane, and a failed backbone fails its own fine-tunes (not the other seeds')."""
+    import threading
+    import time
+
+    from reports import ablations
+
+    fitted, tested, lock = [], [], threading.Lock()
+
+    def fake_train(run, force=False):
+        if run.stage == "pretrain":
+            time.sleep(0.05 * (run.seed + 1))
+            if run.seed == 1:
+                raise RuntimeError("backbone 1 failed")
+        with lock:
+            fitted.append(run.name)
+        return {"wall_s": 1.0}
+
+    def fake_test(run, force=False):
+        with lock:
+            assert run.name in fitted, f"{run.name} tested before its fit"
+            tested.append(run.name)
+
+    monkeypatch.setattr(ablations, "train", fake_train)
+    monkeypatch.setattr(ablations, "test", fake_test)
+    backbones = [runner.Run("pretrain", "crowdnav", s) for s in (0, 1, 2)]
+    runs = [variant_run(("collision_only",), s) for s in (0, 1, 2)]
+    with pytest.raises(RuntimeError, match="backbone 1"):
+        ablations._train_all(backbones, runs, 2, False, {runs[0].name, runs[2].name})
+    for seed in (0, 2):
+        assert fitted.index(f"pretrain/crowdnav/seed{seed}") < fitted.index(runs[seed].name)
+        assert runs[seed].name in tested
+    assert runs[1].name not in fitted

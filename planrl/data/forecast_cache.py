@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +55,15 @@ def compute_forecasts(
     return np.concatenate(out) if out else np.zeros((0, windows.n_neighbors, windows.t_fut, 2), np.float32)
 
 
+def _write_atomically(path: Path, array: np.ndarray) -> None:
+    """Save ``array`` to ``path`` through a temporary file of its own: parallel runs on one backbone
+    compute the same cache at once, and a shared temporary name made one of them fail."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem + ".", suffix=".tmp.npy")
+    with os.fdopen(fd, "wb") as handle:
+        np.save(handle, array)
+    Path(tmp).replace(path)
+
+
 def cached_forecasts(
     ckpt_path: str | Path, windows: TrajectoryWindows, cache_dir: Path, seed: int = 0
 ) -> np.ndarray:
@@ -65,7 +76,5 @@ def cached_forecasts(
     log.info("computing forecasts for %d windows with %s", len(windows), ckpt_path)
     forecasts = compute_forecasts(load_forecaster(ckpt_path), windows, seed=seed)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npy")
-    np.save(tmp, forecasts)
-    tmp.replace(path)
+    _write_atomically(path, forecasts)
     return forecasts

@@ -1,0 +1,82 @@
+"""The traced low-latency planner gives the eager sampler's plans, and the forecast cache's atomic write."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+import torch
+
+from planrl.data.forecast_cache import _write_atomically
+from planrl.errors import ConfigError
+from planrl.models.ddim import make_scheduler
+from planrl.models.realtime import RealtimePlanner
+from tests.test_models import make_batch, small_planner
+
+
+def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
+    sched = make_scheduler(planner.scheduler, "ddim", steps, 1.0)
+    with torch.inference_mode():
+        context = planner.encode(batch, batch["nbr_fut"])
+        return planner.sample(context, torch.Generator().manual_seed(seed), scheduler=sched).plan
+
+
+@pytest.mark.parametrize("use_goal", [True, False])
+@pytest.mark.parametrize("b", [1, 4])
+def test_realtime_plan_equals_sample(use_goal: bool, b: int) -> None:
+    planner = small_planner(use_goal=use_goal).eval()
+    batch = {k: v[:b] for k, v in make_batch(4).items()}
+    if not use_goal:
+        del batch["nav_goal"]
+    fast = RealtimePlanner(planner, steps=5)
+    plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(7))
+    assert plan.shape == (b, planner.t_fut, 2)
+    torch.testing.assert_close(plan, _eager_plan(planner, batch, 5, 7), rtol=1e-5, atol=1e-6)
+    # a different seed is a different plan: the noise really comes from the caller's generator
+    other = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(8))
+    assert not torch.allclose(plan, other)
+
+
+def test_realtime_traces_once_per_shape() -> None:
+    planner = small_planner().eval()
+    fast = RealtimePlanner(planner, steps=3)
+    for b in (2, 2, 3):
+        batch = make_batch(b)
+        fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
+    assert len(fast._graphs) == 2
+    # the graph for b = 2 is reused and still follows its inputs
+    batch = make_batch(2, seed=5)
+    torch.testing.assert_close(
+        fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(1)),
+        _eager_plan(planner, batch, 3, 1),
+        rtol=1e-5,
+        atol=1e-6,
+    )
+
+
+def test_realtime_refuses_deterministic_chain() -> None:
+    with pytest.raises(ConfigError, match="eta"):
+        RealtimePlanner(small_planner(), eta=0.0)
+
+
+def test_forecast_cache_write_is_atomic_under_concurrency(tmp_path) -> None:
+    path = tmp_path / "forecasts" / "key.npy"
+    path.parent.mkdir()
+    array = np.arange(2000, dtype=np.float32).reshape(100, 20)
+    errors: list[BaseException] = []
+
+    def write() -> None:
+        try:
+            _write_atomically(path, array)
+        except BaseException as err:  # noqa: BLE001 - the test reports any failure of a writer
+            errors.append(err)
+
+    threads = [threading.Thread(target=write) for _ in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors
+    np.testing.assert_array_equal(np.load(path), array)
+    assert [p.name for p in path.parent.iterdir()] == ["key.npy"]  # no temporary file left behind
