@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2
 FORCE ?= 0
 JOBS ?= 2
 
-.PHONY: setup test lint table1 table2 table3 ablation-dt reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
+.PHONY: setup test lint table1 table2 table3 ablation-dt figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
@@ -16,7 +16,8 @@ help:
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
 	@echo "make table2 / table3 - the single-reward and (non-)differentiable-reward ablations -> reports/out/table{2,3}.*"
 	@echo "make ablation-dt - Table 4 (DT on/off) and Fig. 5 (fixed thresholds vs DT) -> reports/out/table4.*, threshold_ablation.*"
-	@echo "make reports - all of the tables above"
+	@echo "make figures - Fig. 3 scenes (backbone vs Ours), Fig. 4 (a plan over fine-tuning), training curves -> reports/out/fig*.png"
+	@echo "make reports - all of the tables and figures above"
 	@echo "make closed-loop - every CrowdNav row of Table 1 drives the robot in the simulator -> reports/out/closed_loop.*"
 	@echo "make backbone-probe - two backbone sizes x two training lengths on val -> reports/out/backbone_probe_crowdnav_seed0.md"
 	@echo "make lint    - ruff"
@@ -44,7 +45,10 @@ table1: $(STAMP)
 table2 table3 ablation-dt: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.ablations $@
 
-reports: table1 table2 table3 ablation-dt
+figures: $(STAMP)
+	$(BIN)/python -m reports.figures
+
+reports: table1 table2 table3 ablation-dt figures
 
 closed-loop: $(STAMP)
 	SEEDS="$(SEEDS)" JOBS=$(JOBS) OMP_NUM_THREADS=1 $(BIN)/python -m reports.closed_loop --jobs $(JOBS)
