@@ -35,6 +35,14 @@ NOTES = [
 ]
 
 
+class RunsFailed(RuntimeError):
+    """Some runs failed; ``finished`` holds the timing info of those that did not."""
+
+    def __init__(self, message: str, finished: dict[str, dict]) -> None:
+        super().__init__(message)
+        self.finished = finished
+
+
 def _fit_and_test(run: Run, force: bool, tested: bool, after: Future | None) -> dict:
     """Fit ``run`` once ``after`` (its backbone's fit) is done, and test it in the same lane if it is a
     table row."""
@@ -62,14 +70,25 @@ def _train_all(
             own = force and run.variant.startswith("var_")
             fut = pool.submit(_fit_and_test, run, own, run.name in tested, first.get(run.seed))
             futures[fut] = run
-        for done, fut in enumerate(as_completed(futures), 1):
-            run = futures[fut]
-            out[run.name] = info = fut.result()
-            if not info.get("reused"):
-                walls.append(info["wall_s"])
-            left = len(todo) - done
-            eta = f"; ETA {left * sum(walls) / len(walls) / jobs / 60:.0f} min" if walls and left else ""
-            log(f"[{done}/{len(todo)}] {run.name} ({time.perf_counter() - start:.0f} s elapsed{eta})")
+        failed = []
+        try:
+            for done, fut in enumerate(as_completed(futures), 1):
+                run, left = futures[fut], len(todo) - done
+                elapsed = f"{time.perf_counter() - start:.0f} s elapsed"
+                if fut.exception() is not None:  # the other seeds' runs go on; the error is raised at the end
+                    failed.append(f"{run.name}: {fut.exception()}")
+                    log(f"[{done}/{len(todo)}] {run.name} FAILED ({elapsed}): {fut.exception()}")
+                    continue
+                out[run.name] = info = fut.result()
+                if not info.get("reused"):
+                    walls.append(info["wall_s"])
+                eta = f"; ETA {left * sum(walls) / len(walls) / jobs / 60:.0f} min" if walls and left else ""
+                log(f"[{done}/{len(todo)}] {run.name} ({elapsed}{eta})")
+        except BaseException:  # Ctrl-C: start no further fits
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    if failed:
+        raise RunsFailed(f"{len(failed)} of {len(todo)} runs failed:\n  " + "\n  ".join(failed), out)
     return out
 
 
@@ -114,10 +133,14 @@ def main(argv: list[str] | None = None) -> None:
     unique = list({run.name: run for _, _, run in entries}.values())
     tested = {run.name: run for part, _, run in entries if part != "fig5"}
     walls: dict[str, dict] = {}
+    failure = ""
     if not args.render_only:
         train(Run("forecaster", DATASET))
         backbones = [Run("pretrain", DATASET, seed) for seed in seeds]
-        walls = _train_all(backbones, unique, args.jobs, args.force, set(tested))
+        try:
+            walls = _train_all(backbones, unique, args.jobs, args.force, set(tested))
+        except RunsFailed as err:  # render what did finish, then fail with the list
+            failure, walls = str(err), err.finished
     results: dict[str, dict[str, list[dict]]] = {}
     for part, row, run in entries:
         result = current_result(run) if part != "fig5" else None
@@ -160,6 +183,8 @@ def main(argv: list[str] | None = None) -> None:
         json.dumps(record, indent=2, default=str) + "\n"
     )
     log(f"wrote {', '.join(p.relative_to(REPO).as_posix() for p in written)} in {record['wall_s']:.0f} s")
+    if failure:
+        sys.exit(failure)
 
 
 if __name__ == "__main__":

@@ -165,7 +165,8 @@ def render(info: dict) -> str:
         f"{info['machine']['torch']}; commit {info['git_commit']})",
         "",
         "Each cell: `RealtimePlanner` (one traced, frozen graph per plan; planrl/models/realtime.py) / the "
-        "eager sampler that evaluation runs. Same plans to float rounding.",
+        "eager sampler that evaluation runs. Same plans to float rounding. The realtime DDPM-100 cell is "
+        "DDIM-100 at η = 1, DDPM's ancestral sampler (tests/test_ddim.py shows the equivalence).",
         "",
         "| sampler | latency, batch 1, 1 thread (ms) | throughput, batch 1024, 2 threads (plans/s) "
         "| MID paper size, batch 1 (ms) |",

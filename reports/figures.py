@@ -125,6 +125,15 @@ def evolution(panel: dict, seed: int) -> list[tuple[int, list]]:
     return out
 
 
+def finished_ours(dataset: str, seeds: range = range(10)) -> dict[int, str]:
+    """The Ours runs of ``dataset`` whose fit finished (``fit_done.json``; a fit in progress has a
+    last.ckpt too, and its curves would stop early)."""
+    runs = {seed: OURS[dataset](seed) for seed in seeds}
+    return {
+        s: str(r.folder.relative_to(REPO)) for s, r in runs.items() if (r.folder / "fit_done.json").exists()
+    }
+
+
 def ensure_runs(datasets: list[str], seed: int) -> None:
     for dataset in datasets:
         train(Run("forecaster", dataset))
@@ -142,7 +151,8 @@ def render(record: dict, out: Path = OUT) -> list[Path]:
         panel = record["panels"][evo["panel"]]
         plans = [(it, np.asarray(p)) for it, p in evo["plans"]]
         evolution_figure(panel["scene"], panel["thresholds"], plans, paths[1], evo["title"])
-    else:
+    else:  # no snapshots: no Fig. 4, and no older one left beside the new figures
+        paths[1].unlink(missing_ok=True)
         paths.remove(paths[1])
     runs = {
         ds: {s: read_run(REPO / folder) for s, folder in seeds.items()}
@@ -182,14 +192,7 @@ def main(argv: list[str] | None = None) -> None:
             f"{args.windows} test windows searched; circles: evaluation thresholds)"
         ),
         "panels": panels,
-        "curve_runs": {
-            ds: {
-                s: str(OURS[ds](s).folder.relative_to(REPO))
-                for s in range(3)
-                if OURS[ds](s).checkpoint().exists()
-            }
-            for ds in datasets
-        },
+        "curve_runs": {ds: finished_ours(ds) for ds in datasets},
     }
     first = next((i for i, p in enumerate(panels) if p["dataset"] == "crowdnav"), None)
     if first is not None and snapshot_iterations(OURS["crowdnav"](args.seed)):

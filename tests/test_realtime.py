@@ -80,3 +80,18 @@ def test_forecast_cache_write_is_atomic_under_concurrency(tmp_path) -> None:
     assert not errors
     np.testing.assert_array_equal(np.load(path), array)
     assert [p.name for p in path.parent.iterdir()] == ["key.npy"]  # no temporary file left behind
+
+
+def test_realtime_retraces_after_the_weights_change() -> None:
+    planner = small_planner().eval()
+    fast = RealtimePlanner(planner, steps=3)
+    batch = make_batch(2)
+    before = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
+    other = small_planner()
+    with torch.no_grad():
+        for p in other.parameters():
+            p.add_(0.05)
+    planner.load_state_dict(other.state_dict())  # in place, as loading a snapshot does
+    after = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
+    assert not torch.allclose(before, after)
+    torch.testing.assert_close(after, _eager_plan(planner, batch, 3, 0), rtol=1e-5, atol=1e-6)

@@ -57,8 +57,8 @@ class RealtimePlanner:
     """A trained :class:`DiffusionPlanner` as a low-latency DDIM planner (η > 0; see the module doc).
 
     Args:
-        planner: the trained planner (put in eval mode; its weights are frozen into each graph, so build
-            a new RealtimePlanner after changing them).
+        planner: the trained planner (put in eval mode). Its weights are frozen into each graph; a change
+            in place (``load_state_dict``, an optimiser step) makes the next plan trace a new one.
         steps: DDIM steps per plan.
         eta: DDIM stochasticity in (0, 1].
 
@@ -75,7 +75,9 @@ class RealtimePlanner:
         self._graphs: dict[tuple, torch.jit.ScriptModule] = {}
 
     def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> torch.jit.ScriptModule:
-        signature = (keys, *((tuple(t.shape), t.dtype) for t in example))
+        # the weights' in-place version counters: a graph froze the weights it was traced with
+        weights = tuple(p._version for p in self.planner.parameters())
+        signature = (keys, weights, *((tuple(t.shape), t.dtype, t.device) for t in example))
         if signature not in self._graphs:
             module = _PlanGraph(self.planner, self.scheduler, keys).eval()
             with torch.no_grad(), warnings.catch_warnings():
