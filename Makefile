@@ -7,6 +7,10 @@ STAMP := $(VENV)/.installed
 SEEDS ?= 0 1 2
 FORCE ?= 0
 JOBS ?= 2
+# PROFILE=paper composes conf/profiles/paper/ (MID's paper-size network, longer schedules, DDPM-100; for a
+# GPU or a cluster): its runs go to runs/paper/, its tables to reports/out/paper/.
+PROFILE ?= cpu
+export PLANRL_PROFILE := $(PROFILE)
 
 .PHONY: setup test lint table1 table2 table3 ablation-dt figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
 

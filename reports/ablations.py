@@ -20,13 +20,14 @@ from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 
 import pandas as pd
 
+from planrl.experiments.compose import out_dir
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.runner import REPO, Run, log, test, train
 from planrl.provenance import git_commit, machine
 from reports import ablation_curves, ablation_render
 from reports.ablation_runs import DATASET, TABLES, TARGETS, runs_for
 
-OUT = REPO / "reports" / "out"
+OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
 NOTES = [
     "Each row fine-tunes the CrowdNav backbone from the shipped settings (conf/finetune/crowdnav.yaml, "
     "chosen on validation) with one overlay of conf/finetune/variants/ named after the row; 'Multi-reward "

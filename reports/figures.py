@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from planrl.experiments.compose import out_dir
 from planrl.experiments.runner import REPO, Run, log, train
 from planrl.lit.evaluation import metric_inputs
 from planrl.metrics.functional.collision import clearance_per_sample
@@ -37,7 +38,7 @@ from reports.figures_render import curves_figure, evolution_figure, scenes_figur
 from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches
 from reports.table1_runs import OURS
 
-OUT = REPO / "reports" / "out"
+OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
 SCENES_JSON = OUT / "figures_scenes.json"
 SAMPLER = "ddim20"  # the table protocol's evaluation sampler
 EVOLUTION_SEED = 7  # Fig. 4's one noise seed, the same for every checkpoint

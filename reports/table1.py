@@ -15,7 +15,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import torch
 
-from planrl.experiments.runner import REPO, Run, log, train
+from planrl.experiments.compose import out_dir
+from planrl.experiments.runner import Run, log, train
 from planrl.provenance import git_commit, machine
 from reports.references import reference_results
 from reports.render import METHOD_ORDER, collect_rows, fewer_rows, keep_missing_cells, paper_rows, write_table
@@ -32,7 +33,7 @@ from reports.vs_paper import write_vs_paper
 from reports.walls import wall_summary
 
 DATASETS = ("crowdnav", "eth_ucy")
-OUT = REPO / "reports" / "out"
+OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
 
 
 def previous_provenance() -> dict:

@@ -18,9 +18,12 @@ file therefore never sets a shared key (``tests/test_configs.py`` checks that), 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 import yaml
+
+from planrl.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -35,6 +38,12 @@ CONCERNS: dict[str, tuple[str, ...]] = {
 }
 #: The goal-conditioned variant, an overlay on any planner stage (ETH-UCY's "(goal)" rows).
 GOAL = "conf/variants/goal.yaml"
+#: ``PLANRL_PROFILE`` (``make table1 PROFILE=paper``) names a folder of ``conf/profiles/`` whose files are
+#: composed after the shared ones of the diffusion planner's stages: ``model.yaml`` for each of them (a
+#: fine-tune keeps its backbone's network), then ``<stage>.yaml``. "cpu", the default, adds nothing. The
+#: forecaster F̂ and the baselines are not the method under test and keep their CPU configs.
+PROFILED = ("pretrain", "finetune", "guidance")
+DEFAULT_PROFILE = "cpu"
 
 
 def kind(stage: str) -> str:
@@ -52,9 +61,37 @@ def stage_file(stage: str, dataset: str) -> str:
     return f"conf/{stage}/{dataset}.yaml"
 
 
+def profile() -> str:
+    """The profile this process runs under (``PLANRL_PROFILE``); an unknown one is one clear error."""
+    name = os.environ.get("PLANRL_PROFILE", "") or DEFAULT_PROFILE
+    if name != DEFAULT_PROFILE and not (REPO / "conf" / "profiles" / name).is_dir():
+        known = sorted(p.name for p in (REPO / "conf" / "profiles").iterdir() if p.is_dir())
+        raise ConfigError(
+            f"PLANRL_PROFILE={name}: there is no conf/profiles/{name}/ (profiles: {DEFAULT_PROFILE}, "
+            f"{', '.join(known)})"
+        )
+    return name
+
+
+def out_dir() -> Path:
+    """Where the reports write: ``reports/out/``, or ``reports/out/<profile>/`` under another profile, so
+    that a paper-size table never overwrites the committed CPU one."""
+    name = profile()
+    return REPO / "reports" / "out" / ("" if name == DEFAULT_PROFILE else name)
+
+
+def profile_files(stage: str) -> list[str]:
+    """The current profile's files for ``stage`` (none under the default profile)."""
+    name = profile()
+    if name == DEFAULT_PROFILE or kind(stage) not in PROFILED:
+        return []
+    folder = f"conf/profiles/{name}"
+    return [f for f in (f"{folder}/model.yaml", f"{folder}/{stage}.yaml") if (REPO / f).exists()]
+
+
 def shared_files(stage: str, dataset: str) -> list[str]:
-    """The dataset's shared config files that ``stage`` reads after its own file."""
-    return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]]
+    """The dataset's shared config files that ``stage`` reads after its own file, then the profile's."""
+    return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]] + profile_files(stage)
 
 
 def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:

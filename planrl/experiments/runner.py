@@ -19,10 +19,10 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from planrl.experiments.compose import GOAL, shared_files
+from planrl.experiments.compose import DEFAULT_PROFILE, GOAL, PROFILED, kind, profile, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit
@@ -62,6 +62,8 @@ class Run:
     # Arguments for `planrl test` only (e.g. an evaluation overlay `-c conf/eval/...`): they change what
     # is measured, not what is trained, so they key the test result but not the fit.
     test_args: tuple[str, ...] = ()
+    # conf/profiles/<profile>/ on top (PLANRL_PROFILE); a profiled stage's runs live under runs/<profile>/
+    profile: str = field(default_factory=profile)
 
     @property
     def name(self) -> str:
@@ -77,11 +79,15 @@ class Run:
         return REPO / "conf" / self.stage / f"{self.dataset}.yaml"
 
     @property
+    def profiled(self) -> bool:
+        return self.profile != DEFAULT_PROFILE and kind(self.stage) in PROFILED
+
+    @property
     def folder(self) -> Path:
         if self.stage == "forecaster":
             return RUNS / "forecaster" / self.dataset
         return (
-            RUNS
+            (RUNS / self.profile if self.profiled else RUNS)
             / self.stage
             / (self.dataset + (f"_{self.variant}" if self.variant else ""))
             / f"seed{self.seed}"
@@ -140,6 +146,9 @@ class Run:
             if old not in text:
                 raise ValueError(f"{self.name}: substitution {old!r} matches nothing in {self.base_config}")
             text = text.replace(old, new)
+        if self.profiled:  # the profile's own backbones and runs: runs/<stage>/ -> runs/<profile>/<stage>/
+            for stage in PROFILED:
+                text = text.replace(f"runs/{stage}/", f"runs/{self.profile}/{stage}/")
         return text
 
 

@@ -1,0 +1,12 @@
+# PROFILE=paper, DDPO: DDPM-100 rollouts and evaluation (the paper's chain), twice the CPU schedule's
+# iterations, validated on the whole val split. The other DDPO settings stay the ones chosen on validation
+# (conf/finetune/<dataset>.yaml).
+model:
+  init_args:
+    rollout_sampler: {kind: ddpm}
+    sampler: {kind: ddpm}
+trainer:
+  accelerator: auto
+  devices: auto
+  max_epochs: 300
+  limit_val_batches: 1.0

@@ -1,0 +1,53 @@
+"""PROFILE=paper: the paper-size configs compose on top of the shipped ones, in their own run folders."""
+
+from __future__ import annotations
+
+import pytest
+
+from planrl.errors import ConfigError
+from planrl.experiments.compose import config_args, out_dir, shared_files
+from planrl.experiments.resolved import resolve
+from planrl.experiments.runner import REPO, RUNS, Run
+
+
+def test_default_profile_adds_nothing(monkeypatch) -> None:
+    monkeypatch.delenv("PLANRL_PROFILE", raising=False)
+    assert not any("profiles" in f for f in shared_files("finetune", "crowdnav"))
+    run = Run("finetune", "crowdnav", 1)
+    assert run.folder == RUNS / "finetune" / "crowdnav" / "seed1"
+    assert "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt" in run.render_config()
+    assert out_dir() == REPO / "reports" / "out"
+
+
+def test_paper_profile_composes_and_moves_runs(monkeypatch) -> None:
+    monkeypatch.setenv("PLANRL_PROFILE", "paper")
+    files = shared_files("finetune", "crowdnav")
+    assert files[-2:] == ["conf/profiles/paper/model.yaml", "conf/profiles/paper/finetune.yaml"]
+    run = Run("finetune", "eth_ucy", 2, goal=True)
+    assert run.folder == RUNS / "paper" / "finetune" / "eth_ucy" / "seed2"
+    text = run.render_config()
+    assert "runs/paper/pretrain/eth_ucy/seed2/checkpoints/best.ckpt" in text
+    assert "runs/paper/finetune/eth_ucy/seed2" in text and "runs/finetune/" not in text
+    # the goal overlay still comes last, after the profile
+    assert run.shared_args[-1] == "conf/variants/goal.yaml"
+    # the forecaster and the baselines are not profiled: every profile reads the same F̂
+    assert Run("forecaster", "crowdnav").folder == RUNS / "forecaster" / "crowdnav"
+    assert not any("profiles" in f for f in shared_files("baselines/dipp", "crowdnav"))
+    assert out_dir() == REPO / "reports" / "out" / "paper"
+
+
+def test_paper_profile_resolves_to_mid_size(monkeypatch) -> None:
+    monkeypatch.setenv("PLANRL_PROFILE", "paper")
+    pretrain = resolve("fit", config_args("pretrain", "crowdnav"))
+    net = pretrain["model"]["init_args"]
+    assert (net["d_model"], net["num_layers"], net["dim_feedforward"], net["hidden"]) == (512, 3, 1024, 128)
+    assert pretrain["trainer"]["max_epochs"] == 90 and pretrain["trainer"]["accelerator"] == "auto"
+    finetune = resolve("fit", config_args("finetune", "crowdnav"))
+    assert finetune["model"]["init_args"]["rollout_sampler"] == {"kind": "ddpm"}
+    assert finetune["model"]["init_args"]["d_model"] == 512  # the backbone's network, so it loads
+
+
+def test_unknown_profile_is_one_clear_error(monkeypatch) -> None:
+    monkeypatch.setenv("PLANRL_PROFILE", "papr")
+    with pytest.raises(ConfigError, match=r"no conf/profiles/papr/ \(profiles: cpu, paper\)"):
+        Run("pretrain", "crowdnav")
