@@ -51,3 +51,18 @@ def fresh_start(folder: Path, inputs: dict[str, str], digest: str) -> None:
     for name in ("checkpoints", "logs"):
         shutil.rmtree(folder / name, ignore_errors=True)
     (folder / STARTED).write_text(json.dumps({"inputs": inputs, "config_sha256": digest}, indent=2) + "\n")
+
+
+def logged_epochs(folder: Path) -> int:
+    """Epochs the run's CSV logs reached (0 without logs). More than a resumable checkpoint holds means
+    the epochs after it are trained again: a ModelCheckpoint that monitors a metric with ``save_last``
+    writes last.ckpt only when it saves a new best, so a fit whose last epochs did not improve leaves a
+    last.ckpt from its best epoch."""
+    reached = 0
+    for csv in folder.glob("logs/version_*/metrics.csv"):
+        lines = csv.read_text().splitlines()
+        if len(lines) > 1 and lines[0].startswith("epoch,"):
+            epochs = [int(line.split(",", 1)[0]) for line in lines[1:] if line.split(",", 1)[0].isdigit()]
+            reached = max(reached, max(epochs, default=-1) + 1)
+    return reached
+

@@ -25,7 +25,7 @@ from pathlib import Path
 from planrl.experiments.compose import DEFAULT_PROFILE, GOAL, PROFILED, kind, profile, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
-from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit
+from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
 
 REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
@@ -240,6 +240,12 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     try:
         if resume:
             log(f"{run.name}: resuming after epoch {resume[1]} ({repo_relative(resume[0])}) ...")
+            if logged_epochs(run.folder) > resume[1]:
+                log(
+                    f"{run.name}: its logs reached epoch {logged_epochs(run.folder)}, its last.ckpt only "
+                    f"{resume[1]} (its checkpoint callback saves last.ckpt with a new best only): epochs "
+                    f"{resume[1] + 1}-{logged_epochs(run.folder)} are trained again"
+                )
             args += ["--ckpt_path", str(resume[0])]
         else:
             log(f"{run.name}: training ({repo_relative(config)}) ...")
