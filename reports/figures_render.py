@@ -72,9 +72,14 @@ def draw_scene(ax, scene: dict, thresholds: dict[str, float], plans: dict[str, n
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m, ego frame)")
     ax.set_ylabel("y (m)")
+    legend(ax)
+
+
+def legend(ax, **kwargs) -> None:
+    """A legend with each label once (every neighbour draws the same three)."""
     handles, labels = ax.get_legend_handles_labels()
     unique = dict(zip(labels, handles, strict=True))
-    ax.legend(unique.values(), unique.keys(), fontsize=7, loc="best")
+    ax.legend(unique.values(), unique.keys(), fontsize=7, loc="best", **kwargs)
 
 
 def scenes_figure(panels: list[dict], path, title: str) -> None:
@@ -115,7 +120,7 @@ def evolution_figure(
         ax.plot(*plan.T, color=cmap(it / top), lw=1.8, marker="o", ms=2.5, label=f"iteration {it}")
         clear.append(_closest(plan, others, mask)[2])
         err.append(float(np.linalg.norm(plan[-1] - fut[-1])))
-    ax.legend(fontsize=7, loc="best")
+    legend(ax)
     its = [it for it, _ in plans]
     side.plot(its, clear, marker="o", color="tab:red", label="closest approach (m)")
     side.axhline(thresholds["collision"], color="tab:red", ls=":", lw=1, label="collision ε (eval)")
@@ -169,7 +174,10 @@ def curves_figure(runs: dict[str, dict[str, pd.DataFrame]], path, smooth: int = 
         ax.set_title(label, fontsize=10)
         ax.set_xlabel("DDPO iteration")
         ax.set_ylabel(unit)
-        ax.legend(fontsize=8)
+        if ax.get_lines():
+            ax.legend(fontsize=8)
+        else:
+            ax.text(0.5, 0.5, f"{key}: not logged by these runs", ha="center", transform=ax.transAxes)
     fig.suptitle(
         f"Backbone + Ours: training reward and dynamic thresholds ({smooth}-iteration mean; band ±1 std)"
     )
