@@ -62,10 +62,14 @@ def callbacks_yaml(path: Path, ckpt_dir: Path, extra: list[str], dt: str = PAPER
         f"    thresholding: {dt}",
         "trainer:",
         "  callbacks:",
-        # The finetune config's two checkpoint callbacks, in its order: jsonargparse merges a later
+        # The finetune config's three checkpoint callbacks, in its order: jsonargparse merges a later
         # config's callback list into the earlier one position by position where the classes match.
         "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint",
         f"      init_args: {{dirpath: {ckpt_dir}, filename: best, monitor: val/objective, mode: max}}",
+        "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint",
+        f"      init_args: {{dirpath: {ckpt_dir}, filename: 'snapshot-{{epoch:03d}}', every_n_epochs: 25, "
+        "save_top_k: -1, auto_insert_metric_name: false, save_weights_only: true, "
+        "enable_version_counter: false}",
         "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint",
         f"      init_args: {{dirpath: {ckpt_dir}, filename: iter, every_n_epochs: 1, save_last: true, "
         "enable_version_counter: false}",

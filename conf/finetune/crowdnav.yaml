@@ -83,7 +83,8 @@ trainer:
   callbacks:   # best first: a CLI `--trainer.callbacks.init_args.dirpath` sets the last one's
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
-    # every 25 iterations, kept: the plan's evolution over fine-tuning (make figures, Fig. 4)
+    # every 25 iterations, kept: the plan's evolution over fine-tuning (make figures, Fig. 4). An overlay
+    # that replaces these callbacks lists all three in this order (jsonargparse merges lists by position).
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: "snapshot-{epoch:03d}", every_n_epochs: 25, save_top_k: -1, auto_insert_metric_name: false, save_weights_only: true, enable_version_counter: false}
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
