@@ -240,11 +240,12 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
     try:
         if resume:
             log(f"{run.name}: resuming after epoch {resume[1]} ({repo_relative(resume[0])}) ...")
-            if logged_epochs(run.folder) > resume[1]:
+            reached = logged_epochs(run.folder)
+            if reached > resume[1]:
                 log(
-                    f"{run.name}: its logs reached epoch {logged_epochs(run.folder)}, its last.ckpt only "
-                    f"{resume[1]} (its checkpoint callback saves last.ckpt with a new best only): epochs "
-                    f"{resume[1] + 1}-{logged_epochs(run.folder)} are trained again"
+                    f"{run.name}: its logs reached epoch {reached}, its last.ckpt only {resume[1]} (its "
+                    f"checkpoint callback saves last.ckpt with a new best only): epochs "
+                    f"{resume[1] + 1}-{reached} are trained again"
                 )
             args += ["--ckpt_path", str(resume[0])]
         else:
