@@ -12,12 +12,13 @@ JOBS ?= 2
 PROFILE ?= cpu
 export PLANRL_PROFILE := $(PROFILE)
 
-.PHONY: setup test lint table1 table2 table3 ablation-dt figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
+.PHONY: setup test lint table1 table1-budget table2 table3 ablation-dt figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
 	@echo "make test    - run the test suite"
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
+	@echo "make table1-budget - project make table1's fresh-clone wall on JOBS lanes from its recorded walls -> reports/out/table1_budget.md"
 	@echo "make table2 / table3 - the single-reward and (non-)differentiable-reward ablations -> reports/out/table{2,3}.*"
 	@echo "make ablation-dt - Table 4 (DT on/off) and Fig. 5 (fixed thresholds vs DT) -> reports/out/table4.*, threshold_ablation.*"
 	@echo "make figures - Fig. 3 scenes (backbone vs Ours), Fig. 4 (a plan over fine-tuning), training curves -> reports/out/fig*.png"
@@ -45,6 +46,9 @@ lint: $(STAMP)
 
 table1: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.table1
+
+table1-budget: $(STAMP)
+	$(BIN)/python -m reports.table1_budget --lanes $(JOBS)
 
 table2 table3 ablation-dt: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.ablations $@

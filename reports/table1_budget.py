@@ -1,0 +1,160 @@
+"""How long ``make table1`` takes from a fresh clone, and what fitting it in a budget would cost.
+
+    python -m reports.table1_budget [--lanes 2] [--budget-min 90] [--slowdown 1.0]
+
+Reads the recorded per-run fit walls and per-stage test walls of ``reports/out/table1_provenance.json``
+and schedules every run on ``--lanes`` lanes the way the experiments runner does (a run starts when its
+inputs are trained: forecaster -> backbone -> fine-tunes and guidance; baselines after the forecaster),
+longest remaining chain first. ``--slowdown`` scales the recorded walls to another machine (the ratio of
+its ``make bench`` eager DDPM-100 latency to the recording machine's). The cost of cutting pretraining is
+read from ``reports/out/backbone_probe_crowdnav_seed*.json`` (16 against 32 epochs, on val). Writes
+``reports/out/table1_budget.md``. A projection from measured walls, not a run: ``fresh_total_wall_s`` in
+the provenance stays the only measured fresh total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import json
+import statistics
+from pathlib import Path
+
+from reports.walls import stage_of
+
+OUT = Path(__file__).resolve().parent / "out"
+
+
+def _dataset_seed(name: str) -> tuple[str, str]:
+    parts = name.split("/")
+    dataset = parts[-2].split("_abl_")[0]
+    return dataset, parts[-1]
+
+
+def inputs_of(name: str, names: list[str]) -> list[str]:
+    """The runs ``name`` needs trained first (the runner's order)."""
+    stage = stage_of(name)
+    dataset, seed = _dataset_seed(name)
+    forecaster = f"forecaster/{dataset.removesuffix('_goal')}/seed0"
+    if stage in ("finetune", "guidance"):
+        return [n for n in (f"pretrain/{dataset}/{seed}",) if n in names]
+    if stage == "pretrain" or stage.startswith("baselines"):
+        return [n for n in (forecaster,) if n in names]
+    return []
+
+
+def schedule(walls: dict[str, float], lanes: int) -> tuple[float, list[str]]:
+    """Makespan of list scheduling on ``lanes`` lanes (longest remaining chain first) and the critical
+    chain (the longest chain of dependent runs)."""
+    names = list(walls)
+    needs = {n: inputs_of(n, names) for n in names}
+    users: dict[str, list[str]] = {n: [] for n in names}
+    for n, deps in needs.items():
+        for d in deps:
+            users[d].append(n)
+    chain: dict[str, float] = {}
+
+    def tail(n: str) -> float:
+        if n not in chain:
+            chain[n] = walls[n] + max((tail(u) for u in users[n]), default=0.0)
+        return chain[n]
+
+    done_at: dict[str, float] = {}
+    free = [0.0] * lanes
+    pending = set(names)
+    while pending:
+        ready = [n for n in pending if all(d in done_at for d in needs[n])]
+        n = max(ready, key=lambda r: (tail(r), r))
+        lane_free = heapq.heappop(free)
+        start = max([lane_free, *(done_at[d] for d in needs[n])])
+        done_at[n] = start + walls[n]
+        heapq.heappush(free, done_at[n])
+        pending.remove(n)
+    head = max(names, key=lambda r: (tail(r), r))
+    critical = [head]
+    while users[critical[-1]]:
+        critical.append(max(users[critical[-1]], key=tail))
+    return max(done_at.values()), critical
+
+
+def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
+    """Fit wall plus its stage's mean test wall per run, scaled by ``slowdown``."""
+    tests = {s: v["test_s"] / max(v["runs"], 1) for s, v in provenance["stage_walls_s"].items()}
+    return {
+        name: slowdown * (float(fit or 0.0) + tests.get(stage_of(name), 0.0))
+        for name, fit in provenance["train_wall_s"].items()
+    }
+
+
+def probe_rows() -> list[tuple[int, dict, dict]]:
+    """(epochs, backbone val, Ours val) per probed 418k-parameter backbone, over the probe's seeds."""
+    rows = []
+    for path in sorted(OUT.glob("backbone_probe_crowdnav_seed*.json")):
+        for row in json.loads(path.read_text())["rows"]:
+            if row["size"] == "default" and "ours" in row:
+                rows.append((row["epochs"], row["val"]["best"], row["ours"]["val"]["best"]))
+    return rows
+
+
+def render(provenance: dict, lanes: int, budget_s: float, slowdown: float) -> str:
+    walls = run_walls(provenance, slowdown)
+    makespan, critical = schedule(walls, lanes)
+    total = sum(walls.values())
+    by_stage: dict[str, float] = {}
+    for name, wall in walls.items():
+        by_stage[stage_of(name)] = by_stage.get(stage_of(name), 0.0) + wall
+    lines = [
+        f"# `make table1` from a fresh clone: {len(walls)} runs on {lanes} lanes",
+        "",
+        f"Projected from the recorded walls of `table1_provenance.json` (machine "
+        f"`{provenance['machine']['platform']}`), scaled by {slowdown:g}. Not a measured run.",
+        "",
+        "| stage | runs | summed wall (s) | share |",
+        "|---|---|---|---|",
+    ]
+    for stage, wall in sorted(by_stage.items(), key=lambda kv: -kv[1]):
+        count = sum(stage_of(n) == stage for n in walls)
+        lines.append(f"| {stage} | {count} | {wall:,.0f} | {wall / total:.0%} |")
+    lines += [
+        f"| **all** | {len(walls)} | **{total:,.0f}** | 100% |",
+        "",
+        f"- Summed wall: {total / 3600:.2f} h; on {lanes} lanes at least {total / lanes / 3600:.2f} h.",
+        f"- Scheduled makespan on {lanes} lanes: **{makespan / 3600:.2f} h** ({makespan:,.0f} s).",
+        f"- Longest dependent chain: {' -> '.join(critical)} ({sum(walls[n] for n in critical):,.0f} s).",
+        f"- A {budget_s / 60:.0f}-minute budget needs every schedule cut **{makespan / budget_s:.1f}x**.",
+        "",
+        "## What halving pretraining costs (CrowdNav val, 8,192 windows, `make backbone-probe`)",
+        "",
+        "| backbone epochs | n seeds | backbone collision / success / ADE | Ours collision / success / ADE |",
+        "|---|---|---|---|",
+    ]
+    probe = probe_rows()
+    for epochs in sorted({e for e, _, _ in probe}):
+        rows = [(b, o) for e, b, o in probe if e == epochs]
+
+        def cell(which: int, rows=rows) -> str:
+            keys = ("collision_rate", "success_rate", "ade")
+            return " / ".join(f"{statistics.mean(r[which][k] for r in rows):.4f}" for k in keys)
+
+        lines.append(f"| {epochs} | {len(rows)} | {cell(0)} | {cell(1)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--lanes", type=int, default=2, help="fits at once (make table1's JOBS)")
+    parser.add_argument("--budget-min", type=float, default=90.0, help="the wall-time budget in minutes")
+    parser.add_argument("--slowdown", type=float, default=1.0, help="this machine / the recording one")
+    parser.add_argument("--provenance", type=Path, default=OUT / "table1_provenance.json")
+    args = parser.parse_args(argv)
+    if not args.provenance.exists():
+        raise SystemExit(f"table1_budget: {args.provenance} is missing; run `make table1` first")
+    text = render(json.loads(args.provenance.read_text()), args.lanes, 60 * args.budget_min, args.slowdown)
+    (OUT / "table1_budget.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

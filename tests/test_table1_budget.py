@@ -1,0 +1,36 @@
+"""The fresh-clone projection of ``make table1``: dependencies, lanes and the rendered budget."""
+
+from __future__ import annotations
+
+from reports.table1_budget import inputs_of, render, schedule
+
+
+def test_runs_wait_for_their_inputs_and_fill_both_lanes() -> None:
+    walls = {
+        "forecaster/eth_ucy/seed0": 10.0,
+        "pretrain/eth_ucy_goal/seed1": 100.0,
+        "finetune/eth_ucy_goal_abl_precision/seed1": 50.0,
+        "guidance/eth_ucy_goal/seed1": 5.0,
+        "baselines/dipp/eth_ucy/seed1": 60.0,
+    }
+    names = list(walls)
+    assert inputs_of("finetune/eth_ucy_goal_abl_precision/seed1", names) == ["pretrain/eth_ucy_goal/seed1"]
+    assert inputs_of("pretrain/eth_ucy_goal/seed1", names) == ["forecaster/eth_ucy/seed0"]
+    assert inputs_of("baselines/dipp/eth_ucy/seed1", names) == ["forecaster/eth_ucy/seed0"]
+    makespan, critical = schedule(walls, lanes=2)
+    # forecaster 10, then the backbone chain (100 + 50) on one lane, the baseline and guidance on the other
+    assert makespan == 160.0
+    assert critical == ["forecaster/eth_ucy/seed0", "pretrain/eth_ucy_goal/seed1",
+                        "finetune/eth_ucy_goal_abl_precision/seed1"]  # fmt: skip
+    assert schedule(walls, lanes=1)[0] == sum(walls.values())
+
+
+def test_render_states_the_cut_a_budget_needs() -> None:
+    provenance = {
+        "machine": {"platform": "test"},
+        "train_wall_s": {"forecaster/crowdnav/seed0": 600.0, "pretrain/crowdnav/seed0": 10200.0},
+        "stage_walls_s": {"pretrain": {"fit_s": 10200.0, "test_s": 0.0, "runs": 1}},
+    }
+    text = render(provenance, lanes=2, budget_s=5400.0, slowdown=0.5)
+    assert "Scheduled makespan on 2 lanes: **1.50 h** (5,400 s)" in text
+    assert "needs every schedule cut **1.0x**" in text
