@@ -1,6 +1,7 @@
 """Render an ablation table (Tables 2–4) from per-seed test results: CSV, Markdown and booktabs LaTeX.
 
-Cells are mean ± std over seeds with n where fewer than all seeds finished; a row without any result is
+Cells are mean ± std over seeds with n where fewer than all seeds finished, and a lone seed's value is
+shown alone with "(n=1)" (one seed has no spread to show); a row without any result is
 shown as "—" and named under the table. The best value of each column is bold: over all rows, or for
 Table 3 within each objective group, as the paper bolds the better of each differentiable /
 non-differentiable pair. The paper's numbers follow in a table of their own, for reading side by side.
@@ -33,7 +34,7 @@ def table_frame(table: Table, results: dict[str, list[dict]], seeds: list[int]) 
             lines.append({
                 "row": row.label, "group": row.group, "kind": row.kind, "metric": metric, "arrow": arrow,
                 "mean": float(np.mean(values)) if values else np.nan,
-                "std": float(np.std(values, ddof=1)) if len(values) > 1 else (0.0 if values else np.nan),
+                "std": float(np.std(values, ddof=1)) if len(values) > 1 else np.nan,
                 "n": len(values), "seeds": " ".join(str(r.get("seed")) for r in found),
                 "values": " ".join(f"{v:.6g}" for v in values), "of_seeds": len(seeds),
             })  # fmt: skip
@@ -55,8 +56,8 @@ def _cell(line: pd.Series, bold: bool, tex: bool = False) -> str:
     if line["n"] == 0:
         return "—"
     pm = r"$\pm$" if tex else "±"
-    text = f"{line['mean']:.4f} {pm} {line['std']:.4f}"
-    if line["n"] < line["of_seeds"]:
+    text = f"{line['mean']:.4f}" + (f" {pm} {line['std']:.4f}" if line["n"] > 1 else "")
+    if line["n"] < line["of_seeds"] or line["n"] == 1:
         text += f" (n={line['n']})"
     if bold:
         return rf"\textbf{{{text}}}" if tex else f"**{text}**"

@@ -17,6 +17,7 @@ import os
 import sys
 import time
 from concurrent.futures import Future, ThreadPoolExecutor, as_completed
+from pathlib import Path
 
 import pandas as pd
 
@@ -108,6 +109,28 @@ def current_result(run: Run) -> dict | None:
     return result
 
 
+def recorded_walls(run: Run) -> dict[str, float]:
+    """The fit and test walls a run's folder records, whichever call trained it."""
+    walls = {}
+    for key, path, field in (("fit_wall_s", run.folder / "fit_done.json", "wall_s"),
+                             ("test_wall_s", run.results, "test_wall_s")):  # fmt: skip
+        if path.exists():
+            value = json.loads(path.read_text()).get(field)
+            if value is not None:
+                walls[key] = value
+    return walls
+
+
+def training_calls(previous: Path, record: dict, trained: bool) -> list[dict]:
+    """The calls that trained (not ``--render-only``), newest last, kept across renders: a target's
+    wall time stays readable after a later render rewrites the provenance."""
+    calls = json.loads(previous.read_text()).get("training_calls", []) if previous.exists() else []
+    if trained:
+        keys = ("command", "seeds", "git_commit", "wall_s", "written_at")
+        calls.append({k: record[k] for k in keys})
+    return calls[-20:]
+
+
 def _previous_n(path) -> int:
     """Finished (row, seed) cells of a committed table, so a rerun never writes fewer."""
     if not path.exists():
@@ -171,7 +194,12 @@ def main(argv: list[str] | None = None) -> None:
         "command": "python -m reports.ablations " + " ".join(sys.argv[1:] if argv is None else argv),
         "seeds": seeds,
         "runs": {
-            run.name: {"overlays": list(run.extra_args[1::2]), **walls.get(run.name, {})} for run in unique
+            run.name: {
+                "overlays": list(run.extra_args[1::2]),
+                **recorded_walls(run),
+                **walls.get(run.name, {}),
+            }
+            for run in unique
         },
         "written": [p.relative_to(REPO).as_posix() for p in written],
         "held_back": held_back,
@@ -180,9 +208,9 @@ def main(argv: list[str] | None = None) -> None:
         "wall_s": round(time.perf_counter() - start, 1),
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
-    (OUT / f"ablations_{args.target}_provenance.json").write_text(
-        json.dumps(record, indent=2, default=str) + "\n"
-    )
+    provenance = OUT / f"ablations_{args.target}_provenance.json"
+    record["training_calls"] = training_calls(provenance, record, not args.render_only)
+    provenance.write_text(json.dumps(record, indent=2, default=str) + "\n")
     log(f"wrote {', '.join(p.relative_to(REPO).as_posix() for p in written)} in {record['wall_s']:.0f} s")
     if failure:
         sys.exit(failure)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pandas as pd
 import pytest
@@ -45,7 +46,7 @@ def test_table4_renders_mean_std_bold_and_names_the_missing_row(tmp_path: Path) 
     md = render_markdown(table, frame)
     assert "| Collision cost (w/o DT) | 0.1100 ± 0.0141 | 0.2000 ± 0.0000 | 0.4100 ± 0.0141 |" in md
     # the collision best is a tie (0.08 and the mean of 0.09, 0.07): both bold
-    assert "| Collision cost (w/ DT) | **0.0800 ± 0.0000 (n=1)** | **0.3000 ± 0.0000 (n=1)** | 0.4500" in md
+    assert "| Collision cost (w/ DT) | **0.0800 (n=1)** | **0.3000 (n=1)** | 0.4500 (n=1) |" in md
     assert "| Collision rate (w/ DT) | **0.0800 ± 0.0141** | 0.1000 ± 0.0000 | **0.4000 ± 0.0141** |" in md
     assert "| Collision rate (w/o DT) | — | — | — |" in md
     assert "Missing (no finished seed): Collision rate (w/o DT)." in md
@@ -67,9 +68,10 @@ def test_table3_bolds_the_better_of_each_group() -> None:
     bold = best_cells(table, table_frame(table, results, [0]))
     assert ("Collision rate", "collision_rate") in bold and ("Collision cost", "collision_rate") not in bold
     assert ("Success rate", "collision_rate") in bold  # alone-equal within its own group
-    assert "| Safety | Collision rate (non-differentiable) |" in render_markdown(
-        table, table_frame(table, results, [0])
-    )
+    frame = table_frame(table, results, [0])
+    md = render_markdown(table, frame)
+    assert "| Safety | Collision rate (non-differentiable) | **0.4000 (n=1)** |" in md  # one seed: no "± 0"
+    assert frame["std"].isna().all() and "±" not in md.split("###")[0].split("\n", 1)[1]
 
 
 def test_fig5_reads_finished_runs_only_and_orders_the_fixed_thresholds(
@@ -139,3 +141,21 @@ def test_train_all_orders_fits_after_their_backbone(monkeypatch) -> None:
         assert fitted.index(f"pretrain/crowdnav/seed{seed}") < fitted.index(runs[seed].name)
         assert runs[seed].name in tested
     assert runs[1].name not in fitted
+
+
+def test_a_render_keeps_the_training_calls_and_each_runs_recorded_walls(tmp_path: Path) -> None:
+    from reports.ablations import recorded_walls, training_calls
+
+    previous = tmp_path / "ablations_table3_provenance.json"
+    record = {"command": "python -m reports.ablations table3", "seeds": [0], "git_commit": "abc",
+              "wall_s": 2266.0, "written_at": "t0"}  # fmt: skip
+    previous.write_text(json.dumps({"training_calls": training_calls(previous, record, trained=True)}))
+    kept = training_calls(previous, {**record, "wall_s": 1.2, "command": "... --render-only"}, trained=False)
+    assert kept == [record]  # the render's own 1 s is not a target's wall time
+    folder = tmp_path / "run"
+    folder.mkdir()
+    run = SimpleNamespace(folder=folder, results=folder / "results_test.json")
+    assert recorded_walls(run) == {}
+    (folder / "fit_done.json").write_text(json.dumps({"wall_s": 678.0}))
+    run.results.write_text(json.dumps({"test_wall_s": 170.0, "metrics": {}}))
+    assert recorded_walls(run) == {"fit_wall_s": 678.0, "test_wall_s": 170.0}
