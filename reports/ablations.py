@@ -109,6 +109,23 @@ def current_result(run: Run) -> dict | None:
     return result
 
 
+def backbone_note(table, seeds: list[int]) -> str:
+    """The un-fine-tuned backbone's test metrics on the same seeds: what every row started from."""
+    found = [current_result(Run("pretrain", DATASET, seed)) for seed in seeds]
+    found = [r for r in found if r is not None]
+    if not found:
+        return "Backbone (pretrained only): no tested seed yet."
+    cells = []
+    for metric, arrow in table.columns:
+        values = [float(r["metrics"][f"test/{metric}"]) for r in found]
+        spread = f" ± {pd.Series(values).std():.4f}" if len(values) > 1 else ""
+        cells.append(f"{ablation_render.NAMES[metric]} {arrow} {sum(values) / len(values):.4f}{spread}")
+    seeds_text = " ".join(str(r.get("seed")) for r in found)
+    return (
+        f"Backbone (pretrained only, the start of every row; seeds {seeds_text}): " + ", ".join(cells) + "."
+    )
+
+
 def recorded_walls(run: Run) -> dict[str, float]:
     """The fit and test walls a run's folder records, whichever call trained it."""
     walls = {}
@@ -189,7 +206,7 @@ def main(argv: list[str] | None = None) -> None:
             )
             held_back.append(part)
             continue
-        written += ablation_render.write(table, frame, OUT, NOTES)
+        written += ablation_render.write(table, frame, OUT, [*NOTES, backbone_note(table, seeds)])
     record = {
         "command": "python -m reports.ablations " + " ".join(sys.argv[1:] if argv is None else argv),
         "seeds": seeds,

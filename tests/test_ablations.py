@@ -159,3 +159,15 @@ def test_a_render_keeps_the_training_calls_and_each_runs_recorded_walls(tmp_path
     (folder / "fit_done.json").write_text(json.dumps({"wall_s": 678.0}))
     run.results.write_text(json.dumps({"test_wall_s": 170.0, "metrics": {}}))
     assert recorded_walls(run) == {"fit_wall_s": 678.0, "test_wall_s": 170.0}
+
+
+def test_the_backbone_note_gives_the_start_of_every_row(monkeypatch) -> None:
+    import reports.ablations as ablations
+
+    found = {0: _result(0, collision_rate=0.10, success_rate=0.2, discomfort_rate=0.02),
+             1: _result(1, collision_rate=0.12, success_rate=0.2, discomfort_rate=0.04)}  # fmt: skip
+    monkeypatch.setattr(ablations, "current_result", lambda run: found.get(run.seed))
+    note = ablations.backbone_note(TABLES["table2"], [0, 1, 2])
+    assert note == ("Backbone (pretrained only, the start of every row; seeds 0 1): collision ↓ 0.1100 ± "
+                    "0.0141, success ↑ 0.2000 ± 0.0000, discomfort ↓ 0.0300 ± 0.0141.")  # fmt: skip
+    assert "no tested seed" in ablations.backbone_note(TABLES["table2"], [2])
