@@ -61,11 +61,12 @@ def _train_all(
 ) -> dict[str, dict]:
     """Fit the backbones, then every run on them (reused where finished), ``jobs`` at a time, with a
     progress line and an ETA each. Runs go by seed, so a lane starts seed 0's fine-tunes while a later
-    seed's backbone still trains; table rows are tested as their fit ends."""
+    seed's backbone still trains; table rows and backbones are tested as their fit ends."""
     start, walls, out = time.perf_counter(), [], {}
     todo = backbones + sorted(runs, key=lambda r: r.seed)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        first = {b.seed: pool.submit(_fit_and_test, b, False, False, None) for b in backbones}
+        # backbones are tested too: every table states its rows' starting point (backbone_note)
+        first = {b.seed: pool.submit(_fit_and_test, b, False, True, None) for b in backbones}
         futures = {first[b.seed]: b for b in backbones}
         for run in todo[len(backbones) :]:
             # FORCE retrains this target's own runs; Table 1's Ours (row R) only `make table1 FORCE=1` does

@@ -139,7 +139,7 @@ def test_train_all_orders_fits_after_their_backbone(monkeypatch) -> None:
         ablations._train_all(backbones, runs, 2, False, {runs[0].name, runs[2].name})
     for seed in (0, 2):
         assert fitted.index(f"pretrain/crowdnav/seed{seed}") < fitted.index(runs[seed].name)
-        assert runs[seed].name in tested
+        assert runs[seed].name in tested and f"pretrain/crowdnav/seed{seed}" in tested
     assert runs[1].name not in fitted
 
 
