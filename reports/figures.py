@@ -87,7 +87,9 @@ def scene_panels(dataset: str, seed: int, n_windows: int, k: int) -> list[dict]:
         ).numpy()
     thresholds = _thresholds(modules["ours"])
     chosen = select_scenes(clearance["backbone"], clearance["ours"], thresholds["collision"], k)
-    log(f"{dataset}: scenes {chosen} of {len(clearance['ours'])} test windows")
+    eps = thresholds["collision"]
+    flips = int(((clearance["backbone"] < eps) & (clearance["ours"] >= eps)).sum())
+    log(f"{dataset}: scenes {chosen} of {len(clearance['ours'])} test windows ({flips} flip)")
     return [
         {
             "dataset": dataset,
@@ -95,6 +97,7 @@ def scene_panels(dataset: str, seed: int, n_windows: int, k: int) -> list[dict]:
             "scene": _scene(_window(data, i)),
             "plans": {name: plans[name][i].tolist() for name in modules},
             "clearance": {name: float(clearance[name][i]) for name in modules},
+            "flips": flips,
             "thresholds": thresholds,
             "checkpoints": {"backbone": str(backbone.checkpoint()), "ours": str(ours.checkpoint())},
         }
@@ -190,7 +193,8 @@ def main(argv: list[str] | None = None) -> None:
         "fig3_title": (
             f"Backbone vs Backbone + Ours (seed {args.seed}, {SAMPLER}): test windows where the backbone "
             "collides and Ours does not, by clearance gain (first "
-            f"{args.windows} test windows searched; circles: evaluation thresholds)"
+            f"{args.windows} test windows searched; where fewer flip, the largest gains follow, marked; "
+            "circles: evaluation thresholds)"
         ),
         "panels": panels,
         "curve_runs": {ds: finished_ours(ds) for ds in datasets},

@@ -6,6 +6,8 @@ so it is tested on fixtures and re-renders without a model.
 
 from __future__ import annotations
 
+import textwrap
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -69,7 +71,15 @@ def draw_scene(ax, scene: dict, thresholds: dict[str, float], plans: dict[str, n
                        color=color, lw=1, ls="-" if hit else "--")
             )  # fmt: skip
             ax.plot(*plan[step], marker="x", color=color, ms=8)
-    ax.set_aspect("equal", adjustable="datalim")
+    # frame the ego's own motion (history, truth, plans) with a margin; far neighbours are clipped, so a
+    # wide scene does not shrink the part that decides a collision
+    ego = np.concatenate([hist, fut, *plans.values()])
+    low, high = ego.min(0), ego.max(0)
+    half = max(float((high - low).max()) / 2 * 1.3, 3.0)
+    centre = (low + high) / 2
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x (m, ego frame)")
     ax.set_ylabel("y (m)")
     legend(ax)
@@ -97,8 +107,11 @@ def scenes_figure(panels: list[dict], path, title: str) -> None:
             p = mine[c]
             draw_scene(ax, p["scene"], p["thresholds"], {k: np.asarray(v) for k, v in p["plans"].items()})
             clear = ", ".join(f"{k} {v:.2f} m" for k, v in p["clearance"].items())
-            ax.set_title(f"{dataset}: test window {p['window']}\nclosest approach: {clear}", fontsize=9)
-    fig.suptitle(title, fontsize=11)
+            eps = p["thresholds"]["collision"]
+            flip = p["clearance"]["backbone"] < eps <= p["clearance"]["ours"]
+            note = "" if flip else f"\nnot a flip: only {p.get('flips', '?')} windows flip at {eps:g} m"
+            ax.set_title(f"{dataset}: test window {p['window']}\nclosest approach: {clear}{note}", fontsize=9)
+    fig.suptitle(textwrap.fill(title, 30 * cols + 20), fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
