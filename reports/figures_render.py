@@ -92,6 +92,16 @@ def legend(ax, **kwargs) -> None:
     ax.legend(unique.values(), unique.keys(), fontsize=7, loc="best", **kwargs)
 
 
+def panel_title(p: dict) -> str:
+    """A Fig. 3 panel's title: the window, both closest approaches, and a mark where it is not a flip
+    (fewer windows flipped than panels, so :func:`select_scenes` fell back to the largest gains)."""
+    clear = ", ".join(f"{k} {v:.2f} m" for k, v in p["clearance"].items())
+    eps = p["thresholds"]["collision"]
+    flip = p["clearance"]["backbone"] < eps <= p["clearance"]["ours"]
+    note = "" if flip else f"\nnot a flip: only {p.get('flips', '?')} windows flip at {eps:g} m"
+    return f"{p['dataset']}: test window {p['window']}\nclosest approach: {clear}{note}"
+
+
 def scenes_figure(panels: list[dict], path, title: str) -> None:
     """Fig. 3: one column per chosen scene, one row per data set (``panels``: scene dicts with plans)."""
     rows = sorted({p["dataset"] for p in panels})
@@ -106,11 +116,7 @@ def scenes_figure(panels: list[dict], path, title: str) -> None:
                 continue
             p = mine[c]
             draw_scene(ax, p["scene"], p["thresholds"], {k: np.asarray(v) for k, v in p["plans"].items()})
-            clear = ", ".join(f"{k} {v:.2f} m" for k, v in p["clearance"].items())
-            eps = p["thresholds"]["collision"]
-            flip = p["clearance"]["backbone"] < eps <= p["clearance"]["ours"]
-            note = "" if flip else f"\nnot a flip: only {p.get('flips', '?')} windows flip at {eps:g} m"
-            ax.set_title(f"{dataset}: test window {p['window']}\nclosest approach: {clear}{note}", fontsize=9)
+            ax.set_title(panel_title(p), fontsize=9)
     fig.suptitle(textwrap.fill(title, 30 * cols + 20), fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

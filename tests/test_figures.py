@@ -122,3 +122,13 @@ def test_snapshot_iterations_reads_kept_checkpoints(tmp_path) -> None:
         (tmp_path / "checkpoints" / name).write_bytes(b"")
     got = snapshot_iterations(FakeRun())
     assert [it for it, _ in got] == [25, 150]
+
+
+def test_a_panel_that_is_not_a_flip_says_so() -> None:
+    from reports.figures_render import panel_title
+
+    base = {"dataset": "eth_ucy", "window": 7, "thresholds": {"collision": 0.2}, "flips": 2}
+    flip = panel_title({**base, "clearance": {"backbone": 0.16, "ours": 0.30}})
+    assert flip == "eth_ucy: test window 7\nclosest approach: backbone 0.16 m, ours 0.30 m"
+    fallback = panel_title({**base, "clearance": {"backbone": 4.39, "ours": 5.59}})
+    assert fallback.endswith("\nnot a flip: only 2 windows flip at 0.2 m")
