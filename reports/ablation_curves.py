@@ -96,6 +96,10 @@ def finished_cells(csv: Path) -> int:
     return len(data[data.iteration > 0].drop_duplicates(["curve", "seed"])) if len(data) else 0
 
 
+def _cell(mean: float, std: float, seeds: int) -> str:
+    return f"{mean:.4f}" + (f" ± {std:.4f}" if seeds > 1 else "")  # one seed has no spread to show
+
+
 def write(seeds: list[int], out: Path, notes: list[str], allow_fewer: bool = False) -> list[Path]:
     """Write ``threshold_ablation.{csv,md,png}`` under ``out`` from the finished runs; nothing when that
     would replace a written figure that has more curves (unless ``allow_fewer``)."""
@@ -114,8 +118,8 @@ def write(seeds: list[int], out: Path, notes: list[str], allow_fewer: bool = Fal
         "|---|---|---|---|",
     ]
     for _, r in speed.iterrows():
-        lines.append(f"| {r.curve} | {r.seeds} | {r.mean_success:.4f} ± {r.mean_success_std:.4f} | "
-                     f"{r.last_success:.4f} ± {r.last_success_std:.4f} |")  # fmt: skip
+        lines.append(f"| {r.curve} | {r.seeds} | {_cell(r.mean_success, r.mean_success_std, r.seeds)} | "
+                     f"{_cell(r.last_success, r.last_success_std, r.seeds)} |")  # fmt: skip
     if missing:
         lines += ["", "Missing or unfinished: " + ", ".join(missing) + "."]
     lines += [f"- {n}" for n in notes]

@@ -96,6 +96,7 @@ def test_fig5_reads_finished_runs_only_and_orders_the_fixed_thresholds(
     ]
     md = paths[1].read_text()
     assert "| fixed ε = 0.05 m | 2 | 0.3750 ± 0.0000 | 0.4000 ± 0.0000 |" in md
+    assert "| DT (Algorithm 1 as written) | 1 | 0.1250 | 0.1500 |" in md  # one seed: no "± 0"
     assert "Missing or unfinished: finetune/crowdnav_var_success_dt_paper-curve_protocol/seed1." in md
     data, _ = ablation_curves.success_curves([0, 1])
     assert ablation_curves.ordering(ablation_curves.speed_table(data)).startswith("stricter fixed thresholds")
