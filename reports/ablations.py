@@ -26,7 +26,7 @@ from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.runner import REPO, Run, log, test, train
 from planrl.provenance import git_commit, machine
 from reports import ablation_curves, ablation_render
-from reports.ablation_runs import DATASET, TABLES, TARGETS, runs_for
+from reports.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
 
 OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
 NOTES = [
@@ -110,7 +110,7 @@ def current_result(run: Run) -> dict | None:
     return result
 
 
-def backbone_note(table, seeds: list[int]) -> str:
+def backbone_note(table: Table, seeds: list[int]) -> str:
     """The un-fine-tuned backbone's test metrics on the same seeds: what every row started from."""
     found = [current_result(Run("pretrain", DATASET, seed)) for seed in seeds]
     found = [r for r in found if r is not None]
