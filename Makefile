@@ -7,6 +7,8 @@ STAMP := $(VENV)/.installed
 SEEDS ?= 0 1 2
 FORCE ?= 0
 JOBS ?= 2
+# test workers (pytest-xdist): the suite's budget is 10 minutes on 2 cores, one thread per worker
+TEST_JOBS ?= 2
 # PROFILE=paper composes conf/profiles/paper/ (MID's paper-size network, longer schedules, DDPM-100; for a
 # GPU or a cluster): its runs go to runs/paper/, its tables to reports/out/paper/.
 PROFILE ?= cpu
@@ -39,7 +41,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n $(TEST_JOBS) --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check planrl tests reports

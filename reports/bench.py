@@ -36,6 +36,8 @@ SIZES = {
     "tiny": dict(hidden=16, d_model=16, nhead=4, dim_feedforward=32, num_layers=1),
 }
 PATHS = ("realtime", "eager")
+#: inductor compiles each input shape for a minute or two; the bench compiles DDIM-10 only
+COMPILED = "ddim10"
 SAMPLERS = {
     "ddpm100": {"kind": "ddpm"},
     "ddim20": {"kind": "ddim", "steps": 20},
@@ -75,14 +77,15 @@ def planner(size: str) -> DiffusionPlanner:
 def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int, path: str) -> float:
     """Median wall seconds of one plan per scene: ``path`` "eager" (encode once, then the sampler's
     chain, as evaluation runs) or "realtime" (:class:`RealtimePlanner`'s traced graph; DDPM-100 as its
-    equal, DDIM-100 at η = 1; tracing happens in the warm-up)."""
-    if path == "realtime":
-        fast = RealtimePlanner(net, steps=sampler.get("steps", net.scheduler.num_steps))
+    equal, DDIM-100 at η = 1; tracing happens in the warm-up) or "inductor" (its torch.compile backend)."""
+    if path in ("realtime", "inductor"):
+        backend = "trace" if path == "realtime" else "inductor"
+        fast = RealtimePlanner(net, steps=sampler.get("steps", net.scheduler.num_steps), backend=backend)
 
         def plan() -> None:
             fast.plan(batch, batch["forecast"], torch.Generator().manual_seed(0))
 
-        for _ in range(3):  # tracing, then TorchScript's profiling runs, before the timed ones
+        for _ in range(3):  # tracing (or compiling), then TorchScript's profiling runs, before the timing
             plan()
         return median_s(plan, repeats)
     sched = make_scheduler(net.scheduler, **sampler)
@@ -125,11 +128,20 @@ def run(tiny: bool, repeats: int) -> dict:
     net, one = planner(size), fake_batch(1)
     torch.set_num_threads(1)
     latency = timings(net, one, repeats, 1000.0)
+    # --tiny leaves inductor out: it compiles for minutes, and tests/test_realtime.py checks its plans
+    compiled = {} if tiny else {COMPILED: SAMPLERS[COMPILED]}
+    latency["inductor"] = {
+        k: 1000.0 * plan_seconds(net, one, s, repeats, "inductor") for k, s in compiled.items()
+    }
     anchor_latency = timings(planner(anchor), one, repeats, 1000.0)
     pretrain = pretrain_samples_per_s(net, fake_batch(train_b), repeats)
     ddpo = ddpo_iteration(fake_batch(scenes), SIZES[size], iterations, repeats)
     torch.set_num_threads(2)
-    per_plan = timings(net, fake_batch(big), max(1, repeats // 2), 1.0 / big)
+    many, big_repeats = fake_batch(big), max(1, repeats // 2)
+    per_plan = timings(net, many, big_repeats, 1.0 / big)
+    per_plan["inductor"] = {
+        k: plan_seconds(net, many, s, big_repeats, "inductor") / big for k, s in compiled.items()
+    }
     throughput = {path: {k: 1.0 / v for k, v in walls.items()} for path, walls in per_plan.items()}
     return {
         # the fastest path a user can call (RealtimePlanner); the eager sampler's figures beside it
@@ -137,6 +149,9 @@ def run(tiny: bool, repeats: int) -> dict:
         "latency_ms_batch1_eager": latency["eager"],
         "throughput_plans_per_s_batch1024": throughput["realtime"],
         "throughput_plans_per_s_batch1024_eager": throughput["eager"],
+        # RealtimePlanner(backend="inductor"), DDIM-10 only (compiling takes minutes per shape)
+        "latency_ms_batch1_inductor": latency["inductor"],
+        "throughput_plans_per_s_batch1024_inductor": throughput["inductor"],
         **ddpo,
         "pretrain_samples_per_s": pretrain,
         "mid_paper_latency_ms_batch1": anchor_latency["realtime"],
@@ -177,6 +192,8 @@ def render(info: dict) -> str:
             for k in SAMPLERS
         ),
         "",
+        _inductor_line(info, lat[0], thr[0]),
+        "",
         "| DDPO iteration (shipped config, 1 thread) | rollout | reward + DT | update | total "
         "| overhead ratio |",
         "|---|---|---|---|---|---|",
@@ -188,6 +205,20 @@ def render(info: dict) -> str:
         f"{info['repeats']} repeats; `python -m reports.bench` regenerates this file and bench.json.",
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _inductor_line(info: dict, latency: dict, throughput: dict) -> str:
+    head = (
+        '`RealtimePlanner(backend="inductor")` (torch.compile of the chain: frozen weights, a C++ wrapper, '
+        f"the encoder layers written out; {COMPILED} only, as compiling takes minutes per shape): "
+    )
+    if COMPILED not in info["latency_ms_batch1_inductor"]:
+        return head + "not measured (--tiny)."
+    return head + (
+        f"{info['latency_ms_batch1_inductor'][COMPILED]:.1f} ms at batch 1 and "
+        f"{info['throughput_plans_per_s_batch1024_inductor'][COMPILED]:.0f} plans/s at batch 1024, against "
+        f"the traced graph's {latency[COMPILED]:.1f} ms and {throughput[COMPILED]:.0f} plans/s."
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

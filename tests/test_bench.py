@@ -23,3 +23,6 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     assert any(k.endswith("_grad") and k.startswith("batch4_") for k in info["ddpo_passes"])
     assert {"machine", "threads", "git_commit"} <= set(info) and info["tiny"] is True
     assert "overhead ratio" in (tmp_path / "bench.md").read_text()
+    # inductor compiles for minutes, so the tiny mode leaves it out and says so
+    assert info["latency_ms_batch1_inductor"] == info["throughput_plans_per_s_batch1024_inductor"] == {}
+    assert "not measured (--tiny)" in (tmp_path / "bench.md").read_text()

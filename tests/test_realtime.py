@@ -11,6 +11,7 @@ import torch
 from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
 from planrl.models.ddim import make_scheduler
+from planrl.models.denoiser import encoder_layer_plain
 from planrl.models.realtime import RealtimePlanner
 from tests.test_models import make_batch, small_planner
 
@@ -95,3 +96,23 @@ def test_realtime_retraces_after_the_weights_change() -> None:
     after = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
     assert not torch.allclose(before, after)
     torch.testing.assert_close(after, _eager_plan(planner, batch, 3, 0), rtol=1e-5, atol=1e-6)
+
+
+def test_plain_encoder_layer_equals_the_fast_path() -> None:
+    layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
+    x = torch.randn(3, 6, 16)
+    with torch.inference_mode():  # the condition under which nn takes its fused fast path
+        torch.testing.assert_close(encoder_layer_plain(layer, x), layer(x), rtol=1e-5, atol=1e-6)
+    pre_norm = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True, norm_first=True)
+    with pytest.raises(ConfigError, match="post-norm"):
+        encoder_layer_plain(pre_norm, x)
+
+
+def test_inductor_backend_plans_as_the_eager_sampler() -> None:
+    planner = small_planner().eval()
+    batch = {k: v[:1] for k, v in make_batch(4).items()}
+    fast = RealtimePlanner(planner, steps=2, backend="inductor")
+    plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(3))
+    torch.testing.assert_close(plan, _eager_plan(planner, batch, 2, 3), rtol=1e-4, atol=1e-5)
+    with pytest.raises(ConfigError, match="backend must be one of"):
+        RealtimePlanner(planner, backend="jit")

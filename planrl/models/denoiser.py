@@ -47,6 +47,21 @@ class ConcatSquashLinear(nn.Module):
         return self._layer(x) * gate + shift
 
 
+def encoder_layer_plain(layer: nn.TransformerEncoderLayer, x: Tensor) -> Tensor:
+    """``layer(x)`` in eval mode (post-norm, ReLU, no mask) as plain ops, for a compiler to fuse: in eval
+    mode the layer runs one opaque fast-path kernel (``_transformer_encoder_layer_fwd``) that inductor
+    can only call, not fuse or lower to its own code."""
+    if layer.norm_first or layer.activation_relu_or_gelu != 1:
+        raise ConfigError("encoder_layer_plain: only the post-norm ReLU layer (MID's) is written out")
+    attn, (b, t, d) = layer.self_attn, x.shape
+    heads = attn.num_heads
+    qkv = nn.functional.linear(x, attn.in_proj_weight, attn.in_proj_bias)
+    q, k, v = qkv.view(b, t, 3, heads, d // heads).permute(2, 0, 3, 1, 4)
+    a = nn.functional.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(b, t, d)
+    x = layer.norm1(x + attn.out_proj(a))
+    return layer.norm2(x + layer.linear2(torch.relu(layer.linear1(x))))
+
+
 class PositionalEncoding(nn.Module):
     """Sinusoidal positional encoding over the sequence axis of a batch-first (B, T, d) tensor."""
 
@@ -160,10 +175,17 @@ class TransformerConcatLinear(nn.Module):
         layers = (self.concat1, self.concat3, self.concat4, self.linear)
         return [layer.condition(time_emb, context) for layer in layers]
 
-    def conditioned(self, x: Tensor, cond: list[tuple[Tensor, Tensor]]) -> Tensor:
-        """The noise prediction for ``x`` (B, T, point_dim) from one step's slice of :meth:`condition`."""
+    def conditioned(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], plain: bool = False) -> Tensor:
+        """The noise prediction for ``x`` (B, T, point_dim) from one step's slice of :meth:`condition`;
+        ``plain`` runs the encoder layers as :func:`encoder_layer_plain` (eval mode only)."""
         h = self.pos_emb(self.concat1.conditioned(x, *cond[0]))
-        h = self.transformer_encoder(h)
+        if plain:
+            for layer in self.transformer_encoder.layers:
+                h = encoder_layer_plain(layer, h)
+            if self.transformer_encoder.norm is not None:
+                h = self.transformer_encoder.norm(h)
+        else:
+            h = self.transformer_encoder(h)
         h = self.concat3.conditioned(h, *cond[1])
         h = self.concat4.conditioned(h, *cond[2])
         return self.linear.conditioned(h, *cond[3])

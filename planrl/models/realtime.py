@@ -8,11 +8,17 @@ DDIM coefficients taken from the scheduler's tables) and freezes it. The noise i
 from the caller's generator, in the order :meth:`DiffusionPlanner.sample` draws it, so a plan is
 :meth:`~DiffusionPlanner.sample`'s plan for the same generator (equal to float rounding; the test checks
 it). It is for deployment and the bench; evaluation and DDPO keep the eager sampler.
+
+``backend="inductor"`` compiles the chain with ``torch.compile`` instead (frozen weights, a C++ wrapper,
+the encoder layers written out so that inductor fuses them); the encoder stays a traced graph, since
+TorchScript is what an LSTM compiles under. It costs a minute or two of compilation per input shape and
+a C++ compiler; ``make bench`` says whether it pays on this machine.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
@@ -25,12 +31,55 @@ from planrl.models.planner import DiffusionPlanner
 KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 
+BACKENDS = ("trace", "inductor")
+
+
+def _frozen_trace(module: nn.Module, example: tuple[Tensor, ...]) -> torch.jit.ScriptModule:
+    with torch.no_grad(), warnings.catch_warnings():
+        # shape checks become constants of the graph: it is keyed by every input's shape
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        return torch.jit.freeze(torch.jit.trace(module, example, check_trace=False))
+
+
+class _Part(nn.Module):
+    """One method of a :class:`_PlanGraph` as a module's forward, to trace or compile it alone."""
+
+    def __init__(self, graph: _PlanGraph, method: str) -> None:
+        super().__init__()
+        self.graph, self.method = graph, method
+
+    def forward(self, *args: Tensor) -> Tensor:
+        return getattr(self.graph, self.method)(*args)
+
+
+def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., Tensor]:
+    """The traced encoder, then the chain compiled by inductor (which cannot take the LSTM)."""
+    forecast, noise, *inputs = example
+    encode = _frozen_trace(_Part(module, "encode").eval(), (forecast, *inputs))
+    module.plain = True
+    options = {"freezing": True, "cpp_wrapper": True}
+    chain = torch.compile(_Part(module, "chain").eval(), fullgraph=True, dynamic=False, options=options)
+
+    def plan(forecast: Tensor, noise: Tensor, *inputs: Tensor) -> Tensor:
+        return chain(encode(forecast, *inputs), noise)
+
+    try:
+        plan(*example)  # compile now, so that a missing C++ compiler is this call's one clear error
+    except Exception as err:  # inductor wraps the compiler's failure in its own exception types
+        raise ConfigError(
+            f"RealtimePlanner(backend='inductor'): torch.compile failed ({type(err).__name__}: "
+            f"{str(err).splitlines()[0] if str(err) else ''}); it needs a C++ compiler (g++). "
+            "backend='trace' needs none."
+        ) from None
+    return plan
+
+
 class _PlanGraph(nn.Module):
     """encode -> gates -> the DDIM chain -> positions, for one set of present keys; traced, then frozen."""
 
     def __init__(self, planner: DiffusionPlanner, sched: DDIMScheduler, keys: tuple[str, ...]) -> None:
         super().__init__()
-        self.planner, self.keys = planner, keys
+        self.planner, self.keys, self.plain = planner, keys, False
         taus = sched.timesteps()
         abar, abar_prev, var = sched._coefficients(taus, None)
         std = var.sqrt().clamp_min(sched.min_std)
@@ -41,12 +90,17 @@ class _PlanGraph(nn.Module):
         self.register_buffer("betas", planner.scheduler.betas[taus])
 
     def forward(self, forecast: Tensor, noise: Tensor, *inputs: Tensor) -> Tensor:
-        batch = dict(zip(self.keys, inputs, strict=True))
-        context = self.planner.encode(batch, forecast)
+        return self.chain(self.encode(forecast, *inputs), noise)
+
+    def encode(self, forecast: Tensor, *inputs: Tensor) -> Tensor:
+        return self.planner.encode(dict(zip(self.keys, inputs, strict=True)), forecast)
+
+    def chain(self, context: Tensor, noise: Tensor) -> Tensor:
         cond = self.planner.denoiser.condition(self.betas.to(context.dtype), context)
         x = noise[0]
         for k in range(self.coef.shape[0]):
-            eps = self.planner.denoiser.conditioned(x, [(gate[k], shift[k]) for gate, shift in cond])
+            step_cond = [(gate[k], shift[k]) for gate, shift in cond]
+            eps = self.planner.denoiser.conditioned(x, step_cond, plain=self.plain)
             c = self.coef[k]
             x0 = (x - c[0] * eps) / c[1]
             x = c[2] * x0 + c[3] * eps + c[4] * noise[k + 1]
@@ -61,30 +115,34 @@ class RealtimePlanner:
             in place (``load_state_dict``, an optimiser step) makes the next plan trace a new one.
         steps: DDIM steps per plan.
         eta: DDIM stochasticity in (0, 1].
+        backend: "trace" (TorchScript, the default) or "inductor" (``torch.compile``; see the module doc).
 
     Example:
         >>> fast = RealtimePlanner(planner, steps=10)
         >>> plan = fast.plan(batch, forecast, torch.Generator().manual_seed(0))   # (B, T_fut, 2)
     """
 
-    def __init__(self, planner: DiffusionPlanner, steps: int = 10, eta: float = 1.0) -> None:
+    def __init__(
+        self, planner: DiffusionPlanner, steps: int = 10, eta: float = 1.0, backend: str = "trace"
+    ) -> None:
         if not 0.0 < eta <= 1.0:
             raise ConfigError(f"RealtimePlanner: eta must lie in (0, 1], got {eta}")
-        self.planner = planner.eval()
+        if backend not in BACKENDS:
+            raise ConfigError(f"RealtimePlanner: backend must be one of {BACKENDS}, got {backend!r}")
+        self.planner, self.backend = planner.eval(), backend
         self.scheduler = make_scheduler(planner.scheduler, "ddim", steps, eta)
-        self._graphs: dict[tuple, torch.jit.ScriptModule] = {}
+        self._graphs: dict[tuple, Callable[..., Tensor]] = {}
 
-    def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> torch.jit.ScriptModule:
+    def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> Callable[..., Tensor]:
         # the weights' in-place version counters: a graph froze the weights it was traced with
         weights = tuple(p._version for p in self.planner.parameters())
         signature = (keys, weights, *((tuple(t.shape), t.dtype, t.device) for t in example))
         if signature not in self._graphs:
             module = _PlanGraph(self.planner, self.scheduler, keys).eval()
-            with torch.no_grad(), warnings.catch_warnings():
-                # shape checks become constants of the graph: it is keyed by every input's shape
-                warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                traced = torch.jit.trace(module, example, check_trace=False)
-            self._graphs[signature] = torch.jit.freeze(traced)
+            if self.backend == "trace":
+                self._graphs[signature] = _frozen_trace(module, example)
+            else:
+                self._graphs[signature] = _compiled(module, example)
         return self._graphs[signature]
 
     @torch.inference_mode()
