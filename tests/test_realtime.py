@@ -11,8 +11,8 @@ import torch
 from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
 from planrl.models.ddim import make_scheduler
-from planrl.models.denoiser import encoder_layer_plain
-from planrl.models.realtime import RealtimePlanner
+from planrl.models.denoiser import lean_encoder_layer
+from planrl.models.realtime import LEAN_MAX_BATCH, RealtimePlanner
 from tests.test_models import make_batch, small_planner
 
 
@@ -24,16 +24,17 @@ def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
 
 
 @pytest.mark.parametrize("use_goal", [True, False])
-@pytest.mark.parametrize("b", [1, 4])
+@pytest.mark.parametrize("b", [1, 4, LEAN_MAX_BATCH + 1])  # the lean step, then the fused layers
 def test_realtime_plan_equals_sample(use_goal: bool, b: int) -> None:
     planner = small_planner(use_goal=use_goal).eval()
-    batch = {k: v[:b] for k, v in make_batch(4).items()}
+    batch = {k: v[:b] for k, v in make_batch(max(b, 4)).items()}
     if not use_goal:
         del batch["nav_goal"]
     fast = RealtimePlanner(planner, steps=5)
     plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(7))
     assert plan.shape == (b, planner.t_fut, 2)
-    torch.testing.assert_close(plan, _eager_plan(planner, batch, 5, 7), rtol=1e-5, atol=1e-6)
+    # equal to float rounding (10 µm): the folded DDIM update and the lean step round differently
+    torch.testing.assert_close(plan, _eager_plan(planner, batch, 5, 7), rtol=1e-5, atol=1e-5)
     # a different seed is a different plan: the noise really comes from the caller's generator
     other = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(8))
     assert not torch.allclose(plan, other)
@@ -98,14 +99,24 @@ def test_realtime_retraces_after_the_weights_change() -> None:
     torch.testing.assert_close(after, _eager_plan(planner, batch, 3, 0), rtol=1e-5, atol=1e-6)
 
 
-def test_plain_encoder_layer_equals_the_fast_path() -> None:
+def test_lean_layer_and_step_equal_the_modules() -> None:
     layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
     x = torch.randn(3, 6, 16)
     with torch.inference_mode():  # the condition under which nn takes its fused fast path
-        torch.testing.assert_close(encoder_layer_plain(layer, x), layer(x), rtol=1e-5, atol=1e-6)
+        lean = lean_encoder_layer(layer, x.reshape(18, 16), 6).view(3, 6, 16)
+        torch.testing.assert_close(lean, layer(x), rtol=1e-5, atol=1e-6)
     pre_norm = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True, norm_first=True)
     with pytest.raises(ConfigError, match="post-norm"):
-        encoder_layer_plain(pre_norm, x)
+        lean_encoder_layer(pre_norm, x.reshape(18, 16), 6)
+    denoiser = small_planner().denoiser.eval()
+    beta, context = torch.tensor([0.01, 0.3]), torch.randn(3, denoiser.context_dim)
+    noisy = torch.randn(3, denoiser.t_fut, 2)
+    with torch.inference_mode():
+        plain = denoiser.conditioned(noisy, [(g[1], s[1]) for g, s in denoiser.condition(beta, context)])
+        cond = denoiser.lean_conditions(beta, context, denoiser.t_fut)
+        torch.testing.assert_close(denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond]), plain)
+    with pytest.raises(ConfigError, match="eval mode only"):
+        denoiser.train().lean(noisy, [(g[1], s[1]) for g, s in cond])
 
 
 def test_inductor_backend_plans_as_the_eager_sampler() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
@@ -47,19 +48,22 @@ class ConcatSquashLinear(nn.Module):
         return self._layer(x) * gate + shift
 
 
-def encoder_layer_plain(layer: nn.TransformerEncoderLayer, x: Tensor) -> Tensor:
-    """``layer(x)`` in eval mode (post-norm, ReLU, no mask) as plain ops, for a compiler to fuse: in eval
-    mode the layer runs one opaque fast-path kernel (``_transformer_encoder_layer_fwd``) that inductor
-    can only call, not fuse or lower to its own code."""
+def lean_encoder_layer(layer: nn.TransformerEncoderLayer, h: Tensor, steps: int) -> Tensor:
+    """``layer`` in eval mode (post-norm, ReLU, no mask) on rows ``h`` (B·T, d), in as few kernel calls as
+    the maths allows: 2-D products with the biases folded into the residuals, one fused attention. At
+    batch 1 a plan is bound by the number of calls (a few µs each), not by arithmetic."""
     if layer.norm_first or layer.activation_relu_or_gelu != 1:
-        raise ConfigError("encoder_layer_plain: only the post-norm ReLU layer (MID's) is written out")
-    attn, (b, t, d) = layer.self_attn, x.shape
-    heads = attn.num_heads
-    qkv = nn.functional.linear(x, attn.in_proj_weight, attn.in_proj_bias)
-    q, k, v = qkv.view(b, t, 3, heads, d // heads).permute(2, 0, 3, 1, 4)
-    a = nn.functional.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(b, t, d)
-    x = layer.norm1(x + attn.out_proj(a))
-    return layer.norm2(x + layer.linear2(torch.relu(layer.linear1(x))))
+        raise ConfigError("lean_encoder_layer: only the post-norm ReLU layer (MID's) is written out")
+    # sizes from the modules' ints, not from h.shape: a trace would record every shape read as ops
+    attn, d = layer.self_attn, layer.linear1.in_features
+    qkv = torch.addmm(attn.in_proj_bias, h, attn.in_proj_weight.t().contiguous())
+    q, k, v = qkv.view(-1, steps, 3, attn.num_heads, attn.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
+    a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(-1, d)
+    h = torch.addmm(h + attn.out_proj.bias, a, attn.out_proj.weight.t().contiguous())
+    h = F.layer_norm(h, (d,), layer.norm1.weight, layer.norm1.bias, layer.norm1.eps)
+    f = torch.addmm(layer.linear1.bias, h, layer.linear1.weight.t().contiguous()).relu_()
+    h = torch.addmm(h + layer.linear2.bias, f, layer.linear2.weight.t().contiguous())
+    return F.layer_norm(h, (d,), layer.norm2.weight, layer.norm2.bias, layer.norm2.eps)
 
 
 class PositionalEncoding(nn.Module):
@@ -175,17 +179,40 @@ class TransformerConcatLinear(nn.Module):
         layers = (self.concat1, self.concat3, self.concat4, self.linear)
         return [layer.condition(time_emb, context) for layer in layers]
 
-    def conditioned(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], plain: bool = False) -> Tensor:
-        """The noise prediction for ``x`` (B, T, point_dim) from one step's slice of :meth:`condition`;
-        ``plain`` runs the encoder layers as :func:`encoder_layer_plain` (eval mode only)."""
+    def conditioned(self, x: Tensor, cond: list[tuple[Tensor, Tensor]]) -> Tensor:
+        """The noise prediction for ``x`` (B, T, point_dim) from one step's slice of :meth:`condition`."""
         h = self.pos_emb(self.concat1.conditioned(x, *cond[0]))
-        if plain:
-            for layer in self.transformer_encoder.layers:
-                h = encoder_layer_plain(layer, h)
-            if self.transformer_encoder.norm is not None:
-                h = self.transformer_encoder.norm(h)
-        else:
-            h = self.transformer_encoder(h)
+        h = self.transformer_encoder(h)
         h = self.concat3.conditioned(h, *cond[1])
         h = self.concat4.conditioned(h, *cond[2])
         return self.linear.conditioned(h, *cond[3])
+
+    def lean_conditions(self, beta: Tensor, context: Tensor, steps: int) -> list[tuple[Tensor, Tensor]]:
+        """:meth:`condition` with each layer's bias folded into its shift, ``Linear(x) g + s = (x Wᵀ) g +
+        (b g + s)``, and the positional encoding into the first: (K, B, 1 or T, out) each."""
+        layers = (self.concat1, self.concat3, self.concat4, self.linear)
+        folded = [
+            (g, torch.addcmul(s, g, layer._layer.bias))
+            for layer, (g, s) in zip(layers, self.condition(beta, context), strict=True)
+        ]
+        gate, shift = folded[0]
+        folded[0] = (gate, shift + self.pos_emb.pe[:, :steps])
+        return folded
+
+    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]]) -> Tensor:
+        """:meth:`conditioned` in eval mode from one step's slice of :meth:`lean_conditions`, for ``x`` of
+        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`); equal to float
+        rounding."""
+        if self.training:
+            raise ConfigError("TransformerConcatLinear.lean: eval mode only (it has no dropout)")
+        steps, d = self.t_fut, self.concat1._layer.out_features
+        gate, shift = cond[0]
+        h = torch.addcmul(shift, x @ self.concat1._layer.weight.t().contiguous(), gate).view(-1, d)
+        for layer in self.transformer_encoder.layers:
+            h = lean_encoder_layer(layer, h, steps)
+        if self.transformer_encoder.norm is not None:
+            h = self.transformer_encoder.norm(h)
+        h = h.view(-1, steps, d)
+        for layer, (gate, shift) in zip((self.concat3, self.concat4, self.linear), cond[1:], strict=True):
+            h = torch.addcmul(shift, h @ layer._layer.weight.t().contiguous(), gate)
+        return h

@@ -1,16 +1,19 @@
 """Plans at control-loop latency: one frozen TorchScript graph per input shape for a whole DDIM plan.
 
-At batch 1 a plan is a few hundred tiny kernels, and in eager mode most of its time is Python around
-them: ``nn.TransformerEncoder``'s fast-path checks, the scheduler's validation and its log-density, which
-a plan alone does not need. :class:`RealtimePlanner` traces the planner's own code once per input shape
-(encode, the per-plan gates of :meth:`TransformerConcatLinear.condition`, and the chain with each step's
-DDIM coefficients taken from the scheduler's tables) and freezes it. The noise is drawn outside the graph
-from the caller's generator, in the order :meth:`DiffusionPlanner.sample` draws it, so a plan is
-:meth:`~DiffusionPlanner.sample`'s plan for the same generator (equal to float rounding; the test checks
-it). It is for deployment and the bench; evaluation and DDPO keep the eager sampler.
+At batch 1 a plan is a few thousand tiny kernel calls, and in eager mode most of its time is Python
+around them: ``nn.TransformerEncoder``'s fast-path checks, the scheduler's validation and its
+log-density, which a plan alone does not need. :class:`RealtimePlanner` traces the planner's own code
+once per input shape (encode, the per-plan gates of :meth:`TransformerConcatLinear.condition`, and the
+chain with each step's DDIM update folded into ``a x + b ε + σ z``) and freezes it. Up to
+``LEAN_MAX_BATCH`` scenes the chain takes :meth:`TransformerConcatLinear.lean`, the same network in
+fewer calls, since a small plan's wall time is the number of calls times a few µs of dispatch.
+The noise is drawn outside the graph from the caller's generator, in the order
+:meth:`DiffusionPlanner.sample` draws it, so a plan is :meth:`~DiffusionPlanner.sample`'s plan for the
+same generator (equal to float rounding; the test checks it). It is for deployment and the bench;
+evaluation and DDPO keep the eager sampler.
 
-``backend="inductor"`` compiles the chain with ``torch.compile`` instead (frozen weights, a C++ wrapper,
-the encoder layers written out so that inductor fuses them); the encoder stays a traced graph, since
+``backend="inductor"`` compiles the (lean) chain with ``torch.compile`` instead (frozen weights, a C++
+wrapper); the encoder stays a traced graph, since
 TorchScript is what an LSTM compiles under. It costs a minute or two of compilation per input shape and
 a C++ compiler; ``make bench`` says whether it pays on this machine.
 """
@@ -32,6 +35,10 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 
 BACKENDS = ("trace", "inductor")
+#: Up to this many scenes a traced plan takes the lean step (TransformerConcatLinear.lean): a batch-1 plan
+#: is bound by its ~3,000 kernel calls, not by arithmetic. At batch 1024 the fused attention layer is
+#: ~15% faster (make bench).
+LEAN_MAX_BATCH = 64
 
 
 def _frozen_trace(module: nn.Module, example: tuple[Tensor, ...]) -> torch.jit.ScriptModule:
@@ -56,7 +63,6 @@ def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., 
     """The traced encoder, then the chain compiled by inductor (which cannot take the LSTM)."""
     forecast, noise, *inputs = example
     encode = _frozen_trace(_Part(module, "encode").eval(), (forecast, *inputs))
-    module.plain = True
     options = {"freezing": True, "cpp_wrapper": True}
     chain = torch.compile(_Part(module, "chain").eval(), fullgraph=True, dynamic=False, options=options)
 
@@ -77,15 +83,20 @@ def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., 
 class _PlanGraph(nn.Module):
     """encode -> gates -> the DDIM chain -> positions, for one set of present keys; traced, then frozen."""
 
-    def __init__(self, planner: DiffusionPlanner, sched: DDIMScheduler, keys: tuple[str, ...]) -> None:
+    def __init__(
+        self, planner: DiffusionPlanner, sched: DDIMScheduler, keys: tuple[str, ...], lean: bool = True
+    ) -> None:
         super().__init__()
-        self.planner, self.keys, self.plain = planner, keys, False
+        self.planner, self.keys, self.lean = planner, keys, lean
         taus = sched.timesteps()
         abar, abar_prev, var = sched._coefficients(taus, None)
         std = var.sqrt().clamp_min(sched.min_std)
         # the same float32 values the eager step computes per sample, one row per step
         mean_eps = (1.0 - abar_prev - var).clamp_min(0.0).sqrt()
-        coef = torch.stack([(1.0 - abar).sqrt(), abar.sqrt(), abar_prev.sqrt(), mean_eps, std], dim=-1)
+        # x_prev = sqrt(ā_prev) x̂0 + mean_eps ε + std z with x̂0 = (x - sqrt(1 - ā) ε) / sqrt(ā), folded
+        # into x_prev = a x + b ε + std z (equal to float rounding)
+        a = abar_prev.sqrt() / abar.sqrt()
+        coef = torch.stack([a, mean_eps - a * (1.0 - abar).sqrt(), std], dim=-1)
         self.register_buffer("coef", coef)
         self.register_buffer("betas", planner.scheduler.betas[taus])
 
@@ -96,14 +107,16 @@ class _PlanGraph(nn.Module):
         return self.planner.encode(dict(zip(self.keys, inputs, strict=True)), forecast)
 
     def chain(self, context: Tensor, noise: Tensor) -> Tensor:
-        cond = self.planner.denoiser.condition(self.betas.to(context.dtype), context)
+        denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
+        if self.lean:
+            cond, step = denoiser.lean_conditions(betas, context, denoiser.t_fut), denoiser.lean
+        else:
+            cond, step = denoiser.condition(betas, context), denoiser.conditioned
         x = noise[0]
         for k in range(self.coef.shape[0]):
-            step_cond = [(gate[k], shift[k]) for gate, shift in cond]
-            eps = self.planner.denoiser.conditioned(x, step_cond, plain=self.plain)
-            c = self.coef[k]
-            x0 = (x - c[0] * eps) / c[1]
-            x = c[2] * x0 + c[3] * eps + c[4] * noise[k + 1]
+            eps = step(x, [(gate[k], shift[k]) for gate, shift in cond])
+            a, b, std = self.coef[k]
+            x = torch.addcmul(torch.addcmul(a * x, b, eps), std, noise[k + 1])
         return self.planner.to_positions(x, context)
 
 
@@ -138,7 +151,9 @@ class RealtimePlanner:
         weights = tuple(p._version for p in self.planner.parameters())
         signature = (keys, weights, *((tuple(t.shape), t.dtype, t.device) for t in example))
         if signature not in self._graphs:
-            module = _PlanGraph(self.planner, self.scheduler, keys).eval()
+            # few scenes: dispatch-bound, so the lean step; many: PyTorch's fused attention layer wins
+            lean = self.backend == "inductor" or example[1].shape[1] <= LEAN_MAX_BATCH
+            module = _PlanGraph(self.planner, self.scheduler, keys, lean).eval()
             if self.backend == "trace":
                 self._graphs[signature] = _frozen_trace(module, example)
             else:
