@@ -23,6 +23,7 @@ from pathlib import Path
 
 import torch
 
+from planrl.errors import ConfigError
 from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
 from planrl.models.realtime import RealtimePlanner
@@ -130,9 +131,13 @@ def run(tiny: bool, repeats: int) -> dict:
     latency = timings(net, one, repeats, 1000.0)
     # --tiny leaves inductor out: it compiles for minutes, and tests/test_realtime.py checks its plans
     compiled = {} if tiny else {COMPILED: SAMPLERS[COMPILED]}
-    latency["inductor"] = {
-        k: 1000.0 * plan_seconds(net, one, s, repeats, "inductor") for k, s in compiled.items()
-    }
+    inductor_error = "--tiny" if tiny else ""
+    try:
+        latency["inductor"] = {
+            k: 1000.0 * plan_seconds(net, one, s, repeats, "inductor") for k, s in compiled.items()
+        }
+    except ConfigError as err:  # no C++ compiler: the other figures still stand
+        compiled, inductor_error, latency["inductor"] = {}, str(err), {}
     anchor_latency = timings(planner(anchor), one, repeats, 1000.0)
     pretrain = pretrain_samples_per_s(net, fake_batch(train_b), repeats)
     ddpo = ddpo_iteration(fake_batch(scenes), SIZES[size], iterations, repeats)
@@ -152,6 +157,7 @@ def run(tiny: bool, repeats: int) -> dict:
         # RealtimePlanner(backend="inductor"), DDIM-10 only (compiling takes minutes per shape)
         "latency_ms_batch1_inductor": latency["inductor"],
         "throughput_plans_per_s_batch1024_inductor": throughput["inductor"],
+        "inductor_not_measured": inductor_error,
         **ddpo,
         "pretrain_samples_per_s": pretrain,
         "mid_paper_latency_ms_batch1": anchor_latency["realtime"],
@@ -213,7 +219,7 @@ def _inductor_line(info: dict, latency: dict, throughput: dict) -> str:
         f"the encoder layers written out; {COMPILED} only, as compiling takes minutes per shape): "
     )
     if COMPILED not in info["latency_ms_batch1_inductor"]:
-        return head + "not measured (--tiny)."
+        return head + f"not measured ({info.get('inductor_not_measured') or 'unknown'})."
     return head + (
         f"{info['latency_ms_batch1_inductor'][COMPILED]:.1f} ms at batch 1 and "
         f"{info['throughput_plans_per_s_batch1024_inductor'][COMPILED]:.0f} plans/s at batch 1024, against "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import threading
 
 import numpy as np
@@ -100,6 +101,7 @@ def test_realtime_retraces_after_the_weights_change() -> None:
 
 
 def test_lean_layer_and_step_equal_the_modules() -> None:
+    torch.manual_seed(0)
     layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
     x = torch.randn(3, 6, 16)
     with torch.inference_mode():  # the condition under which nn takes its fused fast path
@@ -113,12 +115,13 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
     noisy = torch.randn(3, denoiser.t_fut, 2)
     with torch.inference_mode():
         plain = denoiser.conditioned(noisy, [(g[1], s[1]) for g, s in denoiser.condition(beta, context)])
-        cond = denoiser.lean_conditions(beta, context, denoiser.t_fut)
+        cond = denoiser.lean_conditions(beta, context)
         torch.testing.assert_close(denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond]), plain)
     with pytest.raises(ConfigError, match="eval mode only"):
         denoiser.train().lean(noisy, [(g[1], s[1]) for g, s in cond])
 
 
+@pytest.mark.skipif(shutil.which("g++") is None, reason="inductor's C++ wrapper needs g++")
 def test_inductor_backend_plans_as_the_eager_sampler() -> None:
     planner = small_planner().eval()
     batch = {k: v[:1] for k, v in make_batch(4).items()}

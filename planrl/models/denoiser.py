@@ -187,7 +187,7 @@ class TransformerConcatLinear(nn.Module):
         h = self.concat4.conditioned(h, *cond[2])
         return self.linear.conditioned(h, *cond[3])
 
-    def lean_conditions(self, beta: Tensor, context: Tensor, steps: int) -> list[tuple[Tensor, Tensor]]:
+    def lean_conditions(self, beta: Tensor, context: Tensor) -> list[tuple[Tensor, Tensor]]:
         """:meth:`condition` with each layer's bias folded into its shift, ``Linear(x) g + s = (x Wᵀ) g +
         (b g + s)``, and the positional encoding into the first: (K, B, 1 or T, out) each."""
         layers = (self.concat1, self.concat3, self.concat4, self.linear)
@@ -196,7 +196,7 @@ class TransformerConcatLinear(nn.Module):
             for layer, (g, s) in zip(layers, self.condition(beta, context), strict=True)
         ]
         gate, shift = folded[0]
-        folded[0] = (gate, shift + self.pos_emb.pe[:, :steps])
+        folded[0] = (gate, shift + self.pos_emb.pe[:, : self.t_fut])
         return folded
 
     def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]]) -> Tensor:

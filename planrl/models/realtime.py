@@ -20,11 +20,13 @@ a C++ compiler; ``make bench`` says whether it pays on this machine.
 
 from __future__ import annotations
 
+import shutil
 import warnings
 from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
+from torch._inductor.exc import CppCompileError
 
 from planrl.errors import ConfigError
 from planrl.models.ddim import DDIMScheduler, make_scheduler
@@ -36,8 +38,8 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 BACKENDS = ("trace", "inductor")
 #: Up to this many scenes a traced plan takes the lean step (TransformerConcatLinear.lean): a batch-1 plan
-#: is bound by its ~3,000 kernel calls, not by arithmetic. At batch 1024 the fused attention layer is
-#: ~15% faster (make bench).
+#: is bound by its ~3,000 kernel calls, not by arithmetic. At batch 1024 on 2 threads the fused attention
+#: layer was ~15% faster (an interleaved A/B with training paused, session notes of 2026-12-18).
 LEAN_MAX_BATCH = 64
 
 
@@ -64,24 +66,30 @@ def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., 
     forecast, noise, *inputs = example
     encode = _frozen_trace(_Part(module, "encode").eval(), (forecast, *inputs))
     options = {"freezing": True, "cpp_wrapper": True}
-    chain = torch.compile(_Part(module, "chain").eval(), fullgraph=True, dynamic=False, options=options)
+    # isolated: every graph is its own _Part.forward for dynamo, whose shared limit (8) would otherwise
+    # end the ninth shape or weight update of a process
+    chain = torch.compile(
+        _Part(module, "chain").eval(), fullgraph=True, dynamic=False, options=options, isolate_recompiles=True
+    )
 
     def plan(forecast: Tensor, noise: Tensor, *inputs: Tensor) -> Tensor:
         return chain(encode(forecast, *inputs), noise)
 
     try:
-        plan(*example)  # compile now, so that a missing C++ compiler is this call's one clear error
-    except Exception as err:  # inductor wraps the compiler's failure in its own exception types
+        plan(*example)  # compile now, so that a build failure is this call's one clear error
+    except CppCompileError as err:
+        compiler = shutil.which("g++") or shutil.which("c++")
+        hint = "" if compiler else " No C++ compiler found on PATH: install g++."
         raise ConfigError(
-            f"RealtimePlanner(backend='inductor'): torch.compile failed ({type(err).__name__}: "
-            f"{str(err).splitlines()[0] if str(err) else ''}); it needs a C++ compiler (g++). "
-            "backend='trace' needs none."
-        ) from None
+            f"RealtimePlanner(backend='inductor'): inductor could not build its C++ code.{hint} "
+            "backend='trace' needs no compiler."
+        ) from err
     return plan
 
 
 class _PlanGraph(nn.Module):
-    """encode -> gates -> the DDIM chain -> positions, for one set of present keys; traced, then frozen."""
+    """encode -> gates -> the DDIM chain -> positions, for one set of present keys (then traced and
+    frozen, or its chain compiled by inductor)."""
 
     def __init__(
         self, planner: DiffusionPlanner, sched: DDIMScheduler, keys: tuple[str, ...], lean: bool = True
@@ -109,7 +117,7 @@ class _PlanGraph(nn.Module):
     def chain(self, context: Tensor, noise: Tensor) -> Tensor:
         denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
         if self.lean:
-            cond, step = denoiser.lean_conditions(betas, context, denoiser.t_fut), denoiser.lean
+            cond, step = denoiser.lean_conditions(betas, context), denoiser.lean
         else:
             cond, step = denoiser.condition(betas, context), denoiser.conditioned
         x = noise[0]
@@ -149,7 +157,9 @@ class RealtimePlanner:
     def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> Callable[..., Tensor]:
         # the weights' in-place version counters: a graph froze the weights it was traced with
         weights = tuple(p._version for p in self.planner.parameters())
-        signature = (keys, weights, *((tuple(t.shape), t.dtype, t.device) for t in example))
+        # inductor's C++ code bakes in the thread count
+        shapes = tuple((tuple(t.shape), t.dtype, t.device) for t in example)
+        signature = (keys, weights, torch.get_num_threads(), *shapes)
         if signature not in self._graphs:
             # few scenes: dispatch-bound, so the lean step; many: PyTorch's fused attention layer wins
             lean = self.backend == "inductor" or example[1].shape[1] <= LEAN_MAX_BATCH
