@@ -185,7 +185,8 @@ def render(info: dict) -> str:
         f"# make bench ({info['machine']['platform']}, {info['machine']['cpus']} CPUs, torch "
         f"{info['machine']['torch']}; commit {info['git_commit']})",
         "",
-        "Each cell: `RealtimePlanner` (one traced, frozen graph per plan; planrl/models/realtime.py) / the "
+        "Each cell: `RealtimePlanner` (planrl/models/realtime.py: a traced, frozen graph of the lean step "
+        "per plan up to 64 scenes, the folded chain untraced above) / the "
         "eager sampler that evaluation runs. Same plans to float rounding. The realtime DDPM-100 cell is "
         "DDIM-100 at η = 1, DDPM's ancestral sampler (tests/test_ddim.py shows the equivalence).",
         "",

@@ -1,4 +1,4 @@
-"""Plans at control-loop latency: one frozen TorchScript graph per input shape for a whole DDIM plan.
+"""Plans at control-loop latency: a frozen TorchScript graph per input shape for a whole DDIM plan.
 
 At batch 1 a plan is a few thousand tiny kernel calls, and in eager mode most of its time is Python
 around them: ``nn.TransformerEncoder``'s fast-path checks, the scheduler's validation and its
@@ -6,7 +6,8 @@ log-density, which a plan alone does not need. :class:`RealtimePlanner` traces t
 once per input shape (encode, the per-plan gates of :meth:`TransformerConcatLinear.condition`, and the
 chain with each step's DDIM update folded into ``a x + b ε + σ z``) and freezes it. Up to
 ``LEAN_MAX_BATCH`` scenes the chain takes :meth:`TransformerConcatLinear.lean`, the same network in
-fewer calls, since a small plan's wall time is the number of calls times a few µs of dispatch.
+fewer calls, since a small plan's wall time is the number of calls times a few µs of dispatch; above
+it the same chain runs untraced, where arithmetic dominates and eager kernels are faster.
 The noise is drawn outside the graph from the caller's generator, in the order
 :meth:`DiffusionPlanner.sample` draws it, so a plan is :meth:`~DiffusionPlanner.sample`'s plan for the
 same generator (equal to float rounding; the test checks it). It is for deployment and the bench;
@@ -38,8 +39,9 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 BACKENDS = ("trace", "inductor")
 #: Up to this many scenes a traced plan takes the lean step (TransformerConcatLinear.lean): a batch-1 plan
-#: is bound by its ~3,000 kernel calls, not by arithmetic. At batch 1024 on 2 threads the fused attention
-#: layer was ~15% faster (an interleaved A/B with training paused, session notes of 2026-12-18).
+#: is bound by its ~3,000 kernel calls, not by arithmetic. Above it the plan runs untraced with PyTorch's
+#: fused attention layer, which was ~15% faster at batch 1024 on 2 threads (an interleaved A/B with
+#: training paused, session notes of 2026-12-18), and the traced graph ~10% slower than eager.
 LEAN_MAX_BATCH = 64
 
 
@@ -161,13 +163,14 @@ class RealtimePlanner:
         shapes = tuple((tuple(t.shape), t.dtype, t.device) for t in example)
         signature = (keys, weights, torch.get_num_threads(), *shapes)
         if signature not in self._graphs:
-            # few scenes: dispatch-bound, so the lean step; many: PyTorch's fused attention layer wins
+            # few scenes: dispatch-bound, so the lean step, traced; many: PyTorch's fused attention layer,
+            # untraced (TorchScript splits each addmm into mm + add, an extra pass over big activations)
             lean = self.backend == "inductor" or example[1].shape[1] <= LEAN_MAX_BATCH
             module = _PlanGraph(self.planner, self.scheduler, keys, lean).eval()
-            if self.backend == "trace":
-                self._graphs[signature] = _frozen_trace(module, example)
-            else:
+            if self.backend == "inductor":
                 self._graphs[signature] = _compiled(module, example)
+            else:
+                self._graphs[signature] = _frozen_trace(module, example) if lean else module
         return self._graphs[signature]
 
     @torch.inference_mode()
