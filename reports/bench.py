@@ -217,14 +217,14 @@ def render(info: dict) -> str:
 def _inductor_line(info: dict, latency: dict, throughput: dict) -> str:
     head = (
         '`RealtimePlanner(backend="inductor")` (torch.compile of the chain: frozen weights, a C++ wrapper, '
-        f"the encoder layers written out; {COMPILED} only, as compiling takes minutes per shape): "
+        f"the lean step; {COMPILED} only, as compiling takes minutes per shape): "
     )
     if COMPILED not in info["latency_ms_batch1_inductor"]:
         return head + f"not measured ({info.get('inductor_not_measured') or 'unknown'})."
     return head + (
         f"{info['latency_ms_batch1_inductor'][COMPILED]:.1f} ms at batch 1 and "
         f"{info['throughput_plans_per_s_batch1024_inductor'][COMPILED]:.0f} plans/s at batch 1024, against "
-        f"the traced graph's {latency[COMPILED]:.1f} ms and {throughput[COMPILED]:.0f} plans/s."
+        f"the default backend's {latency[COMPILED]:.1f} ms and {throughput[COMPILED]:.0f} plans/s."
     )
 
 
