@@ -27,7 +27,6 @@ from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
-from torch._inductor.exc import CppCompileError
 
 from planrl.errors import ConfigError
 from planrl.models.ddim import DDIMScheduler, make_scheduler
@@ -65,6 +64,8 @@ class _Part(nn.Module):
 
 def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., Tensor]:
     """The traced encoder, then the chain compiled by inductor (which cannot take the LSTM)."""
+    from torch._inductor.exc import CppCompileError  # seconds to import: only where inductor is asked for
+
     forecast, noise, *inputs = example
     encode = _frozen_trace(_Part(module, "encode").eval(), (forecast, *inputs))
     options = {"freezing": True, "cpp_wrapper": True}
