@@ -18,7 +18,7 @@ export PLANRL_PROFILE := $(PROFILE)
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
-	@echo "make test    - run the test suite"
+	@echo "make test    - run the test suite on TEST_JOBS=2 pytest-xdist workers (lists the 15 slowest tests)"
 	@echo "make table1  - train what is missing and write reports/out/table1.{csv,md}"
 	@echo "make table1-budget - project make table1's fresh-clone wall on JOBS lanes from its recorded walls -> reports/out/table1_budget.md"
 	@echo "make table2 / table3 - the single-reward and (non-)differentiable-reward ablations -> reports/out/table{2,3}.*"
