@@ -170,7 +170,7 @@ def test_a_penalty_is_balanced_by_its_untouched_plans() -> None:
 
     def cost_reward(eps: float) -> torch.Tensor:  # −cost: negative inside eps + band, 0 outside it
         d = torch.as_tensor(min_dist)
-        return -torch.clamp(eps + band - d, min=0.0) ** 2
+        return -(torch.clamp(eps + band - d, min=0.0) ** 2)
 
     dt = DynamicThresholding(eps_init={"collision_cost": 0.6}, max_iter=10, delta=2.0, tie_break=False)
     eps = dt.thresholds_for({"collision_cost": cost_reward}, 64)["collision_cost"]

@@ -92,8 +92,10 @@ def test_script_entry_points_come_last() -> None:
         body = ast.parse(path.read_text()).body
         for i, node in enumerate(body):
             test = getattr(node, "test", None)
-            if isinstance(node, ast.If) and isinstance(test, ast.Compare) and ast.unparse(test) in (
-                "__name__ == '__main__'", '__name__ == "__main__"'
+            if (
+                isinstance(node, ast.If)
+                and isinstance(test, ast.Compare)
+                and ast.unparse(test) in ("__name__ == '__main__'", '__name__ == "__main__"')
             ):
                 if i != len(body) - 1:
                     bad.append(f"{path.relative_to(REPO)}:{node.lineno}")

@@ -11,9 +11,10 @@ import torch
 
 from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
+from planrl.models import realtime
 from planrl.models.ddim import make_scheduler
 from planrl.models.denoiser import lean_encoder_layer
-from planrl.models.realtime import LEAN_MAX_BATCH, RealtimePlanner
+from planrl.models.realtime import MERGED_HEADS_MIN_BATCH, RealtimePlanner
 from tests.test_models import make_batch, small_planner
 
 
@@ -25,7 +26,7 @@ def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
 
 
 @pytest.mark.parametrize("use_goal", [True, False])
-@pytest.mark.parametrize("b", [1, 4, LEAN_MAX_BATCH + 1])  # the lean step, then the fused layers
+@pytest.mark.parametrize("b", [1, 4, MERGED_HEADS_MIN_BATCH + 1])  # fused attention, then merged heads
 def test_realtime_plan_equals_sample(use_goal: bool, b: int) -> None:
     planner = small_planner(use_goal=use_goal).eval()
     batch = {k: v[:b] for k, v in make_batch(max(b, 4)).items()}
@@ -39,6 +40,24 @@ def test_realtime_plan_equals_sample(use_goal: bool, b: int) -> None:
     # a different seed is a different plan: the noise really comes from the caller's generator
     other = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(8))
     assert not torch.allclose(plan, other)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int) -> None:
+    # 3 chunks, the last one short, in 2 lanes (or one after another on 1 thread)
+    monkeypatch.setattr(realtime, "CHUNK", 16)
+    planner = small_planner().eval()
+    batch = make_batch(40)
+    fast = RealtimePlanner(planner, steps=4)
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(3))
+        assert torch.get_num_threads() == threads  # the lanes' one thread each is not left behind
+    finally:
+        torch.set_num_threads(before)
+    assert len(fast._graphs) == 2  # a chunk of 16 and the last one of 8
+    torch.testing.assert_close(plan, _eager_plan(planner, batch, 4, 3), rtol=1e-5, atol=1e-5)
 
 
 def test_realtime_traces_once_per_shape() -> None:
@@ -105,8 +124,9 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
     layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
     x = torch.randn(3, 6, 16)
     with torch.inference_mode():  # the condition under which nn takes its fused fast path
-        lean = lean_encoder_layer(layer, x.reshape(18, 16), 6).view(3, 6, 16)
-        torch.testing.assert_close(lean, layer(x), rtol=1e-5, atol=1e-6)
+        for merged_heads in (False, True):
+            lean = lean_encoder_layer(layer, x.reshape(18, 16), 6, merged_heads).view(3, 6, 16)
+            torch.testing.assert_close(lean, layer(x), rtol=1e-5, atol=1e-6)
     pre_norm = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True, norm_first=True)
     with pytest.raises(ConfigError, match="post-norm"):
         lean_encoder_layer(pre_norm, x.reshape(18, 16), 6)
@@ -117,6 +137,8 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
         plain = denoiser.conditioned(noisy, [(g[1], s[1]) for g, s in denoiser.condition(beta, context)])
         cond = denoiser.lean_conditions(beta, context)
         torch.testing.assert_close(denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond]), plain)
+        merged = denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond], merged_heads=True)
+        torch.testing.assert_close(merged, plain)
     with pytest.raises(ConfigError, match="eval mode only"):
         denoiser.train().lean(noisy, [(g[1], s[1]) for g, s in cond])
 

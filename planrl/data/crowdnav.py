@@ -95,14 +95,28 @@ def generation_params(**overrides: float | int) -> dict:
 
 
 def _empty_arrays(t_obs: int, t_fut: int, n: int) -> dict[str, np.ndarray]:
-    shapes = {"ego_hist": (t_obs, 2), "ego_fut": (t_fut, 2), "nbr_hist": (n, t_obs, 2),
-              "nbr_fut": (n, t_fut, 2), "nbr_mask": (n, t_obs + t_fut), "goal": (2,), "nav_goal": (2,),
-              "origin": (2,), "scene_id": (), "frame": ()}
+    shapes = {
+        "ego_hist": (t_obs, 2),
+        "ego_fut": (t_fut, 2),
+        "nbr_hist": (n, t_obs, 2),
+        "nbr_fut": (n, t_fut, 2),
+        "nbr_mask": (n, t_obs + t_fut),
+        "goal": (2,),
+        "nav_goal": (2,),
+        "origin": (2,),
+        "scene_id": (),
+        "frame": (),
+    }
     return {k: np.zeros((0, *shapes[k]), dtype=ARRAY_FIELDS[k]) for k in ARRAY_FIELDS}
 
 
-def episode_windows(episode: EpisodeResult, scene_id: int, t_obs: int, t_fut: int,
-                    robot_goal: tuple[float, float] = (0.0, 4.0)) -> dict[str, np.ndarray]:
+def episode_windows(
+    episode: EpisodeResult,
+    scene_id: int,
+    t_obs: int,
+    t_fut: int,
+    robot_goal: tuple[float, float] = (0.0, 4.0),
+) -> dict[str, np.ndarray]:
     """All windows of one episode (see the module docstring), as arrays in :data:`ARRAY_FIELDS`."""
     n_humans = episode.humans.shape[1]
     frames = np.arange(0, episode.n_steps - t_fut + 1)
@@ -149,8 +163,9 @@ def _episode_job(
 
 
 def _run_episodes(params: dict, sim: CrowdNavParams, workers: int) -> Iterator[tuple[str, float, dict]]:
-    job = functools.partial(_episode_job, seed=params["seed"], sim=sim, t_obs=params["t_obs"],
-                            t_fut=params["t_fut"])
+    job = functools.partial(
+        _episode_job, seed=params["seed"], sim=sim, t_obs=params["t_obs"], t_fut=params["t_fut"]
+    )
     indices = range(params["episodes"])
     if workers <= 1:
         yield from map(job, indices)
@@ -169,8 +184,17 @@ def _progress(iterable: Iterator, total: int, enabled: bool) -> Iterator:
     yield from track(iterable, total=total, description="CrowdNav episodes")
 
 
-def generate(out_dir: str | Path, *, episodes: int = 10000, seed: int = 2000, dt: float = 0.4, t_obs: int = 8,
-             t_fut: int = 8, workers: int = 1, progress: bool = True) -> dict:
+def generate(
+    out_dir: str | Path,
+    *,
+    episodes: int = 10000,
+    seed: int = 2000,
+    dt: float = 0.4,
+    t_obs: int = 8,
+    t_fut: int = 8,
+    workers: int = 1,
+    progress: bool = True,
+) -> dict:
     """Simulate ``episodes`` episodes and write ``out_dir/{train,val,test}/`` plus ``manifest.json``.
 
     Returns:
@@ -211,9 +235,13 @@ def generate(out_dir: str | Path, *, episodes: int = 10000, seed: int = 2000, dt
         parts = successes[lo:hi] or [_empty_arrays(params["t_obs"], params["t_fut"], sim.n_humans)]
         arrays = {k: np.concatenate([p[k] for p in parts]) for k in ARRAY_FIELDS}
         scene_ids = [int(p["scene_id"][0]) for p in parts if len(p["scene_id"])]
-        meta = {"source": "crowdnav", "split": phase, "episodes": hi - lo,
-                "first_episode": scene_ids[0] if scene_ids else None,
-                "last_episode": scene_ids[-1] if scene_ids else None}
+        meta = {
+            "source": "crowdnav",
+            "split": phase,
+            "episodes": hi - lo,
+            "first_episode": scene_ids[0] if scene_ids else None,
+            "last_episode": scene_ids[-1] if scene_ids else None,
+        }
         windows = TrajectoryWindows(arrays, params["dt"], meta)
         digest = windows.save(out_dir / phase)
         splits[phase] = {"episodes": hi - lo, "windows": len(windows), "content_hash": digest}
@@ -223,8 +251,12 @@ def generate(out_dir: str | Path, *, episodes: int = 10000, seed: int = 2000, dt
         "generator_version": GENERATOR_VERSION,
         "params": params,
         "simulation": dataclasses.asdict(sim),
-        "counts": {"episodes": params["episodes"], "successes": counts["success"],
-                   "collisions": counts["collision"], "timeouts": counts["timeout"]},
+        "counts": {
+            "episodes": params["episodes"],
+            "successes": counts["success"],
+            "collisions": counts["collision"],
+            "timeouts": counts["timeout"],
+        },
         "success_rate": counts["success"] / params["episodes"],
         "min_human_human_distance": min_human_distance,
         "splits": splits,
@@ -268,8 +300,10 @@ def load_generated(out_dir: str | Path, phase: str) -> TrajectoryWindows:
     windows = TrajectoryWindows.load(out_dir / phase)
     expected = manifest["splits"][phase]["content_hash"]
     if windows.content_hash() != expected:
-        raise DataError(f"{out_dir / phase}: content hash differs from {out_dir / MANIFEST} "
-                         f"(splits.{phase}.content_hash); the files were modified, regenerate the dataset")
+        raise DataError(
+            f"{out_dir / phase}: content hash differs from {out_dir / MANIFEST} "
+            f"(splits.{phase}.content_hash); the files were modified, regenerate the dataset"
+        )
     return windows
 
 

@@ -151,15 +151,29 @@ def preferred_velocity(position: np.ndarray, goal: np.ndarray, params: CrowdNavP
 
 
 def _orca_sim(params: CrowdNavParams) -> pyrvo.RVOSimulator:
-    return pyrvo.RVOSimulator(params.dt, params.neighbor_dist, params.max_neighbors, params.time_horizon,
-                              params.time_horizon_obst, params.radius, params.v_pref)
+    return pyrvo.RVOSimulator(
+        params.dt,
+        params.neighbor_dist,
+        params.max_neighbors,
+        params.time_horizon,
+        params.time_horizon_obst,
+        params.radius,
+        params.v_pref,
+    )
 
 
 def _add_agent(sim: pyrvo.RVOSimulator, params: CrowdNavParams, position: np.ndarray, safety: float) -> int:
     # CrowdNav's ORCA policy inflates every agent by 0.01 m plus the policy's safety space.
-    return sim.add_agent((float(position[0]), float(position[1])), params.neighbor_dist, params.max_neighbors,
-                         params.time_horizon, params.time_horizon_obst, params.radius + 0.01 + safety,
-                         params.v_pref, (0.0, 0.0))
+    return sim.add_agent(
+        (float(position[0]), float(position[1])),
+        params.neighbor_dist,
+        params.max_neighbors,
+        params.time_horizon,
+        params.time_horizon_obst,
+        params.radius + 0.01 + safety,
+        params.v_pref,
+        (0.0, 0.0),
+    )
 
 
 class _ExpertRobot:
@@ -172,8 +186,9 @@ class _ExpertRobot:
         for _ in range(params.n_humans + 1):  # agent 0 is the robot
             _add_agent(self.sim, params, zero, params.robot_safety_space)
 
-    def act(self, robot_pos: np.ndarray, robot_vel: np.ndarray, human_pos: np.ndarray,
-            human_vel: np.ndarray) -> np.ndarray:
+    def act(
+        self, robot_pos: np.ndarray, robot_vel: np.ndarray, human_pos: np.ndarray, human_vel: np.ndarray
+    ) -> np.ndarray:
         sim = self.sim
         sim.set_agent_position(0, (float(robot_pos[0]), float(robot_pos[1])))
         sim.set_agent_velocity(0, (float(robot_vel[0]), float(robot_vel[1])))

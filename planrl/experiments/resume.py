@@ -65,4 +65,3 @@ def logged_epochs(folder: Path) -> int:
             epochs = [int(line.split(",", 1)[0]) for line in lines[1:] if line.split(",", 1)[0].isdigit()]
             reached = max(reached, max(epochs, default=-1) + 1)
     return reached
-

@@ -31,9 +31,7 @@ class PlanMetric(Metric):
         config = torch.tensor(values, dtype=torch.float64)
         self.add_state(name, default=config, dist_reduce_fx="max", persistent=False)
 
-    def plot(
-        self, val: Tensor | Sequence[Tensor] | None = None, ax: Any = None
-    ) -> tuple[Any, Any]:
+    def plot(self, val: Tensor | Sequence[Tensor] | None = None, ax: Any = None) -> tuple[Any, Any]:
         """Plot a value (default: :meth:`compute`) or a sequence of values; returns (figure, axes)."""
         return self._plot(val, ax)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -48,17 +49,45 @@ class ConcatSquashLinear(nn.Module):
         return self._layer(x) * gate + shift
 
 
-def lean_encoder_layer(layer: nn.TransformerEncoderLayer, h: Tensor, steps: int) -> Tensor:
+@functools.lru_cache(maxsize=16)
+def _same_head_mask(steps: int, heads: int) -> Tensor:
+    """(steps·heads)² additive mask over a scene's tokens merged step-major, head-minor: 0 where two
+    tokens share a head, -inf elsewhere."""
+    head = torch.arange(steps * heads) % heads
+    return torch.zeros(len(head), len(head)).masked_fill_(head[:, None] != head[None], float("-inf"))
+
+
+def _merged_head_attention(qkv: Tensor, steps: int, heads: int, head_dim: int) -> Tensor:
+    """Every head of a scene as one masked attention over its steps·heads tokens: two batched products
+    of (steps·heads)² per scene instead of one tiny one per head. For T = 8 and 4 heads that was ~1.5x
+    faster than the fused attention kernel at 64 to 1,024 scenes on 1 thread (session notes of
+    2026-12-18), whose fixed cost per (scene, head) dominates; at batch 1 the fused kernel wins."""
+    n = steps * heads
+    x = qkv.view(-1, steps, 3, heads, head_dim)
+    q, k, v = (x[:, :, i].reshape(-1, n, head_dim) for i in range(3))
+    mask = _same_head_mask(steps, heads).to(qkv.dtype)
+    scores = torch.baddbmm(mask, q, k.transpose(1, 2), alpha=head_dim**-0.5)
+    # the output's rows are already (scene, step) major with each step's heads side by side
+    return torch.bmm(torch.softmax(scores, dim=-1), v).view(-1, heads * head_dim)
+
+
+def lean_encoder_layer(
+    layer: nn.TransformerEncoderLayer, h: Tensor, steps: int, merged_heads: bool = False
+) -> Tensor:
     """``layer`` in eval mode (post-norm, ReLU, no mask) on rows ``h`` (B·T, d), in as few kernel calls as
-    the maths allows: 2-D products with the biases folded into the residuals, one fused attention. At
-    batch 1 a plan is bound by the number of calls (a few µs each), not by arithmetic."""
+    the maths allows: 2-D products with the biases folded into the residuals, one fused attention (or,
+    with ``merged_heads``, :func:`_merged_head_attention`, faster for many scenes). At batch 1 a plan
+    is bound by the number of calls (a few µs each), not by arithmetic."""
     if layer.norm_first or layer.activation_relu_or_gelu != 1:
         raise ConfigError("lean_encoder_layer: only the post-norm ReLU layer (MID's) is written out")
     # sizes from the modules' ints, not from h.shape: a trace would record every shape read as ops
     attn, d = layer.self_attn, layer.linear1.in_features
     qkv = torch.addmm(attn.in_proj_bias, h, attn.in_proj_weight.t().contiguous())
-    q, k, v = qkv.view(-1, steps, 3, attn.num_heads, attn.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
-    a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(-1, d)
+    if merged_heads:
+        a = _merged_head_attention(qkv, steps, attn.num_heads, attn.head_dim)
+    else:
+        q, k, v = qkv.view(-1, steps, 3, attn.num_heads, attn.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
+        a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(-1, d)
     h = torch.addmm(h + attn.out_proj.bias, a, attn.out_proj.weight.t().contiguous())
     h = F.layer_norm(h, (d,), layer.norm1.weight, layer.norm1.bias, layer.norm1.eps)
     f = torch.addmm(layer.linear1.bias, h, layer.linear1.weight.t().contiguous()).relu_()
@@ -199,17 +228,17 @@ class TransformerConcatLinear(nn.Module):
         folded[0] = (gate, shift + self.pos_emb.pe[:, : self.t_fut])
         return folded
 
-    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]]) -> Tensor:
+    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], merged_heads: bool = False) -> Tensor:
         """:meth:`conditioned` in eval mode from one step's slice of :meth:`lean_conditions`, for ``x`` of
-        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`); equal to float
-        rounding."""
+        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``merged_heads``
+        passed on); equal to float rounding."""
         if self.training:
             raise ConfigError("TransformerConcatLinear.lean: eval mode only (it has no dropout)")
         steps, d = self.t_fut, self.concat1._layer.out_features
         gate, shift = cond[0]
         h = torch.addcmul(shift, x @ self.concat1._layer.weight.t().contiguous(), gate).view(-1, d)
         for layer in self.transformer_encoder.layers:
-            h = lean_encoder_layer(layer, h, steps)
+            h = lean_encoder_layer(layer, h, steps, merged_heads)
         if self.transformer_encoder.norm is not None:
             h = self.transformer_encoder.norm(h)
         h = h.view(-1, steps, d)

@@ -4,10 +4,11 @@ At batch 1 a plan is a few thousand tiny kernel calls, and in eager mode most of
 around them: ``nn.TransformerEncoder``'s fast-path checks, the scheduler's validation and its
 log-density, which a plan alone does not need. :class:`RealtimePlanner` traces the planner's own code
 once per input shape (encode, the per-plan gates of :meth:`TransformerConcatLinear.condition`, and the
-chain with each step's DDIM update folded into ``a x + b ε + σ z``) and freezes it. Up to
-``LEAN_MAX_BATCH`` scenes the chain takes :meth:`TransformerConcatLinear.lean`, the same network in
-fewer calls, since a small plan's wall time is the number of calls times a few µs of dispatch; above
-it the same chain runs untraced, where arithmetic dominates and eager kernels are faster.
+chain with each step's DDIM update folded into ``a x + b ε + σ z``) and freezes it. The chain takes
+:meth:`TransformerConcatLinear.lean`, the same network in fewer calls, since a small plan's wall time
+is the number of calls times a few µs of dispatch. A plan of more than :data:`CHUNK` scenes runs in
+chunks of it, one lane (thread) per thread the caller has set, since arithmetic on a chunk stays in
+cache.
 The noise is drawn outside the graph from the caller's generator, in the order
 :meth:`DiffusionPlanner.sample` draws it, so a plan is :meth:`~DiffusionPlanner.sample`'s plan for the
 same generator (equal to float rounding; the test checks it). It is for deployment and the bench;
@@ -21,9 +22,11 @@ a C++ compiler; ``make bench`` says whether it pays on this machine.
 
 from __future__ import annotations
 
+import functools
 import shutil
 import warnings
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import torch
 from torch import Tensor, nn
@@ -37,11 +40,15 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 
 BACKENDS = ("trace", "inductor")
-#: Up to this many scenes a traced plan takes the lean step (TransformerConcatLinear.lean): a batch-1 plan
-#: is bound by its ~3,000 kernel calls, not by arithmetic. Above it the plan runs untraced with PyTorch's
-#: fused attention layer, which was ~15% faster at batch 1024 on 2 threads (an interleaved A/B with
-#: training paused, session notes of 2026-12-18), and the traced graph ~10% slower than eager.
-LEAN_MAX_BATCH = 64
+#: Plans of more than this many scenes run in chunks of it, as many at once as the caller has threads,
+#: each chunk on one thread. One chunk's activations stay in a core's cache, where one batch of 1,024
+#: scenes spills them, and lanes of one thread scale where one product on two threads does not: at DDIM-10,
+#: 1,024 scenes, 2 threads, chunks of 128 planned ~1.8x faster than the batch on PyTorch's fused layers,
+#: 32 and 64 about as fast, 256 only ~1.1x (interleaved runs, training paused, session notes of 2026-12-18).
+CHUNK = 128
+#: From this many scenes a traced step merges each scene's heads into one attention
+#: (denoiser._merged_head_attention); below it the fused attention kernel is faster (crossover ~8).
+MERGED_HEADS_MIN_BATCH = 8
 
 
 def _frozen_trace(module: nn.Module, example: tuple[Tensor, ...]) -> torch.jit.ScriptModule:
@@ -90,15 +97,24 @@ def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., 
     return plan
 
 
+def _scenes(inputs: tuple[Tensor, ...], start: int, stop: int) -> tuple[Tensor, ...]:
+    """Scenes ``start:stop`` of a plan's inputs (the noise, second, has its steps first)."""
+    return tuple((x[:, start:stop] if i == 1 else x[start:stop]).contiguous() for i, x in enumerate(inputs))
+
+
 class _PlanGraph(nn.Module):
     """encode -> gates -> the DDIM chain -> positions, for one set of present keys (then traced and
     frozen, or its chain compiled by inductor)."""
 
     def __init__(
-        self, planner: DiffusionPlanner, sched: DDIMScheduler, keys: tuple[str, ...], lean: bool = True
+        self,
+        planner: DiffusionPlanner,
+        sched: DDIMScheduler,
+        keys: tuple[str, ...],
+        merged_heads: bool = False,
     ) -> None:
         super().__init__()
-        self.planner, self.keys, self.lean = planner, keys, lean
+        self.planner, self.keys, self.merged_heads = planner, keys, merged_heads
         taus = sched.timesteps()
         abar, abar_prev, var = sched._coefficients(taus, None)
         std = var.sqrt().clamp_min(sched.min_std)
@@ -119,10 +135,8 @@ class _PlanGraph(nn.Module):
 
     def chain(self, context: Tensor, noise: Tensor) -> Tensor:
         denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
-        if self.lean:
-            cond, step = denoiser.lean_conditions(betas, context), denoiser.lean
-        else:
-            cond, step = denoiser.condition(betas, context), denoiser.conditioned
+        cond = denoiser.lean_conditions(betas, context)
+        step = functools.partial(denoiser.lean, merged_heads=self.merged_heads)
         x = noise[0]
         for k in range(self.coef.shape[0]):
             eps = step(x, [(gate[k], shift[k]) for gate, shift in cond])
@@ -160,19 +174,41 @@ class RealtimePlanner:
     def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> Callable[..., Tensor]:
         # the weights' in-place version counters: a graph froze the weights it was traced with
         weights = tuple(p._version for p in self.planner.parameters())
-        # inductor's C++ code bakes in the thread count
         shapes = tuple((tuple(t.shape), t.dtype, t.device) for t in example)
-        signature = (keys, weights, torch.get_num_threads(), *shapes)
+        # inductor's C++ code bakes in the thread count
+        threads = torch.get_num_threads() if self.backend == "inductor" else None
+        signature = (keys, weights, threads, *shapes)
         if signature not in self._graphs:
-            # few scenes: dispatch-bound, so the lean step, traced; many: PyTorch's fused attention layer,
-            # untraced (TorchScript splits each addmm into mm + add, an extra pass over big activations)
-            lean = self.backend == "inductor" or example[1].shape[1] <= LEAN_MAX_BATCH
-            module = _PlanGraph(self.planner, self.scheduler, keys, lean).eval()
+            scenes = example[1].shape[1]
+            module = _PlanGraph(
+                self.planner, self.scheduler, keys, merged_heads=scenes >= MERGED_HEADS_MIN_BATCH
+            ).eval()
             if self.backend == "inductor":
                 self._graphs[signature] = _compiled(module, example)
             else:
-                self._graphs[signature] = _frozen_trace(module, example) if lean else module
+                self._graphs[signature] = _frozen_trace(module, example)
         return self._graphs[signature]
+
+    def _chunked(self, keys: tuple[str, ...], inputs: tuple[Tensor, ...]) -> Tensor:
+        """The plan of many scenes, :data:`CHUNK` at a time, in one lane per thread of the caller."""
+        b = inputs[0].shape[0]
+        parts = [_scenes(inputs, i, min(i + CHUNK, b)) for i in range(0, b, CHUNK)]
+        graphs = [self._graph(keys, part) for part in parts]  # traced here, not in the lanes
+        threads = torch.get_num_threads()
+        if threads == 1:
+            return torch.cat([graph(*part) for graph, part in zip(graphs, parts, strict=True)])
+
+        def run(i: int) -> Tensor:
+            torch.set_num_threads(1)  # per thread (OpenMP): a lane is one core
+            with torch.inference_mode():
+                return graphs[i](*parts[i])
+
+        try:
+            # traced graphs run without the GIL, so Python threads are real lanes
+            with ThreadPoolExecutor(min(threads, len(parts)), thread_name_prefix="plan-lane") as pool:
+                return torch.cat(list(pool.map(run, range(len(parts)))))
+        finally:
+            torch.set_num_threads(threads)  # MKL's count is process-wide: the lanes set it to 1
 
     @torch.inference_mode()
     def plan(
@@ -187,5 +223,7 @@ class RealtimePlanner:
             torch.randn((b, t_fut, 2), generator=generator, device=device, dtype=dtype)
             for _ in range(len(self.scheduler.timesteps()))
         ]
-        example = (forecast, torch.stack(draws), *(batch[k] for k in keys))
-        return self._graph(keys, example)(*example)
+        inputs = (forecast, torch.stack(draws), *(batch[k] for k in keys))
+        if b > CHUNK and self.backend == "trace":
+            return self._chunked(keys, inputs)
+        return self._graph(keys, inputs)(*inputs)

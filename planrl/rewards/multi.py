@@ -107,9 +107,7 @@ class MultiReward:
     ) -> tuple[Tensor, dict[str, Tensor]]:
         """Return (total (B,), {name: unweighted (B,) reward}); ``thresholds`` overrides for this call."""
         current = {**self.thresholds, **self._checked_thresholds(thresholds or {}, "thresholds")}
-        parts = {
-            name: self.reward(name, plan, threshold=current.get(name), **batch) for name in self.weights
-        }
+        parts = {name: self.reward(name, plan, threshold=current.get(name), **batch) for name in self.weights}
         total = sum(self.weights[name] * part for name, part in parts.items())
         return total, parts  # type: ignore[return-value]
 

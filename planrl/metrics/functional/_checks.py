@@ -61,9 +61,7 @@ def check_target(plan: Tensor, target: object, caller: str) -> None:
         )
 
 
-def check_others(
-    plan: Tensor, others: object, others_mask: object, caller: str
-) -> tuple[Tensor, Tensor]:
+def check_others(plan: Tensor, others: object, others_mask: object, caller: str) -> tuple[Tensor, Tensor]:
     """Validate ``plan`` (B, T, 2), ``others`` (B, N, T, 2), ``others_mask`` (B, N, T) bool or None.
 
     Returns:

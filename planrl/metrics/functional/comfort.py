@@ -31,9 +31,7 @@ def jerk_per_sample(plan: Tensor, dt: float, origin: Tensor | None = None) -> Te
     return torch.linalg.vector_norm(third_difference, dim=-1).mean(dim=-1) / dt**3
 
 
-def discomfort_per_sample(
-    plan: Tensor, threshold: float, dt: float, origin: Tensor | None = None
-) -> Tensor:
+def discomfort_per_sample(plan: Tensor, threshold: float, dt: float, origin: Tensor | None = None) -> Tensor:
     """(B,) bool: True where the mean jerk magnitude is strictly above ``threshold``."""
     threshold = check_positive(threshold, "threshold", "discomfort_rate")
     # float64 so the strict test agrees with a float64 reference at the edge.
