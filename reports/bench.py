@@ -186,7 +186,7 @@ def render(info: dict) -> str:
         f"{info['machine']['torch']}; commit {info['git_commit']})",
         "",
         "Each cell: `RealtimePlanner` (planrl/models/realtime.py: a traced, frozen graph of the lean step "
-        "per plan up to 64 scenes, the folded chain untraced above) / the "
+        "per input shape; above 128 scenes, chunks of 128 in one lane per thread) / the "
         "eager sampler that evaluation runs. Same plans to float rounding. The realtime DDPM-100 cell is "
         "DDIM-100 at η = 1, DDPM's ancestral sampler (tests/test_ddim.py shows the equivalence).",
         "",
