@@ -42,22 +42,51 @@ def test_realtime_plan_equals_sample(use_goal: bool, b: int) -> None:
     assert not torch.allclose(plan, other)
 
 
+def _fresh_thread_count() -> int:
+    # a new thread starts from the process's default count, which a lane's set_num_threads changes
+    seen: list[int] = []
+    thread = threading.Thread(target=lambda: seen.append(torch.get_num_threads()))
+    thread.start()
+    thread.join()
+    return seen[0]
+
+
 @pytest.mark.parametrize("threads", [1, 2])
 def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int) -> None:
-    # 3 chunks, the last one short, in 2 lanes (or one after another on 1 thread)
+    # chunks of 16, 16 and 1 (merged heads, then the fused kernel), in 2 lanes or one after another
     monkeypatch.setattr(realtime, "CHUNK", 16)
     planner = small_planner().eval()
-    batch = make_batch(40)
+    batch = make_batch(33)
     fast = RealtimePlanner(planner, steps=4)
     before = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
         plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(3))
-        assert torch.get_num_threads() == threads  # the lanes' one thread each is not left behind
+        assert torch.get_num_threads() == threads
+        assert _fresh_thread_count() == threads  # the lanes' one thread each is not left behind
     finally:
         torch.set_num_threads(before)
-    assert len(fast._graphs) == 2  # a chunk of 16 and the last one of 8
+    assert len(fast._graphs) == 2
     torch.testing.assert_close(plan, _eager_plan(planner, batch, 4, 3), rtol=1e-5, atol=1e-5)
+
+
+def test_realtime_chunked_plan_restores_threads_when_a_lane_fails(monkeypatch) -> None:
+    monkeypatch.setattr(realtime, "CHUNK", 16)
+    fast = RealtimePlanner(small_planner().eval(), steps=2)
+
+    def failing_lane(*inputs: torch.Tensor) -> torch.Tensor:
+        raise RuntimeError("lane failed")
+
+    monkeypatch.setattr(fast, "_graph", lambda keys, example: failing_lane)
+    batch = make_batch(33)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with pytest.raises(RuntimeError, match="lane failed"):
+            fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
+        assert _fresh_thread_count() == 2
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_realtime_traces_once_per_shape() -> None:

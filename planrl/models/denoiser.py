@@ -65,7 +65,7 @@ def _merged_head_attention(qkv: Tensor, steps: int, heads: int, head_dim: int) -
     n = steps * heads
     x = qkv.view(-1, steps, 3, heads, head_dim)
     q, k, v = (x[:, :, i].reshape(-1, n, head_dim) for i in range(3))
-    mask = _same_head_mask(steps, heads).to(qkv.dtype)
+    mask = _same_head_mask(steps, heads).to(device=qkv.device, dtype=qkv.dtype)
     scores = torch.baddbmm(mask, q, k.transpose(1, 2), alpha=head_dim**-0.5)
     # the output's rows are already (scene, step) major with each step's heads side by side
     return torch.bmm(torch.softmax(scores, dim=-1), v).view(-1, heads * head_dim)

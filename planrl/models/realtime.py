@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import shutil
+import threading
 import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -170,6 +171,8 @@ class RealtimePlanner:
         self.planner, self.backend = planner.eval(), backend
         self.scheduler = make_scheduler(planner.scheduler, "ddim", steps, eta)
         self._graphs: dict[tuple, Callable[..., Tensor]] = {}
+        # one plan at a time: the lanes change the process's default thread count while they run
+        self._lock = threading.Lock()
 
     def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> Callable[..., Tensor]:
         # the weights' in-place version counters: a graph froze the weights it was traced with
@@ -208,7 +211,8 @@ class RealtimePlanner:
             with ThreadPoolExecutor(min(threads, len(parts)), thread_name_prefix="plan-lane") as pool:
                 return torch.cat(list(pool.map(run, range(len(parts)))))
         finally:
-            torch.set_num_threads(threads)  # MKL's count is process-wide: the lanes set it to 1
+            # a worker's set_num_threads also sets the default every later torch thread starts with
+            torch.set_num_threads(threads)
 
     @torch.inference_mode()
     def plan(
@@ -224,6 +228,7 @@ class RealtimePlanner:
             for _ in range(len(self.scheduler.timesteps()))
         ]
         inputs = (forecast, torch.stack(draws), *(batch[k] for k in keys))
-        if b > CHUNK and self.backend == "trace":
-            return self._chunked(keys, inputs)
-        return self._graph(keys, inputs)(*inputs)
+        with self._lock:
+            if b > CHUNK and self.backend == "trace":
+                return self._chunked(keys, inputs)
+            return self._graph(keys, inputs)(*inputs)
