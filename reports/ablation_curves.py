@@ -62,7 +62,7 @@ def plot(data: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, ax_eps) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax, ax_eps) = plt.subplots(1, 2, figsize=(11, 4.8))
     for row in CURVES:
         part = data[(data.curve == row.label) & (data.iteration > 0)]
         if part.empty:
@@ -78,12 +78,13 @@ def plot(data: pd.DataFrame, path: Path) -> None:
     if not backbone.empty:
         ax.axhline(backbone.mean(), color="k", ls=":", lw=1.2, label="backbone")
     ax.set(xlabel="DDPO iteration", ylabel="val success rate at 0.2 m", title="Success over fine-tuning")
-    ax_eps.set(xlabel="DDPO iteration", ylabel="training success ε (m)", title="DT's ε (fixed ε: flat)")
+    ax_eps.set(xlabel="DDPO iteration", ylabel="training success ε (m)", title="DT's training ε (fixed curves: constant, not drawn)")
     for a in (ax, ax_eps):
         a.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    # one legend under both panels: it names the right panel's DT curves too, and hides no curve
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle("Fig. 5: success reward alone, CrowdNav validation, mean ± std over seeds")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.11, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

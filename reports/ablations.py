@@ -229,7 +229,8 @@ def main(argv: list[str] | None = None) -> None:
     provenance = OUT / f"ablations_{args.target}_provenance.json"
     record["training_calls"] = training_calls(provenance, record, not args.render_only)
     provenance.write_text(json.dumps(record, indent=2, default=str) + "\n")
-    log(f"wrote {', '.join(p.relative_to(REPO).as_posix() for p in written)} in {record['wall_s']:.0f} s")
+    names = ", ".join(p.relative_to(REPO).as_posix() for p in written) or "nothing (see above)"
+    log(f"wrote {names} in {record['wall_s']:.0f} s")
     if failure:
         sys.exit(failure)
 
