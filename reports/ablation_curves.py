@@ -78,7 +78,11 @@ def plot(data: pd.DataFrame, path: Path) -> None:
     if not backbone.empty:
         ax.axhline(backbone.mean(), color="k", ls=":", lw=1.2, label="backbone")
     ax.set(xlabel="DDPO iteration", ylabel="val success rate at 0.2 m", title="Success over fine-tuning")
-    ax_eps.set(xlabel="DDPO iteration", ylabel="training success ε (m)", title="DT's training ε (fixed curves: constant, not drawn)")
+    ax_eps.set(
+        xlabel="DDPO iteration",
+        ylabel="training success ε (m)",
+        title="DT's training ε (fixed curves: constant, not drawn)",
+    )
     for a in (ax, ax_eps):
         a.grid(alpha=0.3)
     # one legend under both panels: it names the right panel's DT curves too, and hides no curve

@@ -19,6 +19,7 @@ import argparse
 import json
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -75,10 +76,10 @@ def planner(size: str) -> DiffusionPlanner:
     return DiffusionPlanner(8, 8, 0.4, dropout=0.0, logprob_reduction="sum", **SIZES[size]).eval()
 
 
-def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int, path: str) -> float:
-    """Median wall seconds of one plan per scene: ``path`` "eager" (encode once, then the sampler's
-    chain, as evaluation runs) or "realtime" (:class:`RealtimePlanner`'s traced graph; DDPM-100 as its
-    equal, DDIM-100 at η = 1; tracing happens in the warm-up) or "inductor" (its torch.compile backend)."""
+def plan_call(net: DiffusionPlanner, batch: dict, sampler: dict, path: str) -> Callable[[], None]:
+    """One plan per scene, warmed up: ``path`` "eager" (encode once, then the sampler's chain, as
+    evaluation runs) or "realtime" (:class:`RealtimePlanner`'s traced graph; DDPM-100 as its equal,
+    DDIM-100 at η = 1) or "inductor" (its torch.compile backend)."""
     if path in ("realtime", "inductor"):
         backend = "trace" if path == "realtime" else "inductor"
         fast = RealtimePlanner(net, steps=sampler.get("steps", net.scheduler.num_steps), backend=backend)
@@ -88,7 +89,7 @@ def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int
 
         for _ in range(3):  # tracing (or compiling), then TorchScript's profiling runs, before the timing
             plan()
-        return median_s(plan, repeats)
+        return plan
     sched = make_scheduler(net.scheduler, **sampler)
 
     def plan() -> None:
@@ -97,15 +98,32 @@ def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int
                 net.encode(batch, batch["forecast"]), torch.Generator().manual_seed(0), scheduler=sched
             )
 
-    return median_s(plan, repeats)
+    plan()
+    return plan
 
 
-def timings(net: DiffusionPlanner, batch: dict, repeats: int, scale: float) -> dict[str, dict[str, float]]:
-    """``scale`` x seconds per call, per path and sampler."""
-    return {
-        path: {k: scale * plan_seconds(net, batch, s, repeats, path) for k, s in SAMPLERS.items()}
-        for path in PATHS
-    }
+def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int, path: str) -> float:
+    """Median wall seconds of one :func:`plan_call`."""
+    return median_s(plan_call(net, batch, sampler, path), repeats)
+
+
+def timings(
+    net: DiffusionPlanner, batch: dict, repeats: int, scale: float, paths: tuple[str, ...] = PATHS
+) -> dict[str, dict[str, float]]:
+    """``scale`` x median seconds per call, per path and sampler. The paths' repeats alternate, so that
+    this VM's drift (up to ~1.8x between minutes) reaches every path alike and their ratio stands."""
+    walls: dict[str, dict[str, float]] = {path: {} for path in paths}
+    for name, sampler in SAMPLERS.items():
+        calls = {path: plan_call(net, batch, sampler, path) for path in paths}
+        times: dict[str, list[float]] = {path: [] for path in paths}
+        for _ in range(repeats):
+            for path, call in calls.items():
+                start = time.perf_counter()
+                call()
+                times[path].append(time.perf_counter() - start)
+        for path in paths:
+            walls[path][name] = scale * statistics.median(times[path])
+    return walls
 
 
 def pretrain_samples_per_s(net: DiffusionPlanner, batch: dict, repeats: int) -> float:
@@ -142,7 +160,7 @@ def run(tiny: bool, repeats: int) -> dict:
     pretrain = pretrain_samples_per_s(net, fake_batch(train_b), repeats)
     ddpo = ddpo_iteration(fake_batch(scenes), SIZES[size], iterations, repeats)
     torch.set_num_threads(2)
-    many, big_repeats = fake_batch(big), max(1, repeats // 2)
+    many, big_repeats = fake_batch(big), repeats
     per_plan = timings(net, many, big_repeats, 1.0 / big)
     per_plan["inductor"] = {
         k: plan_seconds(net, many, s, big_repeats, "inductor") / big for k, s in compiled.items()
@@ -209,7 +227,8 @@ def render(info: dict) -> str:
         "",
         f"Pretraining: {info['pretrain_samples_per_s']:.0f} samples/s (batch {info['batches']['pretrain']}, "
         "1 thread). Medians of "
-        f"{info['repeats']} repeats; `python -m reports.bench` regenerates this file and bench.json.",
+        f"{info['repeats']} repeats, the realtime and eager repeats of each cell alternating, so that the "
+        "VM's drift reaches both alike; `python -m reports.bench` regenerates this file and bench.json.",
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
 
