@@ -143,7 +143,7 @@ def pretrain_samples_per_s(net: DiffusionPlanner, batch: dict, repeats: int) -> 
 
 def run(tiny: bool, repeats: int) -> dict:
     size, anchor = ("tiny", "tiny") if tiny else ("cpu-default", "mid-paper")
-    big, train_b, scenes, iterations = (64, 32, 2, 1) if tiny else (1024, 256, 16, 3)
+    big, train_b, scenes, iterations = (64, 32, 2, 1) if tiny else (1024, 256, 16, 5)
     net, one = planner(size), fake_batch(1)
     torch.set_num_threads(1)
     latency = timings(net, one, repeats, 1000.0)

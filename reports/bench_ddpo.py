@@ -4,7 +4,8 @@ The module is built from ``conf/finetune/crowdnav.yaml`` (the settings chosen on
 G = 8 plans, DDIM-20 rollouts, 4 minibatches, t ≥ 10) with fresh weights, and its ``rollout``,
 ``compute_rewards`` and ``update`` are wrapped with timers. Every denoiser pass is counted by batch size
 and by whether it needs gradients; the overhead ratio divides the iteration's wall time by the sum of
-those passes, each timed alone in the same process.
+those passes, each timed alone in the same process right after that iteration (so that the VM's drift
+reaches both alike), and reports the median over iterations.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import statistics
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import lightning as L
@@ -60,8 +62,10 @@ class _Timers:
 
 
 class _PerIteration(L.Callback):
-    def __init__(self, timers: _Timers) -> None:
-        self.timers, self.rows = timers, []
+    """Each iteration's timers and passes, then its passes timed alone (outside the iteration's wall)."""
+
+    def __init__(self, timers: _Timers, alone: Callable[[Counter], float]) -> None:
+        self.timers, self.alone, self.rows = timers, alone, []
 
     def on_train_epoch_start(self, trainer, pl_module) -> None:
         self.timers.seconds.clear()
@@ -70,7 +74,8 @@ class _PerIteration(L.Callback):
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
         row = dict(self.timers.seconds, total=time.perf_counter() - self.start)
-        self.rows.append((row, Counter(self.timers.passes)))
+        passes = Counter(self.timers.passes)
+        self.rows.append((row, passes, self.alone(passes)))
 
 
 def scenes(batch: dict[str, torch.Tensor], n: int) -> DataLoader:
@@ -103,7 +108,13 @@ def ddpo_iteration(batch: dict[str, torch.Tensor], net_options: dict, iterations
     timers.wrap(module, "compute_rewards", "reward")
     timers.wrap(module, "update", "update")
     timers.count_passes(module.net)
-    record = _PerIteration(timers)
+
+    def alone(passes: Counter) -> float:
+        with torch.no_grad():
+            context = module.net.encode(batch)
+        return sum(n * _alone(module.net, b, grad, context, repeats) for (b, grad), n in passes.items())
+
+    record = _PerIteration(timers, alone)
     trainer = L.Trainer(
         max_epochs=iterations + 1, limit_train_batches=1, limit_val_batches=0, logger=False,
         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
@@ -116,11 +127,8 @@ def ddpo_iteration(batch: dict[str, torch.Tensor], net_options: dict, iterations
     }
     split["total"] = statistics.median(r[0]["total"] for r in measured)
     passes = measured[-1][1]
-    with torch.no_grad():
-        context = module.net.encode(batch)
-    alone = sum(n * _alone(module.net, b, grad, context, repeats) for (b, grad), n in passes.items())
     return {
         "ddpo_iteration_s": split,
-        "ddpo_overhead_ratio": split["total"] / alone,
+        "ddpo_overhead_ratio": statistics.median(r[0]["total"] / r[2] for r in measured),
         "ddpo_passes": {f"batch{b}_{'grad' if g else 'nograd'}": n for (b, g), n in sorted(passes.items())},
     }
