@@ -27,7 +27,7 @@ import torch
 from planrl.errors import ConfigError
 from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
-from planrl.models.realtime import RealtimePlanner
+from planrl.models.realtime import CHUNK, RealtimePlanner
 from planrl.provenance import git_commit, machine
 from reports.bench_ddpo import ddpo_iteration
 
@@ -107,21 +107,19 @@ def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int
     return median_s(plan_call(net, batch, sampler, path), repeats)
 
 
-def timings(
-    net: DiffusionPlanner, batch: dict, repeats: int, scale: float, paths: tuple[str, ...] = PATHS
-) -> dict[str, dict[str, float]]:
+def timings(net: DiffusionPlanner, batch: dict, repeats: int, scale: float) -> dict[str, dict[str, float]]:
     """``scale`` x median seconds per call, per path and sampler. The paths' repeats alternate, so that
     this VM's drift (up to ~1.8x between minutes) reaches every path alike and their ratio stands."""
-    walls: dict[str, dict[str, float]] = {path: {} for path in paths}
+    walls: dict[str, dict[str, float]] = {path: {} for path in PATHS}
     for name, sampler in SAMPLERS.items():
-        calls = {path: plan_call(net, batch, sampler, path) for path in paths}
-        times: dict[str, list[float]] = {path: [] for path in paths}
+        calls = {path: plan_call(net, batch, sampler, path) for path in PATHS}
+        times: dict[str, list[float]] = {path: [] for path in PATHS}
         for _ in range(repeats):
             for path, call in calls.items():
                 start = time.perf_counter()
                 call()
                 times[path].append(time.perf_counter() - start)
-        for path in paths:
+        for path in PATHS:
             walls[path][name] = scale * statistics.median(times[path])
     return walls
 
@@ -160,10 +158,10 @@ def run(tiny: bool, repeats: int) -> dict:
     pretrain = pretrain_samples_per_s(net, fake_batch(train_b), repeats)
     ddpo = ddpo_iteration(fake_batch(scenes), SIZES[size], iterations, repeats)
     torch.set_num_threads(2)
-    many, big_repeats = fake_batch(big), repeats
-    per_plan = timings(net, many, big_repeats, 1.0 / big)
+    many = fake_batch(big)
+    per_plan = timings(net, many, repeats, 1.0 / big)
     per_plan["inductor"] = {
-        k: plan_seconds(net, many, s, big_repeats, "inductor") / big for k, s in compiled.items()
+        k: plan_seconds(net, many, s, repeats, "inductor") / big for k, s in compiled.items()
     }
     throughput = {path: {k: 1.0 / v for k, v in walls.items()} for path, walls in per_plan.items()}
     return {
@@ -204,7 +202,7 @@ def render(info: dict) -> str:
         f"{info['machine']['torch']}; commit {info['git_commit']})",
         "",
         "Each cell: `RealtimePlanner` (planrl/models/realtime.py: a traced, frozen graph of the lean step "
-        "per input shape; above 128 scenes, chunks of 128 in one lane per thread) / the "
+        f"per input shape; above {CHUNK} scenes, chunks of {CHUNK} in one lane per thread) / the "
         "eager sampler that evaluation runs. Same plans to float rounding. The realtime DDPM-100 cell is "
         "DDIM-100 at η = 1, DDPM's ancestral sampler (tests/test_ddim.py shows the equivalence).",
         "",
