@@ -10,6 +10,11 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
+from planrl.models import attention_kernel
+
+#: How :func:`lean_encoder_layer` attends: PyTorch's fused kernel, :func:`_merged_head_attention`, or
+#: the compiled op of :mod:`planrl.models.attention_kernel`.
+ATTENTIONS = ("sdpa", "merged", "kernel")
 
 
 class ConcatSquashLinear(nn.Module):
@@ -72,18 +77,22 @@ def _merged_head_attention(qkv: Tensor, steps: int, heads: int, head_dim: int) -
 
 
 def lean_encoder_layer(
-    layer: nn.TransformerEncoderLayer, h: Tensor, steps: int, merged_heads: bool = False
+    layer: nn.TransformerEncoderLayer, h: Tensor, steps: int, attention: str = "sdpa"
 ) -> Tensor:
     """``layer`` in eval mode (post-norm, ReLU, no mask) on rows ``h`` (B·T, d), in as few kernel calls as
-    the maths allows: 2-D products with the biases folded into the residuals, one fused attention (or,
-    with ``merged_heads``, :func:`_merged_head_attention`, faster for many scenes). At batch 1 a plan
-    is bound by the number of calls (a few µs each), not by arithmetic."""
+    the maths allows: 2-D products with the biases folded into the residuals, and one attention call
+    (``attention``, one of :data:`ATTENTIONS`). At batch 1 a plan is bound by the number of calls (a few
+    µs each), not by arithmetic."""
     if layer.norm_first or layer.activation_relu_or_gelu != 1:
         raise ConfigError("lean_encoder_layer: only the post-norm ReLU layer (MID's) is written out")
+    if attention not in ATTENTIONS:
+        raise ConfigError(f"lean_encoder_layer: attention must be one of {ATTENTIONS}, got {attention!r}")
     # sizes from the modules' ints, not from h.shape: a trace would record every shape read as ops
     attn, d = layer.self_attn, layer.linear1.in_features
     qkv = torch.addmm(attn.in_proj_bias, h, attn.in_proj_weight.t().contiguous())
-    if merged_heads:
+    if attention == "kernel":
+        a = attention_kernel.small_attention(qkv, steps, attn.num_heads)
+    elif attention == "merged":
         a = _merged_head_attention(qkv, steps, attn.num_heads, attn.head_dim)
     else:
         q, k, v = qkv.view(-1, steps, 3, attn.num_heads, attn.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
@@ -228,9 +237,9 @@ class TransformerConcatLinear(nn.Module):
         folded[0] = (gate, shift + self.pos_emb.pe[:, : self.t_fut])
         return folded
 
-    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], merged_heads: bool = False) -> Tensor:
+    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], attention: str = "sdpa") -> Tensor:
         """:meth:`conditioned` in eval mode from one step's slice of :meth:`lean_conditions`, for ``x`` of
-        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``merged_heads``
+        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``attention``
         passed on); equal to float rounding."""
         if self.training:
             raise ConfigError("TransformerConcatLinear.lean: eval mode only (it has no dropout)")
@@ -238,7 +247,7 @@ class TransformerConcatLinear(nn.Module):
         gate, shift = cond[0]
         h = torch.addcmul(shift, x @ self.concat1._layer.weight.t().contiguous(), gate).view(-1, d)
         for layer in self.transformer_encoder.layers:
-            h = lean_encoder_layer(layer, h, steps, merged_heads)
+            h = lean_encoder_layer(layer, h, steps, attention)
         if self.transformer_encoder.norm is not None:
             h = self.transformer_encoder.norm(h)
         h = h.view(-1, steps, d)

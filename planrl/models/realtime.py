@@ -6,9 +6,10 @@ log-density, which a plan alone does not need. :class:`RealtimePlanner` traces t
 once per input shape (encode, the per-plan gates of :meth:`TransformerConcatLinear.condition`, and the
 chain with each step's DDIM update folded into ``a x + b ε + σ z``) and freezes it. The chain takes
 :meth:`TransformerConcatLinear.lean`, the same network in fewer calls, since a small plan's wall time
-is the number of calls times a few µs of dispatch. A plan of more than :data:`CHUNK` scenes runs in
-chunks of it, one lane (thread) per thread the caller has set, since arithmetic on a chunk stays in
-cache.
+is the number of calls times a few µs of dispatch, and it attends with the compiled op of
+:mod:`planrl.models.attention_kernel` where that builds (``attention="auto"``). A plan of more than
+:data:`CHUNK` scenes runs in chunks of it, one lane (thread) per thread the caller has set, since
+arithmetic on a chunk stays in cache.
 The noise is drawn outside the graph from the caller's generator, in the order
 :meth:`DiffusionPlanner.sample` draws it, so a plan is :meth:`~DiffusionPlanner.sample`'s plan for the
 same generator (equal to float rounding; the test checks it). It is for deployment and the bench;
@@ -33,6 +34,7 @@ import torch
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
+from planrl.models import attention_kernel
 from planrl.models.ddim import DDIMScheduler, make_scheduler
 from planrl.models.planner import DiffusionPlanner
 
@@ -41,14 +43,17 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 
 BACKENDS = ("trace", "inductor")
+#: "auto": the compiled attention op where it builds, else PyTorch's; "kernel": that op or an error;
+#: "torch": PyTorch's only (no build).
+ATTENTION_CHOICES = ("auto", "kernel", "torch")
 #: Plans of more than this many scenes run in chunks of it, as many at once as the caller has threads,
 #: each chunk on one thread. One chunk's activations stay in a core's cache, where one batch of 1,024
 #: scenes spills them, and lanes of one thread scale where one product on two threads does not: at DDIM-10,
 #: 1,024 scenes, 2 threads, chunks of 128 planned ~1.8x faster than the batch on PyTorch's fused layers,
 #: 32 and 64 about as fast, 256 only ~1.1x (interleaved runs, training paused, session notes of 2026-12-18).
 CHUNK = 128
-#: From this many scenes a traced step merges each scene's heads into one attention
-#: (denoiser._merged_head_attention); below it the fused attention kernel is faster (crossover ~8).
+#: Without the compiled op, from this many scenes a traced step merges each scene's heads into one
+#: attention (denoiser._merged_head_attention); below it the fused attention kernel is faster (~8).
 MERGED_HEADS_MIN_BATCH = 8
 
 
@@ -98,6 +103,22 @@ def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., 
     return plan
 
 
+def _kernel_ready(required: bool) -> bool:
+    """Build or load the compiled attention op: True when it is there. ``required``: raise where it
+    cannot be; else warn once and go on with PyTorch's."""
+    if required:
+        attention_kernel.require()
+        return True
+    if attention_kernel.available():
+        return True
+    warnings.warn(
+        f"RealtimePlanner: planning with PyTorch's attention, since the compiled op is unavailable "
+        f"({attention_kernel.why_unavailable()}); attention='torch' skips the build",
+        stacklevel=3,
+    )
+    return False
+
+
 def _scenes(inputs: tuple[Tensor, ...], start: int, stop: int) -> tuple[Tensor, ...]:
     """Scenes ``start:stop`` of a plan's inputs (the noise, second, has its steps first)."""
     return tuple((x[:, start:stop] if i == 1 else x[start:stop]).contiguous() for i, x in enumerate(inputs))
@@ -112,10 +133,10 @@ class _PlanGraph(nn.Module):
         planner: DiffusionPlanner,
         sched: DDIMScheduler,
         keys: tuple[str, ...],
-        merged_heads: bool = False,
+        attention: str = "sdpa",
     ) -> None:
         super().__init__()
-        self.planner, self.keys, self.merged_heads = planner, keys, merged_heads
+        self.planner, self.keys, self.attention = planner, keys, attention
         taus = sched.timesteps()
         abar, abar_prev, var = sched._coefficients(taus, None)
         std = var.sqrt().clamp_min(sched.min_std)
@@ -137,7 +158,7 @@ class _PlanGraph(nn.Module):
     def chain(self, context: Tensor, noise: Tensor) -> Tensor:
         denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
         cond = denoiser.lean_conditions(betas, context)
-        step = functools.partial(denoiser.lean, merged_heads=self.merged_heads)
+        step = functools.partial(denoiser.lean, attention=self.attention)
         x = noise[0]
         for k in range(self.coef.shape[0]):
             eps = step(x, [(gate[k], shift[k]) for gate, shift in cond])
@@ -155,6 +176,9 @@ class RealtimePlanner:
         steps: DDIM steps per plan.
         eta: DDIM stochasticity in (0, 1].
         backend: "trace" (TorchScript, the default) or "inductor" (``torch.compile``; see the module doc).
+        attention: one of :data:`ATTENTION_CHOICES`. The compiled op is built on first use (~25 s, a C++
+            compiler); "auto" warns once and plans with PyTorch's attention where it cannot be built.
+            The inductor backend always takes PyTorch's.
 
     Example:
         >>> fast = RealtimePlanner(planner, steps=10)
@@ -162,12 +186,24 @@ class RealtimePlanner:
     """
 
     def __init__(
-        self, planner: DiffusionPlanner, steps: int = 10, eta: float = 1.0, backend: str = "trace"
+        self,
+        planner: DiffusionPlanner,
+        steps: int = 10,
+        eta: float = 1.0,
+        backend: str = "trace",
+        attention: str = "auto",
     ) -> None:
         if not 0.0 < eta <= 1.0:
             raise ConfigError(f"RealtimePlanner: eta must lie in (0, 1], got {eta}")
         if backend not in BACKENDS:
             raise ConfigError(f"RealtimePlanner: backend must be one of {BACKENDS}, got {backend!r}")
+        if attention not in ATTENTION_CHOICES:
+            raise ConfigError(
+                f"RealtimePlanner: attention must be one of {ATTENTION_CHOICES}, got {attention!r}"
+            )
+        if attention == "kernel" and backend == "inductor":
+            raise ConfigError("RealtimePlanner: attention='kernel' needs backend='trace'")
+        self.kernel = attention != "torch" and backend == "trace" and _kernel_ready(attention == "kernel")
         self.planner, self.backend = planner.eval(), backend
         self.scheduler = make_scheduler(planner.scheduler, "ddim", steps, eta)
         self._graphs: dict[tuple, Callable[..., Tensor]] = {}
@@ -183,9 +219,9 @@ class RealtimePlanner:
         signature = (keys, weights, threads, *shapes)
         if signature not in self._graphs:
             scenes = example[1].shape[1]
-            module = _PlanGraph(
-                self.planner, self.scheduler, keys, merged_heads=scenes >= MERGED_HEADS_MIN_BATCH
-            ).eval()
+            merged = "merged" if scenes >= MERGED_HEADS_MIN_BATCH else "sdpa"
+            module = _PlanGraph(self.planner, self.scheduler, keys, "kernel" if self.kernel else merged)
+            module = module.eval()
             if self.backend == "inductor":
                 self._graphs[signature] = _compiled(module, example)
             else:
