@@ -38,8 +38,10 @@ SIZES = {
     "tiny": dict(hidden=16, d_model=16, nhead=4, dim_feedforward=32, num_layers=1),
 }
 PATHS = ("realtime", "eager")
-#: inductor compiles each input shape for a minute or two; the bench compiles DDIM-10 only
+#: inductor compiles each input shape for a minute or two; the bench compiles DDIM-10 only, and times
+#: RealtimePlanner on PyTorch's ops (kernels="torch") there too, beside planrl's compiled CPU kernels
 COMPILED = "ddim10"
+TORCH_OPS = "realtime-torch-ops"
 SAMPLERS = {
     "ddpm100": {"kind": "ddpm"},
     "ddim20": {"kind": "ddim", "steps": 20},
@@ -79,10 +81,13 @@ def planner(size: str) -> DiffusionPlanner:
 def plan_call(net: DiffusionPlanner, batch: dict, sampler: dict, path: str) -> Callable[[], None]:
     """One plan per scene, warmed up: ``path`` "eager" (encode once, then the sampler's chain, as
     evaluation runs) or "realtime" (:class:`RealtimePlanner`'s traced graph; DDPM-100 as its equal,
-    DDIM-100 at η = 1) or "inductor" (its torch.compile backend)."""
-    if path in ("realtime", "inductor"):
-        backend = "trace" if path == "realtime" else "inductor"
-        fast = RealtimePlanner(net, steps=sampler.get("steps", net.scheduler.num_steps), backend=backend)
+    DDIM-100 at η = 1; on planrl's CPU kernels where they build) or :data:`TORCH_OPS` (the same on
+    PyTorch's ops) or "inductor" (its torch.compile backend)."""
+    if path in ("realtime", TORCH_OPS, "inductor"):
+        backend = "inductor" if path == "inductor" else "trace"
+        kernels = "torch" if path == TORCH_OPS else "auto"
+        steps = sampler.get("steps", net.scheduler.num_steps)
+        fast = RealtimePlanner(net, steps=steps, backend=backend, kernels=kernels)
 
         def plan() -> None:
             fast.plan(batch, batch["forecast"], torch.Generator().manual_seed(0))
@@ -110,16 +115,17 @@ def plan_seconds(net: DiffusionPlanner, batch: dict, sampler: dict, repeats: int
 def timings(net: DiffusionPlanner, batch: dict, repeats: int, scale: float) -> dict[str, dict[str, float]]:
     """``scale`` x median seconds per call, per path and sampler. The paths' repeats alternate, so that
     this VM's drift (up to ~1.8x between minutes) reaches every path alike and their ratio stands."""
-    walls: dict[str, dict[str, float]] = {path: {} for path in PATHS}
+    walls: dict[str, dict[str, float]] = {path: {} for path in (*PATHS, TORCH_OPS)}
     for name, sampler in SAMPLERS.items():
-        calls = {path: plan_call(net, batch, sampler, path) for path in PATHS}
-        times: dict[str, list[float]] = {path: [] for path in PATHS}
+        paths = (*PATHS, TORCH_OPS) if name == COMPILED else PATHS
+        calls = {path: plan_call(net, batch, sampler, path) for path in paths}
+        times: dict[str, list[float]] = {path: [] for path in paths}
         for _ in range(repeats):
             for path, call in calls.items():
                 start = time.perf_counter()
                 call()
                 times[path].append(time.perf_counter() - start)
-        for path in PATHS:
+        for path in paths:
             walls[path][name] = scale * statistics.median(times[path])
     return walls
 
@@ -174,6 +180,10 @@ def run(tiny: bool, repeats: int) -> dict:
         "latency_ms_batch1_inductor": latency["inductor"],
         "throughput_plans_per_s_batch1024_inductor": throughput["inductor"],
         "inductor_not_measured": inductor_error,
+        # whether "realtime" ran on planrl's compiled CPU kernels; the same planner on PyTorch's ops
+        "realtime_kernels": "compiled" if RealtimePlanner(net).compiled else "torch",
+        "latency_ms_batch1_torch_ops": latency[TORCH_OPS],
+        "throughput_plans_per_s_batch1024_torch_ops": throughput[TORCH_OPS],
         **ddpo,
         "pretrain_samples_per_s": pretrain,
         "mid_paper_latency_ms_batch1": anchor_latency["realtime"],
@@ -215,6 +225,8 @@ def render(info: dict) -> str:
             for k in SAMPLERS
         ),
         "",
+        _torch_ops_line(info, lat[0], thr[0]),
+        "",
         _inductor_line(info, lat[0], thr[0]),
         "",
         "| DDPO iteration (shipped config, 1 thread) | rollout | reward + DT | update | total "
@@ -229,6 +241,21 @@ def render(info: dict) -> str:
         "VM's drift reaches both alike; `python -m reports.bench` regenerates this file and bench.json.",
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _torch_ops_line(info: dict, latency: dict, throughput: dict) -> str:
+    if info.get("realtime_kernels") != "compiled":
+        return (
+            "planrl's CPU kernels (planrl/models/cpu_kernels.cpp) did not build here: the realtime cells "
+            "ran on PyTorch's ops."
+        )
+    return (
+        "The realtime cells ran on planrl's CPU kernels (planrl/models/cpu_kernels.cpp: the attention "
+        "and the bias, residual and norm passes). On PyTorch's ops instead "
+        f'(`kernels="torch"`), {COMPILED}: {info["latency_ms_batch1_torch_ops"][COMPILED]:.1f} ms at '
+        f"batch 1 and {info['throughput_plans_per_s_batch1024_torch_ops'][COMPILED]:.0f} plans/s at "
+        f"batch 1024, against {latency[COMPILED]:.1f} ms and {throughput[COMPILED]:.0f} plans/s."
+    )
 
 
 def _inductor_line(info: dict, latency: dict, throughput: dict) -> str:

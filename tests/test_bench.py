@@ -26,3 +26,8 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     # inductor compiles for minutes, so the tiny mode leaves it out and says so
     assert info["latency_ms_batch1_inductor"] == info["throughput_plans_per_s_batch1024_inductor"] == {}
     assert "not measured (--tiny)" in (tmp_path / "bench.md").read_text()
+    # the realtime cells say which ops they ran on, beside the same planner on PyTorch's
+    assert info["realtime_kernels"] in ("compiled", "torch")
+    for key in ("latency_ms_batch1_torch_ops", "throughput_plans_per_s_batch1024_torch_ops"):
+        assert set(info[key]) == {bench.COMPILED} and info[key][bench.COMPILED] > 0, key
+    assert "PyTorch's ops" in (tmp_path / "bench.md").read_text()

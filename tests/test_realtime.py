@@ -13,7 +13,7 @@ from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
 from planrl.models import realtime
 from planrl.models.ddim import make_scheduler
-from planrl.models.denoiser import ATTENTIONS, lean_encoder_layer
+from planrl.models.denoiser import LEAN_OPS, lean_encoder_layer
 from planrl.models.realtime import MERGED_HEADS_MIN_BATCH, RealtimePlanner
 from tests.test_models import make_batch, small_planner
 
@@ -25,16 +25,16 @@ def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
         return planner.sample(context, torch.Generator().manual_seed(seed), scheduler=sched).plan
 
 
-@pytest.mark.parametrize("attention", ["kernel", "torch"])
+@pytest.mark.parametrize("kernels", ["compiled", "torch"])
 @pytest.mark.parametrize("use_goal", [True, False])
 @pytest.mark.parametrize("b", [1, 4, MERGED_HEADS_MIN_BATCH + 1])  # "torch": fused, then merged heads
-def test_realtime_plan_equals_sample(use_goal: bool, b: int, attention: str) -> None:
+def test_realtime_plan_equals_sample(use_goal: bool, b: int, kernels: str) -> None:
     planner = small_planner(use_goal=use_goal).eval()
     batch = {k: v[:b] for k, v in make_batch(max(b, 4)).items()}
     if not use_goal:
         del batch["nav_goal"]
-    fast = RealtimePlanner(planner, steps=5, attention=attention)
-    assert fast.kernel == (attention == "kernel")
+    fast = RealtimePlanner(planner, steps=5, kernels=kernels)
+    assert fast.compiled == (kernels == "compiled")
     plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(7))
     assert plan.shape == (b, planner.t_fut, 2)
     # equal to float rounding (10 µm): the folded DDIM update and the lean step round differently
@@ -53,14 +53,14 @@ def _fresh_thread_count() -> int:
     return seen[0]
 
 
-@pytest.mark.parametrize(("threads", "attention"), [(1, "torch"), (2, "torch"), (2, "kernel")])
-def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int, attention: str) -> None:
+@pytest.mark.parametrize(("threads", "kernels"), [(1, "torch"), (2, "torch"), (2, "compiled")])
+def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int, kernels: str) -> None:
     # chunks of 16, 16 and 1 (with "torch": merged heads, then the fused kernel), in 2 lanes or one
     # after another
     monkeypatch.setattr(realtime, "CHUNK", 16)
     planner = small_planner().eval()
     batch = make_batch(33)
-    fast = RealtimePlanner(planner, steps=4, attention=attention)
+    fast = RealtimePlanner(planner, steps=4, kernels=kernels)
     before = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
@@ -156,8 +156,8 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
     layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
     x = torch.randn(3, 6, 16)
     with torch.inference_mode():  # the condition under which nn takes its fused fast path
-        for attention in ATTENTIONS:
-            lean = lean_encoder_layer(layer, x.reshape(18, 16), 6, attention).view(3, 6, 16)
+        for ops in LEAN_OPS:
+            lean = lean_encoder_layer(layer, x.reshape(18, 16), 6, ops).view(3, 6, 16)
             torch.testing.assert_close(lean, layer(x), rtol=1e-5, atol=1e-6)
     pre_norm = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True, norm_first=True)
     with pytest.raises(ConfigError, match="post-norm"):
@@ -169,10 +169,10 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
         plain = denoiser.conditioned(noisy, [(g[1], s[1]) for g, s in denoiser.condition(beta, context)])
         cond = denoiser.lean_conditions(beta, context)
         torch.testing.assert_close(denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond]), plain)
-        for attention in ATTENTIONS:
-            lean = denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond], attention=attention)
+        for ops in LEAN_OPS:
+            lean = denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond], ops=ops)
             torch.testing.assert_close(lean, plain)
-    with pytest.raises(ConfigError, match="attention must be one of"):
+    with pytest.raises(ConfigError, match="ops must be one of"):
         lean_encoder_layer(layer, x.reshape(18, 16), 6, "flash")
     with pytest.raises(ConfigError, match="eval mode only"):
         denoiser.train().lean(noisy, [(g[1], s[1]) for g, s in cond])
@@ -185,8 +185,8 @@ def test_inductor_backend_plans_as_the_eager_sampler() -> None:
     fast = RealtimePlanner(planner, steps=2, backend="inductor")
     plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(3))
     torch.testing.assert_close(plan, _eager_plan(planner, batch, 2, 3), rtol=1e-4, atol=1e-5)
-    assert not fast.kernel  # dynamo cannot trace the compiled op: inductor takes PyTorch's attention
+    assert not fast.compiled  # dynamo cannot trace the compiled ops: inductor takes PyTorch's
     with pytest.raises(ConfigError, match="backend must be one of"):
         RealtimePlanner(planner, backend="jit")
     with pytest.raises(ConfigError, match="needs backend='trace'"):
-        RealtimePlanner(planner, backend="inductor", attention="kernel")
+        RealtimePlanner(planner, backend="inductor", kernels="compiled")

@@ -10,11 +10,11 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
-from planrl.models import attention_kernel
+from planrl.models import cpu_kernels
 
-#: How :func:`lean_encoder_layer` attends: PyTorch's fused kernel, :func:`_merged_head_attention`, or
-#: the compiled op of :mod:`planrl.models.attention_kernel`.
-ATTENTIONS = ("sdpa", "merged", "kernel")
+#: The ops :func:`lean_encoder_layer` runs on: PyTorch's, attending with its fused kernel ("sdpa") or
+#: with :func:`_merged_head_attention` ("merged"), or the compiled ops of :mod:`planrl.models.cpu_kernels`.
+LEAN_OPS = ("sdpa", "merged", "compiled")
 
 
 class ConcatSquashLinear(nn.Module):
@@ -76,32 +76,39 @@ def _merged_head_attention(qkv: Tensor, steps: int, heads: int, head_dim: int) -
     return torch.bmm(torch.softmax(scores, dim=-1), v).view(-1, heads * head_dim)
 
 
-def lean_encoder_layer(
-    layer: nn.TransformerEncoderLayer, h: Tensor, steps: int, attention: str = "sdpa"
-) -> Tensor:
+def lean_encoder_layer(layer: nn.TransformerEncoderLayer, h: Tensor, steps: int, ops: str = "sdpa") -> Tensor:
     """``layer`` in eval mode (post-norm, ReLU, no mask) on rows ``h`` (B·T, d), in as few kernel calls as
-    the maths allows: 2-D products with the biases folded into the residuals, and one attention call
-    (``attention``, one of :data:`ATTENTIONS`). At batch 1 a plan is bound by the number of calls (a few
-    µs each), not by arithmetic."""
+    the maths allows: 2-D products with the biases folded into the residuals, and one attention call, on
+    ``ops`` (one of :data:`LEAN_OPS`). At batch 1 a plan is bound by the number of calls (a few µs
+    each), not by arithmetic."""
     if layer.norm_first or layer.activation_relu_or_gelu != 1:
         raise ConfigError("lean_encoder_layer: only the post-norm ReLU layer (MID's) is written out")
-    if attention not in ATTENTIONS:
-        raise ConfigError(f"lean_encoder_layer: attention must be one of {ATTENTIONS}, got {attention!r}")
+    if ops not in LEAN_OPS:
+        raise ConfigError(f"lean_encoder_layer: ops must be one of {LEAN_OPS}, got {ops!r}")
     # sizes from the modules' ints, not from h.shape: a trace would record every shape read as ops
     attn, d = layer.self_attn, layer.linear1.in_features
+    n1, n2 = layer.norm1, layer.norm2
+    if ops == "compiled":
+        # each product's bias, ReLU, residual and norm ride in the pass that follows it
+        a = cpu_kernels.small_attention(
+            h @ attn.in_proj_weight.t().contiguous(), attn.in_proj_bias, steps, attn.num_heads
+        )
+        a = a @ attn.out_proj.weight.t().contiguous()
+        h = cpu_kernels.add_layer_norm(a, h, attn.out_proj.bias, n1.weight, n1.bias, n1.eps)
+        f = cpu_kernels.bias_relu_(h @ layer.linear1.weight.t().contiguous(), layer.linear1.bias)
+        f = f @ layer.linear2.weight.t().contiguous()
+        return cpu_kernels.add_layer_norm(f, h, layer.linear2.bias, n2.weight, n2.bias, n2.eps)
     qkv = torch.addmm(attn.in_proj_bias, h, attn.in_proj_weight.t().contiguous())
-    if attention == "kernel":
-        a = attention_kernel.small_attention(qkv, steps, attn.num_heads)
-    elif attention == "merged":
+    if ops == "merged":
         a = _merged_head_attention(qkv, steps, attn.num_heads, attn.head_dim)
     else:
         q, k, v = qkv.view(-1, steps, 3, attn.num_heads, attn.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
         a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(-1, d)
     h = torch.addmm(h + attn.out_proj.bias, a, attn.out_proj.weight.t().contiguous())
-    h = F.layer_norm(h, (d,), layer.norm1.weight, layer.norm1.bias, layer.norm1.eps)
+    h = F.layer_norm(h, (d,), n1.weight, n1.bias, n1.eps)
     f = torch.addmm(layer.linear1.bias, h, layer.linear1.weight.t().contiguous()).relu_()
     h = torch.addmm(h + layer.linear2.bias, f, layer.linear2.weight.t().contiguous())
-    return F.layer_norm(h, (d,), layer.norm2.weight, layer.norm2.bias, layer.norm2.eps)
+    return F.layer_norm(h, (d,), n2.weight, n2.bias, n2.eps)
 
 
 class PositionalEncoding(nn.Module):
@@ -237,17 +244,17 @@ class TransformerConcatLinear(nn.Module):
         folded[0] = (gate, shift + self.pos_emb.pe[:, : self.t_fut])
         return folded
 
-    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], attention: str = "sdpa") -> Tensor:
+    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], ops: str = "sdpa") -> Tensor:
         """:meth:`conditioned` in eval mode from one step's slice of :meth:`lean_conditions`, for ``x`` of
-        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``attention``
-        passed on); equal to float rounding."""
+        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``ops`` passed
+        on); equal to float rounding."""
         if self.training:
             raise ConfigError("TransformerConcatLinear.lean: eval mode only (it has no dropout)")
         steps, d = self.t_fut, self.concat1._layer.out_features
         gate, shift = cond[0]
         h = torch.addcmul(shift, x @ self.concat1._layer.weight.t().contiguous(), gate).view(-1, d)
         for layer in self.transformer_encoder.layers:
-            h = lean_encoder_layer(layer, h, steps, attention)
+            h = lean_encoder_layer(layer, h, steps, ops)
         if self.transformer_encoder.norm is not None:
             h = self.transformer_encoder.norm(h)
         h = h.view(-1, steps, d)

@@ -6,8 +6,8 @@ log-density, which a plan alone does not need. :class:`RealtimePlanner` traces t
 once per input shape (encode, the per-plan gates of :meth:`TransformerConcatLinear.condition`, and the
 chain with each step's DDIM update folded into ``a x + b ε + σ z``) and freezes it. The chain takes
 :meth:`TransformerConcatLinear.lean`, the same network in fewer calls, since a small plan's wall time
-is the number of calls times a few µs of dispatch, and it attends with the compiled op of
-:mod:`planrl.models.attention_kernel` where that builds (``attention="auto"``). A plan of more than
+is the number of calls times a few µs of dispatch, and it runs on the compiled ops of
+:mod:`planrl.models.cpu_kernels` where they build (``kernels="auto"``). A plan of more than
 :data:`CHUNK` scenes runs in chunks of it, one lane (thread) per thread the caller has set, since
 arithmetic on a chunk stays in cache.
 The noise is drawn outside the graph from the caller's generator, in the order
@@ -34,7 +34,7 @@ import torch
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
-from planrl.models import attention_kernel
+from planrl.models import cpu_kernels
 from planrl.models.ddim import DDIMScheduler, make_scheduler
 from planrl.models.planner import DiffusionPlanner
 
@@ -43,16 +43,16 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 
 BACKENDS = ("trace", "inductor")
-#: "auto": the compiled attention op where it builds, else PyTorch's; "kernel": that op or an error;
+#: "auto": planrl's compiled CPU ops where they build, else PyTorch's; "compiled": those or an error;
 #: "torch": PyTorch's only (no build).
-ATTENTION_CHOICES = ("auto", "kernel", "torch")
+KERNEL_CHOICES = ("auto", "compiled", "torch")
 #: Plans of more than this many scenes run in chunks of it, as many at once as the caller has threads,
 #: each chunk on one thread. One chunk's activations stay in a core's cache, where one batch of 1,024
 #: scenes spills them, and lanes of one thread scale where one product on two threads does not: at DDIM-10,
 #: 1,024 scenes, 2 threads, chunks of 128 planned ~1.8x faster than the batch on PyTorch's fused layers,
 #: 32 and 64 about as fast, 256 only ~1.1x (interleaved runs, training paused, session notes of 2026-12-18).
 CHUNK = 128
-#: Without the compiled op, from this many scenes a traced step merges each scene's heads into one
+#: On PyTorch's ops, from this many scenes a traced step merges each scene's heads into one
 #: attention (denoiser._merged_head_attention); below it the fused attention kernel is faster (~8).
 MERGED_HEADS_MIN_BATCH = 8
 
@@ -103,17 +103,17 @@ def _compiled(module: _PlanGraph, example: tuple[Tensor, ...]) -> Callable[..., 
     return plan
 
 
-def _kernel_ready(required: bool) -> bool:
-    """Build or load the compiled attention op: True when it is there. ``required``: raise where it
+def _kernels_ready(required: bool) -> bool:
+    """Build or load the compiled CPU ops: True when they are there. ``required``: raise where they
     cannot be; else warn once and go on with PyTorch's."""
     if required:
-        attention_kernel.require()
+        cpu_kernels.require()
         return True
-    if attention_kernel.available():
+    if cpu_kernels.available():
         return True
     warnings.warn(
-        f"RealtimePlanner: planning with PyTorch's attention, since the compiled op is unavailable "
-        f"({attention_kernel.why_unavailable()}); attention='torch' skips the build",
+        f"RealtimePlanner: planning on PyTorch's ops, since planrl's CPU kernels are unavailable "
+        f"({cpu_kernels.why_unavailable()}); kernels='torch' skips the build",
         stacklevel=3,
     )
     return False
@@ -133,10 +133,10 @@ class _PlanGraph(nn.Module):
         planner: DiffusionPlanner,
         sched: DDIMScheduler,
         keys: tuple[str, ...],
-        attention: str = "sdpa",
+        ops: str = "sdpa",
     ) -> None:
         super().__init__()
-        self.planner, self.keys, self.attention = planner, keys, attention
+        self.planner, self.keys, self.ops = planner, keys, ops
         taus = sched.timesteps()
         abar, abar_prev, var = sched._coefficients(taus, None)
         std = var.sqrt().clamp_min(sched.min_std)
@@ -158,7 +158,7 @@ class _PlanGraph(nn.Module):
     def chain(self, context: Tensor, noise: Tensor) -> Tensor:
         denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
         cond = denoiser.lean_conditions(betas, context)
-        step = functools.partial(denoiser.lean, attention=self.attention)
+        step = functools.partial(denoiser.lean, ops=self.ops)
         x = noise[0]
         for k in range(self.coef.shape[0]):
             eps = step(x, [(gate[k], shift[k]) for gate, shift in cond])
@@ -176,9 +176,9 @@ class RealtimePlanner:
         steps: DDIM steps per plan.
         eta: DDIM stochasticity in (0, 1].
         backend: "trace" (TorchScript, the default) or "inductor" (``torch.compile``; see the module doc).
-        attention: one of :data:`ATTENTION_CHOICES`. The compiled op is built on first use (~25 s, a C++
-            compiler); "auto" warns once and plans with PyTorch's attention where it cannot be built.
-            The inductor backend always takes PyTorch's.
+        kernels: one of :data:`KERNEL_CHOICES`. The compiled ops are built on first use (~30 s, a C++
+            compiler); "auto" warns once and plans on PyTorch's where they cannot be built. The
+            inductor backend always takes PyTorch's (dynamo cannot trace them).
 
     Example:
         >>> fast = RealtimePlanner(planner, steps=10)
@@ -191,19 +191,17 @@ class RealtimePlanner:
         steps: int = 10,
         eta: float = 1.0,
         backend: str = "trace",
-        attention: str = "auto",
+        kernels: str = "auto",
     ) -> None:
         if not 0.0 < eta <= 1.0:
             raise ConfigError(f"RealtimePlanner: eta must lie in (0, 1], got {eta}")
         if backend not in BACKENDS:
             raise ConfigError(f"RealtimePlanner: backend must be one of {BACKENDS}, got {backend!r}")
-        if attention not in ATTENTION_CHOICES:
-            raise ConfigError(
-                f"RealtimePlanner: attention must be one of {ATTENTION_CHOICES}, got {attention!r}"
-            )
-        if attention == "kernel" and backend == "inductor":
-            raise ConfigError("RealtimePlanner: attention='kernel' needs backend='trace'")
-        self.kernel = attention != "torch" and backend == "trace" and _kernel_ready(attention == "kernel")
+        if kernels not in KERNEL_CHOICES:
+            raise ConfigError(f"RealtimePlanner: kernels must be one of {KERNEL_CHOICES}, got {kernels!r}")
+        if kernels == "compiled" and backend == "inductor":
+            raise ConfigError("RealtimePlanner: kernels='compiled' needs backend='trace'")
+        self.compiled = kernels != "torch" and backend == "trace" and _kernels_ready(kernels == "compiled")
         self.planner, self.backend = planner.eval(), backend
         self.scheduler = make_scheduler(planner.scheduler, "ddim", steps, eta)
         self._graphs: dict[tuple, Callable[..., Tensor]] = {}
@@ -220,7 +218,7 @@ class RealtimePlanner:
         if signature not in self._graphs:
             scenes = example[1].shape[1]
             merged = "merged" if scenes >= MERGED_HEADS_MIN_BATCH else "sdpa"
-            module = _PlanGraph(self.planner, self.scheduler, keys, "kernel" if self.kernel else merged)
+            module = _PlanGraph(self.planner, self.scheduler, keys, "compiled" if self.compiled else merged)
             module = module.eval()
             if self.backend == "inductor":
                 self._graphs[signature] = _compiled(module, example)

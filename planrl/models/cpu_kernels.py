@@ -1,0 +1,99 @@
+"""``cpu_kernels.cpp``: the realtime planner's hot spots as compiled CPU ops.
+
+- :func:`small_attention`: a plan attends over 8 steps of 4 heads of 32 dims. PyTorch's fused
+  attention kernel spends a fixed ~4.5 µs per (scene, head) there, and the merged-head products of
+  :func:`planrl.models.denoiser._merged_head_attention` waste three quarters of their arithmetic on
+  masked pairs. The op keeps each (scene, head) in registers.
+- :func:`add_layer_norm` and :func:`bias_relu_`: after each product, a transformer layer's bias,
+  residual and norm (or bias and ReLU) in one pass over the rows, where PyTorch makes two to four.
+
+They are built with ``torch.utils.cpp_extension`` the first time they are asked for (~30 s on 2 cores,
+a C++ compiler needed), then loaded from its cache (``TORCH_EXTENSIONS_DIR``, by default
+``~/.cache/torch_extensions``). The build targets the vector width PyTorch found on this CPU, named
+into the extension, so that a cache shared by two machines never runs one's code on the other. Each op
+is float32 on the CPU, and inference only (no autograd).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import shutil
+import warnings
+from pathlib import Path
+
+import torch
+from torch import Tensor
+
+from planrl.errors import ConfigError
+
+SOURCE = Path(__file__).with_name("cpu_kernels.cpp")
+_log = logging.getLogger(__name__)
+
+#: compiler flags per :func:`torch.backends.cpu.get_cpu_capability` (others build with none)
+_ARCH_FLAGS = {
+    "AVX2": ["-mavx2", "-mfma"],
+    "AVX512": ["-mavx2", "-mfma", "-mavx512f", "-mavx512vl", "-mavx512bw", "-mavx512dq"],
+}
+
+
+def _build() -> None:
+    from torch.utils import cpp_extension  # seconds to import: only where the kernel is asked for
+
+    capability = torch.backends.cpu.get_cpu_capability()
+    flags = _ARCH_FLAGS.get(capability, [])
+    _log.info("building planrl's CPU kernels once (~30 s; cached under TORCH_EXTENSIONS_DIR)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cpp_extension's notes on compiler versions and ABI tags
+        cpp_extension.load(
+            f"planrl_cpu_kernels_{capability.lower()}",
+            [str(SOURCE)],
+            # -fopenmp-simd: the row reductions vectorise (#pragma omp simd) without -ffast-math
+            extra_cflags=["-O3", "-fopenmp-simd", *flags],
+            is_python_module=False,
+        )
+
+
+@functools.lru_cache(maxsize=1)
+def why_unavailable() -> str | None:
+    """Build or load the op once per process: None when it is there, else why it is not."""
+    if not hasattr(torch.ops.planrl, "small_attention"):
+        if not (shutil.which("c++") or shutil.which("g++")):
+            return "no C++ compiler on PATH (install g++)"
+        try:
+            _build()
+        except (RuntimeError, OSError, ImportError) as err:
+            return f"the build failed: {str(err).strip().splitlines()[-1] if str(err).strip() else err!r}"
+    return None
+
+
+def available() -> bool:
+    """Whether the op is built (building it now if need be)."""
+    return why_unavailable() is None
+
+
+def require() -> None:
+    """Build the op, or raise one :class:`ConfigError` that says why it cannot be."""
+    why = why_unavailable()
+    if why is not None:
+        raise ConfigError(f"planrl's CPU kernels ({SOURCE.name}) are unavailable: {why}")
+
+
+def small_attention(qkv: Tensor, bias: Tensor, steps: int, heads: int) -> Tensor:
+    """Self-attention of every scene's ``steps`` rows of ``qkv`` (scenes·steps, 3·heads·head_dim), an
+    in-projection's output before its ``bias`` (3·heads·head_dim) is added, rows ``[q | k | v]`` as
+    ``nn.MultiheadAttention`` writes them; returns the heads side by side (scenes·steps,
+    heads·head_dim), equal to ``F.scaled_dot_product_attention`` to float rounding."""
+    return torch.ops.planrl.small_attention(qkv, bias, steps, heads)
+
+
+def add_layer_norm(
+    x: Tensor, residual: Tensor, shift: Tensor, weight: Tensor, bias: Tensor, eps: float
+) -> Tensor:
+    """``F.layer_norm(x + residual + shift, (d,), weight, bias, eps)`` for rows (n, d), in one pass."""
+    return torch.ops.planrl.add_layer_norm(x, residual, shift, weight, bias, eps)
+
+
+def bias_relu_(x: Tensor, bias: Tensor) -> Tensor:
+    """``x.add_(bias).relu_()`` for contiguous rows (n, d), in one pass; returns ``x``."""
+    return torch.ops.planrl.bias_relu_(x, bias)

@@ -1,0 +1,90 @@
+"""planrl's compiled CPU ops equal PyTorch's, and say clearly when they cannot be had."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from planrl.errors import ConfigError
+from planrl.models import cpu_kernels, realtime
+from planrl.models.realtime import RealtimePlanner
+from tests.test_models import small_planner
+
+
+@pytest.fixture(autouse=True)
+def _built() -> None:
+    cpu_kernels.require()  # built once per machine (~30 s), then loaded from the cache
+
+
+def _reference(qkv: torch.Tensor, bias: torch.Tensor, steps: int, heads: int) -> torch.Tensor:
+    head_dim = qkv.shape[1] // 3 // heads
+    q, k, v = (qkv + bias).view(-1, steps, 3, heads, head_dim).permute(2, 0, 3, 1, 4).unbind(0)
+    return F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(qkv.shape[0], -1)
+
+
+@pytest.mark.parametrize(
+    ("scenes", "steps", "heads", "head_dim"),
+    [(1, 8, 4, 32), (37, 8, 4, 32), (5, 6, 4, 4), (3, 12, 3, 16), (2, 1, 2, 8)],  # fixed path, then any
+)
+@pytest.mark.parametrize("logit_scale", [1.0, 30.0])  # 30: near one-hot rows, exponents below -87
+def test_small_attention_equals_sdpa(scenes: int, steps: int, heads: int, head_dim: int, logit_scale: float):
+    g = torch.Generator().manual_seed(scenes * steps)
+    qkv = torch.randn(scenes * steps, 3 * heads * head_dim, generator=g)
+    qkv[:, : heads * head_dim] *= logit_scale
+    bias = torch.randn(3 * heads * head_dim, generator=g)
+    got = cpu_kernels.small_attention(qkv, bias, steps, heads)
+    assert got.shape == (scenes * steps, heads * head_dim)
+    exact = _reference(qkv.double(), bias.double(), steps, heads)
+    # no further from the float64 answer than PyTorch's own float32 kernel, up to float rounding (large
+    # logits make both round their scores at ~1e-5 of 100)
+    sdpa_error = (_reference(qkv, bias, steps, heads).double() - exact).abs().max()
+    assert (got.double() - exact).abs().max() <= 2 * sdpa_error + 2e-6
+    # a strided input is made contiguous, not misread
+    wide = torch.randn(scenes * steps, 2 * qkv.shape[1], generator=g)
+    wide[:, ::2] = qkv
+    torch.testing.assert_close(cpu_kernels.small_attention(wide[:, ::2], bias, steps, heads), got)
+
+
+@pytest.mark.parametrize(("rows", "d"), [(1, 128), (300, 128), (7, 20)])
+def test_row_ops_equal_torch(rows: int, d: int) -> None:
+    g = torch.Generator().manual_seed(rows)
+    x, residual = torch.randn(rows, d, generator=g) * 3, torch.randn(rows, d, generator=g)
+    shift, weight, bias = (torch.randn(d, generator=g) for _ in range(3))
+    torch.testing.assert_close(
+        cpu_kernels.add_layer_norm(x, residual, shift, weight, bias, 1e-5),
+        F.layer_norm(x + residual + shift, (d,), weight, bias, 1e-5),
+    )
+    y = x.clone()
+    assert cpu_kernels.bias_relu_(y, shift) is y  # in place
+    torch.testing.assert_close(y, (x + shift).relu())
+    nan = torch.full((1, d), float("nan"))
+    assert cpu_kernels.bias_relu_(nan, shift).isnan().all()  # NaN stays NaN, as in torch.relu
+
+
+def test_ops_refuse_bad_input() -> None:
+    bias = torch.zeros(96)
+    with pytest.raises(RuntimeError, match="scenes x steps"):
+        cpu_kernels.small_attention(torch.randn(10, 96), bias, 8, 4)  # 10 rows are not scenes of 8
+    with pytest.raises(RuntimeError, match="float32"):
+        cpu_kernels.small_attention(torch.randn(8, 96, dtype=torch.float64), bias, 8, 4)
+    with pytest.raises(RuntimeError, match="vector of 96"):
+        cpu_kernels.small_attention(torch.randn(8, 96), torch.zeros(32), 8, 4)
+    x, v = torch.randn(4, 8), torch.zeros(8)
+    with pytest.raises(RuntimeError, match="shape of x"):
+        cpu_kernels.add_layer_norm(x, torch.randn(4, 9), v, v, v, 1e-5)
+    with pytest.raises(RuntimeError, match="contiguous"):
+        cpu_kernels.bias_relu_(torch.randn(8, 4).t(), torch.zeros(4 * 2))
+
+
+def test_unavailable_kernels_warn_or_raise(monkeypatch) -> None:
+    monkeypatch.setattr(cpu_kernels, "why_unavailable", lambda: "no C++ compiler on PATH (install g++)")
+    planner = small_planner().eval()
+    with pytest.warns(UserWarning, match="PyTorch's ops.*install g\\+\\+"):
+        fast = RealtimePlanner(planner, steps=2)
+    assert not fast.compiled
+    with pytest.raises(ConfigError, match="CPU kernels .*unavailable: no C\\+\\+ compiler"):
+        RealtimePlanner(planner, steps=2, kernels="compiled")
+    with pytest.raises(ConfigError, match="kernels must be one of"):
+        RealtimePlanner(planner, kernels="fast")
+    assert realtime.KERNEL_CHOICES == ("auto", "compiled", "torch")
