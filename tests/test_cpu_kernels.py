@@ -9,7 +9,7 @@ import torch.nn.functional as F
 from planrl.errors import ConfigError
 from planrl.models import cpu_kernels, realtime
 from planrl.models.realtime import RealtimePlanner
-from tests.test_models import small_planner
+from tests.test_models import make_batch, small_planner
 
 
 @pytest.fixture(autouse=True)
@@ -88,3 +88,17 @@ def test_unavailable_kernels_warn_or_raise(monkeypatch) -> None:
     with pytest.raises(ConfigError, match="kernels must be one of"):
         RealtimePlanner(planner, kernels="fast")
     assert realtime.KERNEL_CHOICES == ("auto", "compiled", "torch")
+
+
+def test_float64_plans_take_torch_ops() -> None:
+    planner = small_planner().double().eval()
+    batch = {k: (v.double() if v.is_floating_point() else v) for k, v in make_batch(3).items()}
+    fast = RealtimePlanner(planner, steps=2, kernels="compiled")
+    plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
+    assert plan.dtype == torch.float64 and plan.isfinite().all()
+
+
+def test_a_failed_build_names_the_compiler_error() -> None:
+    log = RuntimeError("Error building extension\n[1/2] c++ -c x.cpp\nx.cpp:3:1: error: 'foo' undeclared\n")
+    assert cpu_kernels._first_error(log) == "x.cpp:3:1: error: 'foo' undeclared"
+    assert cpu_kernels._first_error(OSError("disk full")) == "disk full"

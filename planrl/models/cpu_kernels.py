@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import logging
 import shutil
+import threading
 import warnings
 from pathlib import Path
 
@@ -29,6 +30,8 @@ from planrl.errors import ConfigError
 
 SOURCE = Path(__file__).with_name("cpu_kernels.cpp")
 _log = logging.getLogger(__name__)
+# two threads that build at once would register the op namespace twice
+_build_lock = threading.Lock()
 
 #: compiler flags per :func:`torch.backends.cpu.get_cpu_capability` (others build with none)
 _ARCH_FLAGS = {
@@ -54,26 +57,38 @@ def _build() -> None:
         )
 
 
+def _first_error(err: BaseException) -> str:
+    """The compiler's first ``error:`` line of a failed build, else the exception's last line."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    errors = [line for line in lines if "error:" in line]
+    return (errors or lines or [repr(err)])[0 if errors else -1]
+
+
 @functools.lru_cache(maxsize=1)
-def why_unavailable() -> str | None:
-    """Build or load the op once per process: None when it is there, else why it is not."""
+def _why_unavailable() -> str | None:
     if not hasattr(torch.ops.planrl, "small_attention"):
         if not (shutil.which("c++") or shutil.which("g++")):
             return "no C++ compiler on PATH (install g++)"
         try:
             _build()
         except (RuntimeError, OSError, ImportError) as err:
-            return f"the build failed: {str(err).strip().splitlines()[-1] if str(err).strip() else err!r}"
+            return f"the build failed: {_first_error(err)}"
     return None
 
 
+def why_unavailable() -> str | None:
+    """Build or load the ops once per process: None when they are there, else why they are not."""
+    with _build_lock:
+        return _why_unavailable()
+
+
 def available() -> bool:
-    """Whether the op is built (building it now if need be)."""
+    """Whether the ops are built (building them now if need be)."""
     return why_unavailable() is None
 
 
 def require() -> None:
-    """Build the op, or raise one :class:`ConfigError` that says why it cannot be."""
+    """Build the ops, or raise one :class:`ConfigError` that says why they cannot be."""
     why = why_unavailable()
     if why is not None:
         raise ConfigError(f"planrl's CPU kernels ({SOURCE.name}) are unavailable: {why}")

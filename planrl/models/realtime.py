@@ -177,8 +177,9 @@ class RealtimePlanner:
         eta: DDIM stochasticity in (0, 1].
         backend: "trace" (TorchScript, the default) or "inductor" (``torch.compile``; see the module doc).
         kernels: one of :data:`KERNEL_CHOICES`. The compiled ops are built on first use (~30 s, a C++
-            compiler); "auto" warns once and plans on PyTorch's where they cannot be built. The
-            inductor backend always takes PyTorch's (dynamo cannot trace them).
+            compiler); "auto" warns once and plans on PyTorch's where they cannot be built. They are
+            float32 CPU kernels: other inputs, and the inductor backend (dynamo cannot trace them),
+            plan on PyTorch's.
 
     Example:
         >>> fast = RealtimePlanner(planner, steps=10)
@@ -217,9 +218,11 @@ class RealtimePlanner:
         signature = (keys, weights, threads, *shapes)
         if signature not in self._graphs:
             scenes = example[1].shape[1]
-            merged = "merged" if scenes >= MERGED_HEADS_MIN_BATCH else "sdpa"
-            module = _PlanGraph(self.planner, self.scheduler, keys, "compiled" if self.compiled else merged)
-            module = module.eval()
+            ops = "merged" if scenes >= MERGED_HEADS_MIN_BATCH else "sdpa"
+            forecast = example[0]
+            if self.compiled and forecast.dtype == torch.float32 and forecast.device.type == "cpu":
+                ops = "compiled"  # the compiled ops are float32 CPU kernels: anything else takes torch's
+            module = _PlanGraph(self.planner, self.scheduler, keys, ops).eval()
             if self.backend == "inductor":
                 self._graphs[signature] = _compiled(module, example)
             else:
