@@ -102,3 +102,21 @@ def test_a_failed_build_names_the_compiler_error() -> None:
     log = RuntimeError("Error building extension\n[1/2] c++ -c x.cpp\nx.cpp:3:1: error: 'foo' undeclared\n")
     assert cpu_kernels._first_error(log) == "x.cpp:3:1: error: 'foo' undeclared"
     assert cpu_kernels._first_error(OSError("disk full")) == "disk full"
+
+
+def test_build_folder_is_per_torch_and_vector_width_and_a_stale_lock_goes(tmp_path, monkeypatch) -> None:
+    import os
+
+    monkeypatch.setenv("TORCH_EXTENSIONS_DIR", str(tmp_path))
+    folder = cpu_kernels.build_directory("AVX512")
+    assert folder.parent.parent == tmp_path and folder.name == "planrl_cpu_kernels_avx512"
+    assert torch.__version__.split("+")[0].replace(".", "_") in folder.parent.name
+    folder.mkdir(parents=True)
+    lock = folder / "lock"
+    lock.touch()
+    cpu_kernels._clear_stale_lock(folder)
+    assert lock.exists()  # a build may be running now
+    old = lock.stat().st_mtime - cpu_kernels.STALE_LOCK_S - 1
+    os.utime(lock, (old, old))
+    cpu_kernels._clear_stale_lock(folder)
+    assert not lock.exists()

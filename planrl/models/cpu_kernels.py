@@ -8,9 +8,9 @@
   residual and norm (or bias and ReLU) in one pass over the rows, where PyTorch makes two to four.
 
 They are built with ``torch.utils.cpp_extension`` the first time they are asked for (~30 s on 2 cores,
-a C++ compiler needed), then loaded from its cache (``TORCH_EXTENSIONS_DIR``, by default
-``~/.cache/torch_extensions``). The build targets the vector width PyTorch found on this CPU, named
-into the extension, so that a cache shared by two machines never runs one's code on the other. Each op
+a C++ compiler needed), then loaded from :func:`build_directory`. The build targets the vector width
+PyTorch found on this CPU, named into the folder, so that a cache shared by two machines never runs
+one's code on the other. Each op
 is float32 on the CPU, and inference only (no autograd).
 """
 
@@ -18,8 +18,12 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
+import re
 import shutil
+import sys
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -32,6 +36,8 @@ SOURCE = Path(__file__).with_name("cpu_kernels.cpp")
 _log = logging.getLogger(__name__)
 # two threads that build at once would register the op namespace twice
 _build_lock = threading.Lock()
+#: a build takes ~30 s: a lock file older than this was left by a build that was killed
+STALE_LOCK_S = 600.0
 
 #: compiler flags per :func:`torch.backends.cpu.get_cpu_capability` (others build with none)
 _ARCH_FLAGS = {
@@ -40,19 +46,40 @@ _ARCH_FLAGS = {
 }
 
 
+def build_directory(capability: str) -> Path:
+    """Where the build for ``capability`` lives: under ``TORCH_EXTENSIONS_DIR`` (default
+    ``~/.cache/torch_extensions``), one folder per Python, torch version and vector width, since a
+    library built against one torch does not load into another."""
+    root = Path(os.environ.get("TORCH_EXTENSIONS_DIR", "~/.cache/torch_extensions")).expanduser()
+    torch_tag = re.sub(r"\W", "_", torch.__version__)
+    python_tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return root / f"{python_tag}_torch{torch_tag}" / f"planrl_cpu_kernels_{capability.lower()}"
+
+
+def _clear_stale_lock(folder: Path) -> None:
+    # cpp_extension waits forever on the lock file of a build that was killed (Ctrl-C, OOM)
+    lock = folder / "lock"
+    if lock.exists() and time.time() - lock.stat().st_mtime > STALE_LOCK_S:
+        _log.warning("removing %s, left by a build that did not finish", lock)
+        lock.unlink(missing_ok=True)
+
+
 def _build() -> None:
-    from torch.utils import cpp_extension  # seconds to import: only where the kernel is asked for
+    from torch.utils import cpp_extension  # seconds to import: only where the kernels are asked for
 
     capability = torch.backends.cpu.get_cpu_capability()
-    flags = _ARCH_FLAGS.get(capability, [])
-    _log.info("building planrl's CPU kernels once (~30 s; cached under TORCH_EXTENSIONS_DIR)")
+    folder = build_directory(capability)
+    folder.mkdir(parents=True, exist_ok=True)
+    _clear_stale_lock(folder)
+    _log.info("building planrl's CPU kernels once (~30 s) in %s", folder)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cpp_extension's notes on compiler versions and ABI tags
         cpp_extension.load(
-            f"planrl_cpu_kernels_{capability.lower()}",
+            folder.name,
             [str(SOURCE)],
             # -fopenmp-simd: the row reductions vectorise (#pragma omp simd) without -ffast-math
-            extra_cflags=["-O3", "-fopenmp-simd", *flags],
+            extra_cflags=["-O3", "-fopenmp-simd", *_ARCH_FLAGS.get(capability, [])],
+            build_directory=str(folder),
             is_python_module=False,
         )
 
