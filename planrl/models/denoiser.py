@@ -90,13 +90,12 @@ def lean_encoder_layer(layer: nn.TransformerEncoderLayer, h: Tensor, steps: int,
     n1, n2 = layer.norm1, layer.norm2
     if ops == "compiled":
         # each product's bias, ReLU, residual and norm ride in the pass that follows it
-        a = cpu_kernels.small_attention(
-            h @ attn.in_proj_weight.t().contiguous(), attn.in_proj_bias, steps, attn.num_heads
-        )
-        a = a @ attn.out_proj.weight.t().contiguous()
+        qkv = torch.mm(h, attn.in_proj_weight.t().contiguous())
+        a = cpu_kernels.small_attention(qkv, attn.in_proj_bias, steps, attn.num_heads)
+        a = torch.mm(a, attn.out_proj.weight.t().contiguous())
         h = cpu_kernels.add_layer_norm(a, h, attn.out_proj.bias, n1.weight, n1.bias, n1.eps)
-        f = cpu_kernels.bias_relu_(h @ layer.linear1.weight.t().contiguous(), layer.linear1.bias)
-        f = f @ layer.linear2.weight.t().contiguous()
+        f = cpu_kernels.bias_relu_(torch.mm(h, layer.linear1.weight.t().contiguous()), layer.linear1.bias)
+        f = torch.mm(f, layer.linear2.weight.t().contiguous())
         return cpu_kernels.add_layer_norm(f, h, layer.linear2.bias, n2.weight, n2.bias, n2.eps)
     qkv = torch.addmm(attn.in_proj_bias, h, attn.in_proj_weight.t().contiguous())
     if ops == "merged":

@@ -159,9 +159,12 @@ class _PlanGraph(nn.Module):
         denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
         cond = denoiser.lean_conditions(betas, context)
         step = functools.partial(denoiser.lean, ops=self.ops)
+        # every step's slices by one unbind per tensor, not one select per step and tensor
+        layers = [list(zip(gate.unbind(0), shift.unbind(0), strict=True)) for gate, shift in cond]
+        per_step = list(zip(*layers, strict=True))
         x = noise[0]
         for k in range(self.coef.shape[0]):
-            eps = step(x, [(gate[k], shift[k]) for gate, shift in cond])
+            eps = step(x, list(per_step[k]))
             a, b, std = self.coef[k]
             x = torch.addcmul(torch.addcmul(a * x, b, eps), std, noise[k + 1])
         return self.planner.to_positions(x, context)
