@@ -8,10 +8,21 @@ import signal
 from pathlib import Path
 
 import lightning as L
+import pytest
 
 from planrl.experiments.compose import config_args
+from planrl.models import cpu_kernels
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def needs_cpu_kernels() -> None:
+    """Skip where this machine cannot build planrl's CPU kernels at all (no compiler, no ninja); where it
+    can, build them, so that a build error fails the test instead of skipping it."""
+    missing = cpu_kernels.toolchain_missing()
+    if missing:
+        pytest.skip(f"planrl's CPU kernels need a toolchain: {missing}")
+    cpu_kernels.require()
 
 
 def cfg(name: str) -> str:

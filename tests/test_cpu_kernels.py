@@ -9,12 +9,13 @@ import torch.nn.functional as F
 from planrl.errors import ConfigError
 from planrl.models import cpu_kernels, realtime
 from planrl.models.realtime import RealtimePlanner
+from tests._support import needs_cpu_kernels
 from tests.test_models import make_batch, small_planner
 
 
-@pytest.fixture(autouse=True)
-def _built() -> None:
-    cpu_kernels.require()  # built once per machine (~30 s), then loaded from the cache
+@pytest.fixture
+def built() -> None:
+    needs_cpu_kernels()  # built once per machine (~30 s), then loaded from the cache
 
 
 def _reference(qkv: torch.Tensor, bias: torch.Tensor, steps: int, heads: int) -> torch.Tensor:
@@ -28,7 +29,9 @@ def _reference(qkv: torch.Tensor, bias: torch.Tensor, steps: int, heads: int) ->
     [(1, 8, 4, 32), (37, 8, 4, 32), (5, 6, 4, 4), (3, 12, 3, 16), (2, 1, 2, 8)],  # fixed path, then any
 )
 @pytest.mark.parametrize("logit_scale", [1.0, 30.0])  # 30: near one-hot rows, exponents below -87
-def test_small_attention_equals_sdpa(scenes: int, steps: int, heads: int, head_dim: int, logit_scale: float):
+def test_small_attention_equals_sdpa(
+    built, scenes: int, steps: int, heads: int, head_dim: int, logit_scale: float
+) -> None:
     g = torch.Generator().manual_seed(scenes * steps)
     qkv = torch.randn(scenes * steps, 3 * heads * head_dim, generator=g)
     qkv[:, : heads * head_dim] *= logit_scale
@@ -47,7 +50,7 @@ def test_small_attention_equals_sdpa(scenes: int, steps: int, heads: int, head_d
 
 
 @pytest.mark.parametrize(("rows", "d"), [(1, 128), (300, 128), (7, 20)])
-def test_row_ops_equal_torch(rows: int, d: int) -> None:
+def test_row_ops_equal_torch(built, rows: int, d: int) -> None:
     g = torch.Generator().manual_seed(rows)
     x, residual = torch.randn(rows, d, generator=g) * 3, torch.randn(rows, d, generator=g)
     shift, weight, bias = (torch.randn(d, generator=g) for _ in range(3))
@@ -62,7 +65,7 @@ def test_row_ops_equal_torch(rows: int, d: int) -> None:
     assert cpu_kernels.bias_relu_(nan, shift).isnan().all()  # NaN stays NaN, as in torch.relu
 
 
-def test_ops_refuse_bad_input() -> None:
+def test_ops_refuse_bad_input(built) -> None:
     bias = torch.zeros(96)
     with pytest.raises(RuntimeError, match="scenes x steps"):
         cpu_kernels.small_attention(torch.randn(10, 96), bias, 8, 4)  # 10 rows are not scenes of 8
@@ -90,7 +93,7 @@ def test_unavailable_kernels_warn_or_raise(monkeypatch) -> None:
     assert realtime.KERNEL_CHOICES == ("auto", "compiled", "torch")
 
 
-def test_float64_plans_take_torch_ops() -> None:
+def test_float64_plans_take_torch_ops(built) -> None:
     planner = small_planner().double().eval()
     batch = {k: (v.double() if v.is_floating_point() else v) for k, v in make_batch(3).items()}
     fast = RealtimePlanner(planner, steps=2, kernels="compiled")

@@ -11,10 +11,11 @@ import torch
 
 from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
-from planrl.models import realtime
+from planrl.models import cpu_kernels, realtime
 from planrl.models.ddim import make_scheduler
 from planrl.models.denoiser import LEAN_OPS, lean_encoder_layer
 from planrl.models.realtime import MERGED_HEADS_MIN_BATCH, RealtimePlanner
+from tests._support import needs_cpu_kernels
 from tests.test_models import make_batch, small_planner
 
 
@@ -29,6 +30,8 @@ def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
 @pytest.mark.parametrize("use_goal", [True, False])
 @pytest.mark.parametrize("b", [1, 4, MERGED_HEADS_MIN_BATCH + 1])  # "torch": fused, then merged heads
 def test_realtime_plan_equals_sample(use_goal: bool, b: int, kernels: str) -> None:
+    if kernels == "compiled":
+        needs_cpu_kernels()
     planner = small_planner(use_goal=use_goal).eval()
     batch = {k: v[:b] for k, v in make_batch(max(b, 4)).items()}
     if not use_goal:
@@ -55,6 +58,8 @@ def _fresh_thread_count() -> int:
 
 @pytest.mark.parametrize(("threads", "kernels"), [(1, "torch"), (2, "torch"), (2, "compiled")])
 def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int, kernels: str) -> None:
+    if kernels == "compiled":
+        needs_cpu_kernels()
     # chunks of 16, 16 and 1 (with "torch": merged heads, then the fused kernel), in 2 lanes or one
     # after another
     monkeypatch.setattr(realtime, "CHUNK", 16)
@@ -155,8 +160,11 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
     torch.manual_seed(0)
     layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
     x = torch.randn(3, 6, 16)
+    ops_here = [ops for ops in LEAN_OPS if ops != "compiled" or not cpu_kernels.toolchain_missing()]
+    if "compiled" in ops_here:
+        cpu_kernels.require()  # a build error fails here; only a missing toolchain leaves them out
     with torch.inference_mode():  # the condition under which nn takes its fused fast path
-        for ops in LEAN_OPS:
+        for ops in ops_here:
             lean = lean_encoder_layer(layer, x.reshape(18, 16), 6, ops).view(3, 6, 16)
             torch.testing.assert_close(lean, layer(x), rtol=1e-5, atol=1e-6)
     pre_norm = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True, norm_first=True)
@@ -169,7 +177,7 @@ def test_lean_layer_and_step_equal_the_modules() -> None:
         plain = denoiser.conditioned(noisy, [(g[1], s[1]) for g, s in denoiser.condition(beta, context)])
         cond = denoiser.lean_conditions(beta, context)
         torch.testing.assert_close(denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond]), plain)
-        for ops in LEAN_OPS:
+        for ops in ops_here:
             lean = denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond], ops=ops)
             torch.testing.assert_close(lean, plain)
     with pytest.raises(ConfigError, match="ops must be one of"):

@@ -91,11 +91,23 @@ def _first_error(err: BaseException) -> str:
     return (errors or lines or [repr(err)])[0 if errors else -1]
 
 
+def toolchain_missing() -> str | None:
+    """What a build here lacks (a C++ compiler, ninja), or None."""
+    if not (shutil.which("c++") or shutil.which("g++")):
+        return "no C++ compiler on PATH (install g++)"
+    from torch.utils import cpp_extension
+
+    if not cpp_extension.is_ninja_available():
+        return "no ninja on PATH (pip install ninja)"
+    return None
+
+
 @functools.lru_cache(maxsize=1)
 def _why_unavailable() -> str | None:
     if not hasattr(torch.ops.planrl, "small_attention"):
-        if not (shutil.which("c++") or shutil.which("g++")):
-            return "no C++ compiler on PATH (install g++)"
+        missing = toolchain_missing()
+        if missing:
+            return missing
         try:
             _build()
         except (RuntimeError, OSError, ImportError) as err:
