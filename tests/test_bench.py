@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from planrl.models import cpu_kernels
 from reports import bench
 
 SAMPLERS = {"ddpm100", "ddim20", "ddim10"}
@@ -27,7 +28,9 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     assert info["latency_ms_batch1_inductor"] == info["throughput_plans_per_s_batch1024_inductor"] == {}
     assert "not measured (--tiny)" in (tmp_path / "bench.md").read_text()
     # the realtime cells say which ops they ran on, beside the same planner on PyTorch's
-    assert info["realtime_kernels"] in ("compiled", "torch")
+    built = cpu_kernels.toolchain_missing() is None
+    assert info["realtime_kernels"] == ("compiled" if built else "torch")
     for key in ("latency_ms_batch1_torch_ops", "throughput_plans_per_s_batch1024_torch_ops"):
         assert set(info[key]) == {bench.COMPILED} and info[key][bench.COMPILED] > 0, key
-    assert "PyTorch's ops" in (tmp_path / "bench.md").read_text()
+    said = "On PyTorch's ops instead" if built else "did not build here"
+    assert said in (tmp_path / "bench.md").read_text()

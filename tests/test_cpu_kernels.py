@@ -107,19 +107,58 @@ def test_a_failed_build_names_the_compiler_error() -> None:
     assert cpu_kernels._first_error(OSError("disk full")) == "disk full"
 
 
-def test_build_folder_is_per_torch_and_vector_width_and_a_stale_lock_goes(tmp_path, monkeypatch) -> None:
-    import os
-
+def test_build_folder_is_per_torch_vector_width_and_source(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("TORCH_EXTENSIONS_DIR", str(tmp_path))
     folder = cpu_kernels.build_directory("AVX512")
-    assert folder.parent.parent == tmp_path and folder.name == "planrl_cpu_kernels_avx512"
+    assert folder.parent.parent == tmp_path and folder.name.startswith("planrl_cpu_kernels_avx512_")
     assert torch.__version__.split("+")[0].replace(".", "_") in folder.parent.name
-    folder.mkdir(parents=True)
-    lock = folder / "lock"
-    lock.touch()
-    cpu_kernels._clear_stale_lock(folder)
-    assert lock.exists()  # a build may be running now
-    old = lock.stat().st_mtime - cpu_kernels.STALE_LOCK_S - 1
-    os.utime(lock, (old, old))
-    cpu_kernels._clear_stale_lock(folder)
-    assert not lock.exists()
+    assert cpu_kernels.build_directory("AVX2") != folder
+    edited = tmp_path / "cpu_kernels.cpp"
+    edited.write_bytes(cpu_kernels.SOURCE.read_bytes() + b"// edited\n")
+    monkeypatch.setattr(cpu_kernels, "SOURCE", edited)
+    assert cpu_kernels.build_directory("AVX512") != folder  # another source never loads this one's build
+
+
+def test_build_lock_waits_for_a_live_build_and_clears_a_dead_ones(tmp_path) -> None:
+    import threading
+
+    (tmp_path / "lock").touch()  # cpp_extension's lock file, as a killed build leaves it
+    entered = threading.Event()
+
+    def second_build() -> None:
+        with cpu_kernels._exclusive(tmp_path):
+            entered.set()
+
+    with cpu_kernels._exclusive(tmp_path):
+        assert not (tmp_path / "lock").exists()  # no live build holds the OS lock: it was left behind
+        other = threading.Thread(target=second_build)
+        other.start()
+        assert not entered.wait(0.3)  # a second build waits while this one runs
+    other.join(5)
+    assert entered.is_set()
+
+
+def test_ops_refuse_autograd(built) -> None:
+    x = torch.randn(4, 8, requires_grad=True)
+    with pytest.raises(ConfigError, match="inference only"):
+        cpu_kernels.bias_relu_(x * 1.0, torch.zeros(8))
+    with pytest.raises(ConfigError, match="inference only"):
+        cpu_kernels.add_layer_norm(x, x, torch.zeros(8), torch.ones(8), torch.zeros(8), 1e-5)
+    y = torch.randn(4, 8)
+    before = y._version
+    cpu_kernels.bias_relu_(y, torch.zeros(8))
+    assert y._version > before  # written in place, and autograd knows
+
+
+def test_realtime_plan_on_the_fixed_path_equals_pytorchs(built) -> None:
+    # the CPU size: 8 steps of 4 heads of 32 dims, the kernel's unrolled path
+    planner = small_planner(d_model=128, nhead=4, dim_feedforward=256, num_layers=2).eval()
+    assert planner.t_fut == 8
+    batch = make_batch(3)
+    plans = {
+        kernels: RealtimePlanner(planner, steps=3, kernels=kernels).plan(
+            batch, batch["nbr_fut"], torch.Generator().manual_seed(5)
+        )
+        for kernels in ("compiled", "torch")
+    }
+    torch.testing.assert_close(plans["compiled"], plans["torch"], rtol=1e-5, atol=1e-5)

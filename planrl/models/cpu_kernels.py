@@ -16,15 +16,17 @@ is float32 on the CPU, and inference only (no autograd).
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import hashlib
 import logging
 import os
 import re
 import shutil
 import sys
 import threading
-import time
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import torch
@@ -36,8 +38,6 @@ SOURCE = Path(__file__).with_name("cpu_kernels.cpp")
 _log = logging.getLogger(__name__)
 # two threads that build at once would register the op namespace twice
 _build_lock = threading.Lock()
-#: a build takes ~30 s: a lock file older than this was left by a build that was killed
-STALE_LOCK_S = 600.0
 
 #: compiler flags per :func:`torch.backends.cpu.get_cpu_capability` (others build with none)
 _ARCH_FLAGS = {
@@ -46,22 +46,49 @@ _ARCH_FLAGS = {
 }
 
 
+def _flags(capability: str) -> list[str]:
+    # -fopenmp-simd: the row reductions vectorise (#pragma omp simd) without -ffast-math
+    return ["-O3", "-fopenmp-simd", *_ARCH_FLAGS.get(capability, [])]
+
+
 def build_directory(capability: str) -> Path:
     """Where the build for ``capability`` lives: under ``TORCH_EXTENSIONS_DIR`` (default
-    ``~/.cache/torch_extensions``), one folder per Python, torch version and vector width, since a
-    library built against one torch does not load into another."""
+    ``~/.cache/torch_extensions``), one folder per Python, torch install, vector width and source, since
+    a library built against one torch does not load into another, and two checkouts with different
+    sources must never load each other's."""
     root = Path(os.environ.get("TORCH_EXTENSIONS_DIR", "~/.cache/torch_extensions")).expanduser()
     torch_tag = re.sub(r"\W", "_", torch.__version__)
     python_tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    return root / f"{python_tag}_torch{torch_tag}" / f"planrl_cpu_kernels_{capability.lower()}"
+    key = hashlib.sha256(
+        b"\0".join([SOURCE.read_bytes(), " ".join(_flags(capability)).encode(), torch.__file__.encode()])
+    ).hexdigest()[:10]
+    return root / f"{python_tag}_torch{torch_tag}" / f"planrl_cpu_kernels_{capability.lower()}_{key}"
 
 
-def _clear_stale_lock(folder: Path) -> None:
-    # cpp_extension waits forever on the lock file of a build that was killed (Ctrl-C, OOM)
-    lock = folder / "lock"
-    if lock.exists() and time.time() - lock.stat().st_mtime > STALE_LOCK_S:
-        _log.warning("removing %s, left by a build that did not finish", lock)
-        lock.unlink(missing_ok=True)
+@contextlib.contextmanager
+def _exclusive(folder: Path) -> Iterator[None]:
+    """Hold an OS lock on ``folder`` while building and loading. The OS drops it when its process dies,
+    so a ``lock`` file of cpp_extension's found while holding it was left by a killed build (on which
+    cpp_extension would wait forever), and is removed."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: cpp_extension's own lock file only
+        yield
+        return
+    with open(folder / "planrl.lock", "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            _log.info("waiting for another process's build of planrl's CPU kernels in %s", folder)
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            leftover = folder / "lock"
+            if leftover.exists():
+                _log.warning("removing %s, left by a build that did not finish", leftover)
+                leftover.unlink(missing_ok=True)
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _build() -> None:
@@ -70,18 +97,18 @@ def _build() -> None:
     capability = torch.backends.cpu.get_cpu_capability()
     folder = build_directory(capability)
     folder.mkdir(parents=True, exist_ok=True)
-    _clear_stale_lock(folder)
-    _log.info("building planrl's CPU kernels once (~30 s) in %s", folder)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # cpp_extension's notes on compiler versions and ABI tags
-        cpp_extension.load(
-            folder.name,
-            [str(SOURCE)],
-            # -fopenmp-simd: the row reductions vectorise (#pragma omp simd) without -ffast-math
-            extra_cflags=["-O3", "-fopenmp-simd", *_ARCH_FLAGS.get(capability, [])],
-            build_directory=str(folder),
-            is_python_module=False,
-        )
+    with _exclusive(folder):
+        if not (folder / f"{folder.name}.so").exists():
+            _log.info("building planrl's CPU kernels once (~30 s) in %s", folder)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # cpp_extension's notes on compiler versions and ABI tags
+            cpp_extension.load(
+                folder.name,
+                [str(SOURCE)],
+                extra_cflags=_flags(capability),
+                build_directory=str(folder),
+                is_python_module=False,
+            )
 
 
 def _first_error(err: BaseException) -> str:
@@ -92,9 +119,10 @@ def _first_error(err: BaseException) -> str:
 
 
 def toolchain_missing() -> str | None:
-    """What a build here lacks (a C++ compiler, ninja), or None."""
-    if not (shutil.which("c++") or shutil.which("g++")):
-        return "no C++ compiler on PATH (install g++)"
+    """What a build here lacks (the C++ compiler cpp_extension runs, ``$CXX`` or c++; ninja), or None."""
+    compiler = os.environ.get("CXX", "c++")
+    if not shutil.which(compiler.split()[0] if compiler.strip() else "c++"):
+        return f"no C++ compiler {compiler!r} on PATH (install g++, or set CXX)"
     from torch.utils import cpp_extension
 
     if not cpp_extension.is_ninja_available():
@@ -133,11 +161,21 @@ def require() -> None:
         raise ConfigError(f"planrl's CPU kernels ({SOURCE.name}) are unavailable: {why}")
 
 
+def _inference_only(name: str, *tensors: Tensor) -> None:
+    # only CPU kernels are registered: under autograd they would give wrong or no gradients silently
+    if torch.is_grad_enabled() and any(t.requires_grad for t in tensors):
+        raise ConfigError(
+            f"cpu_kernels.{name} is inference only (no autograd): call it under torch.no_grad() or "
+            "torch.inference_mode()"
+        )
+
+
 def small_attention(qkv: Tensor, bias: Tensor, steps: int, heads: int) -> Tensor:
     """Self-attention of every scene's ``steps`` rows of ``qkv`` (scenes·steps, 3·heads·head_dim), an
     in-projection's output before its ``bias`` (3·heads·head_dim) is added, rows ``[q | k | v]`` as
     ``nn.MultiheadAttention`` writes them; returns the heads side by side (scenes·steps,
     heads·head_dim), equal to ``F.scaled_dot_product_attention`` to float rounding."""
+    _inference_only("small_attention", qkv, bias)
     return torch.ops.planrl.small_attention(qkv, bias, steps, heads)
 
 
@@ -145,9 +183,15 @@ def add_layer_norm(
     x: Tensor, residual: Tensor, shift: Tensor, weight: Tensor, bias: Tensor, eps: float
 ) -> Tensor:
     """``F.layer_norm(x + residual + shift, (d,), weight, bias, eps)`` for rows (n, d), in one pass."""
+    _inference_only("add_layer_norm", x, residual, shift, weight, bias)
     return torch.ops.planrl.add_layer_norm(x, residual, shift, weight, bias, eps)
 
 
 def bias_relu_(x: Tensor, bias: Tensor) -> Tensor:
-    """``x.add_(bias).relu_()`` for contiguous rows (n, d), in one pass; returns ``x``."""
-    return torch.ops.planrl.bias_relu_(x, bias)
+    """``x.add_(bias).relu_()`` for contiguous rows (n, d), in one pass; returns ``x``. ``bias`` must
+    not overlap ``x``."""
+    _inference_only("bias_relu_", x, bias)
+    out = torch.ops.planrl.bias_relu_(x, bias)
+    if not x.is_inference():
+        torch.autograd.graph.increment_version(x)  # written in place, as autograd must know
+    return out

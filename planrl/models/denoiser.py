@@ -89,6 +89,7 @@ def lean_encoder_layer(layer: nn.TransformerEncoderLayer, h: Tensor, steps: int,
     attn, d = layer.self_attn, layer.linear1.in_features
     n1, n2 = layer.norm1, layer.norm2
     if ops == "compiled":
+        cpu_kernels.require()  # one clear error where they cannot be built (cached once they are)
         # each product's bias, ReLU, residual and norm ride in the pass that follows it
         qkv = torch.mm(h, attn.in_proj_weight.t().contiguous())
         a = cpu_kernels.small_attention(qkv, attn.in_proj_bias, steps, attn.num_heads)

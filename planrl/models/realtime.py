@@ -43,8 +43,9 @@ KEYS = ("ego_hist", "nbr_hist", "nbr_mask", "nav_goal")
 
 
 BACKENDS = ("trace", "inductor")
-#: "auto": planrl's compiled CPU ops where they build, else PyTorch's; "compiled": those or an error;
-#: "torch": PyTorch's only (no build).
+#: "auto": planrl's compiled CPU ops where they build, else PyTorch's; "compiled": those, or an error
+#: where they cannot be built; "torch": PyTorch's only (no build). Either way a plan that is not float32
+#: on the CPU takes PyTorch's.
 KERNEL_CHOICES = ("auto", "compiled", "torch")
 #: Plans of more than this many scenes run in chunks of it, as many at once as the caller has threads,
 #: each chunk on one thread. One chunk's activations stay in a core's cache, where one batch of 1,024
@@ -205,7 +206,10 @@ class RealtimePlanner:
             raise ConfigError(f"RealtimePlanner: kernels must be one of {KERNEL_CHOICES}, got {kernels!r}")
         if kernels == "compiled" and backend == "inductor":
             raise ConfigError("RealtimePlanner: kernels='compiled' needs backend='trace'")
-        self.compiled = kernels != "torch" and backend == "trace" and _kernels_ready(kernels == "compiled")
+        weight = next(planner.parameters())
+        # float32 CPU kernels: a planner of another dtype or device would never use them, so never builds
+        usable = weight.dtype == torch.float32 and weight.device.type == "cpu" and backend == "trace"
+        self.compiled = kernels != "torch" and usable and _kernels_ready(kernels == "compiled")
         self.planner, self.backend = planner.eval(), backend
         self.scheduler = make_scheduler(planner.scheduler, "ddim", steps, eta)
         self._graphs: dict[tuple, Callable[..., Tensor]] = {}
