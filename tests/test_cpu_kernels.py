@@ -8,6 +8,7 @@ import torch.nn.functional as F
 
 from planrl.errors import ConfigError
 from planrl.models import cpu_kernels, realtime
+from planrl.models.ddim import make_scheduler
 from planrl.models.realtime import RealtimePlanner
 from tests._support import needs_cpu_kernels
 from tests.test_models import make_batch, small_planner
@@ -115,7 +116,7 @@ def test_build_folder_is_per_torch_vector_width_and_source(tmp_path, monkeypatch
     assert cpu_kernels.build_directory("AVX2") != folder
     edited = tmp_path / "cpu_kernels.cpp"
     edited.write_bytes(cpu_kernels.SOURCE.read_bytes() + b"// edited\n")
-    monkeypatch.setattr(cpu_kernels, "SOURCE", edited)
+    monkeypatch.setattr(cpu_kernels, "SOURCES", (edited, *cpu_kernels.SOURCES[1:]))
     assert cpu_kernels.build_directory("AVX512") != folder  # another source never loads this one's build
 
 
@@ -162,3 +163,32 @@ def test_realtime_plan_on_the_fixed_path_equals_pytorchs(built) -> None:
         for kernels in ("compiled", "torch")
     }
     torch.testing.assert_close(plans["compiled"], plans["torch"], rtol=1e-5, atol=1e-5)
+
+
+def test_lean_chain_refuses_what_it_does_not_write_out(built) -> None:
+    planner = small_planner().eval()
+    denoiser = planner.denoiser
+    concat, layers, heads, eps = denoiser.lean_weights()
+    assert len(concat) == 4 and len(layers) == 12 * len(denoiser.transformer_encoder.layers)
+    noise, coef = torch.randn(3, 2, denoiser.t_fut, 2), torch.ones(2, 3)
+    cond = denoiser.lean_conditions(torch.tensor([0.1, 0.2]), torch.randn(2, denoiser.context_dim))
+    with torch.inference_mode():
+        x0 = cpu_kernels.lean_chain(noise, coef, cond, concat, layers, heads, eps)
+        assert x0.shape == (2, denoiser.t_fut, 2)
+        with pytest.raises(RuntimeError, match="12 tensors and 2 eps per encoder layer"):
+            cpu_kernels.lean_chain(noise, coef, cond, concat, layers[:-1], heads, eps)
+        with pytest.raises(RuntimeError, match=r"coef must be \(K, 3\)"):
+            cpu_kernels.lean_chain(noise, coef[:1], cond, concat, layers, heads, eps)
+    # a final norm is not written out: the planner then runs the lean step op by op, and still plans
+    # as the eager sampler does
+    denoiser.transformer_encoder.norm = torch.nn.LayerNorm(denoiser.concat1._layer.out_features).eval()
+    assert denoiser.lean_weights() is None
+    batch = make_batch(2)
+    plan = RealtimePlanner(planner, steps=3, kernels="compiled").plan(
+        batch, batch["nbr_fut"], torch.Generator().manual_seed(1)
+    )
+    sched = make_scheduler(planner.scheduler, "ddim", 3, 1.0)
+    with torch.inference_mode():
+        context = planner.encode(batch, batch["nbr_fut"])
+        eager = planner.sample(context, torch.Generator().manual_seed(1), scheduler=sched).plan
+    torch.testing.assert_close(plan, eager, rtol=1e-5, atol=1e-5)

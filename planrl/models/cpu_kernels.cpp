@@ -4,10 +4,13 @@
 //   (scene, head) on set-up), the in-projection's bias added as it reads;
 // - add_layer_norm and bias_relu_: a transformer layer's bias, residual, norm and ReLU in one pass over
 //   the rows each, where PyTorch makes two to four.
+// Their row kernels (cpu_kernels.h) also serve lean_chain (lean_chain.cpp), defined here with the rest.
 #include <ATen/Functions.h>
 #include <ATen/Parallel.h>
 #include <ATen/core/Tensor.h>
 #include <torch/library.h>
+
+#include "cpu_kernels.h"
 
 #include <cmath>
 #include <cstdint>
@@ -116,6 +119,69 @@ void check_vector(const at::Tensor& t, int64_t n, const char* what) {
               what, ": expected a float32 CPU vector of ", n);
 }
 
+}  // namespace
+
+namespace planrl_kernels {
+
+void attention_rows(const float* qkv, const float* bias, int64_t scenes, int64_t steps, int64_t heads,
+                    int64_t hd, float* out) {
+  const int64_t d = heads * hd, width = 3 * d;
+  const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
+  at::parallel_for(0, scenes, 1, [&](int64_t first, int64_t last) {
+    std::vector<float> kt(hd * steps), s(steps * steps);
+    for (int64_t i = first; i < last; ++i)
+      for (int64_t h = 0; h < heads; ++h) {
+        const float* scene = qkv + i * steps * width;
+        float* scene_out = out + i * steps * d;
+        if (steps == 8 && hd == 32)
+          head_fixed<8, 32>(scene, bias, width, d, h * hd, scale, scene_out);
+        else
+          head_any(scene, bias, steps, hd, width, d, h * hd, scale, scene_out, kt.data(), s.data());
+      }
+  });
+}
+
+void add_layer_norm_rows(const float* x, const float* residual, const float* shift, const float* weight,
+                         const float* bias, float eps, int64_t rows, int64_t d, float* out) {
+  const float inv_d = 1.0f / static_cast<float>(d);
+  at::parallel_for(0, rows, 64, [&](int64_t first, int64_t last) {
+    for (int64_t r = first; r < last; ++r) {
+      const float *xr = x + r * d, *rr = residual + r * d;
+      float* o = out + r * d;  // may be residual itself: each element is read before it is written
+      float sum = 0.0f;
+#pragma omp simd reduction(+ : sum)
+      for (int64_t c = 0; c < d; ++c) {
+        o[c] = xr[c] + rr[c] + shift[c];
+        sum += o[c];
+      }
+      const float mean = sum * inv_d;
+      float var = 0.0f;
+#pragma omp simd reduction(+ : var)
+      for (int64_t c = 0; c < d; ++c) var += (o[c] - mean) * (o[c] - mean);
+      const float inv = 1.0f / std::sqrt(var * inv_d + eps);
+#pragma omp simd
+      for (int64_t c = 0; c < d; ++c) o[c] = (o[c] - mean) * inv * weight[c] + bias[c];
+    }
+  });
+}
+
+void bias_relu_rows(float* x, const float* bias, int64_t rows, int64_t d) {
+  at::parallel_for(0, rows, 64, [&](int64_t first, int64_t last) {
+    for (int64_t r = first; r < last; ++r) {
+      float* xr = x + r * d;
+#pragma omp simd
+      for (int64_t c = 0; c < d; ++c) {
+        const float v = xr[c] + bias[c];
+        xr[c] = v < 0.0f ? 0.0f : v;  // NaN stays NaN, as in torch.relu
+      }
+    }
+  });
+}
+
+}  // namespace planrl_kernels
+
+namespace {
+
 // qkv (scenes·steps, 3·heads·hd) without its bias (3·heads·hd), rows scene-major as
 // nn.MultiheadAttention's in-projection writes them; returns the heads' outputs side by side
 // (scenes·steps, heads·hd), as its out-projection reads them.
@@ -127,24 +193,9 @@ at::Tensor small_attention(const at::Tensor& qkv, const at::Tensor& bias, int64_
               "small_attention: qkv must be (scenes x steps, 3 x heads x head_dim)");
   check_vector(bias, width, "small_attention(bias)");
   const at::Tensor b = bias.contiguous();
-  const int64_t hd = d / heads;
-  const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
   at::Tensor out = at::empty({rows, d}, x.options());
-  const float* in = x.data_ptr<float>();
-  const float* bv = b.data_ptr<float>();
-  float* dst = out.data_ptr<float>();
-  at::parallel_for(0, rows / steps, 1, [&](int64_t first, int64_t last) {
-    std::vector<float> kt(hd * steps), s(steps * steps);
-    for (int64_t i = first; i < last; ++i)
-      for (int64_t h = 0; h < heads; ++h) {
-        const float* scene = in + i * steps * width;
-        float* scene_out = dst + i * steps * d;
-        if (steps == 8 && hd == 32)
-          head_fixed<8, 32>(scene, bv, width, d, h * hd, scale, scene_out);
-        else
-          head_any(scene, bv, steps, hd, width, d, h * hd, scale, scene_out, kt.data(), s.data());
-      }
-  });
+  planrl_kernels::attention_rows(x.data_ptr<float>(), b.data_ptr<float>(), rows / steps, steps, heads,
+                                 d / heads, out.data_ptr<float>());
   return out;
 }
 
@@ -162,29 +213,9 @@ at::Tensor add_layer_norm(const at::Tensor& x, const at::Tensor& residual, const
   const at::Tensor xs = x.contiguous(), rs = residual.contiguous(), sh = shift.contiguous();
   const at::Tensor w = weight.contiguous(), b = bias.contiguous();
   at::Tensor out = at::empty({rows, d}, x.options());
-  const float *px = xs.data_ptr<float>(), *pr = rs.data_ptr<float>(), *ps = sh.data_ptr<float>();
-  const float *pw = w.data_ptr<float>(), *pb = b.data_ptr<float>();
-  float* po = out.data_ptr<float>();
-  const float inv_d = 1.0f / static_cast<float>(d);
-  at::parallel_for(0, rows, 64, [&](int64_t first, int64_t last) {
-    for (int64_t r = first; r < last; ++r) {
-      const float *xr = px + r * d, *rr = pr + r * d;
-      float* o = po + r * d;
-      float sum = 0.0f;
-#pragma omp simd reduction(+ : sum)
-      for (int64_t c = 0; c < d; ++c) {
-        o[c] = xr[c] + rr[c] + ps[c];
-        sum += o[c];
-      }
-      const float mean = sum * inv_d;
-      float var = 0.0f;
-#pragma omp simd reduction(+ : var)
-      for (int64_t c = 0; c < d; ++c) var += (o[c] - mean) * (o[c] - mean);
-      const float inv = 1.0f / std::sqrt(var * inv_d + static_cast<float>(eps));
-#pragma omp simd
-      for (int64_t c = 0; c < d; ++c) o[c] = (o[c] - mean) * inv * pw[c] + pb[c];
-    }
-  });
+  planrl_kernels::add_layer_norm_rows(xs.data_ptr<float>(), rs.data_ptr<float>(), sh.data_ptr<float>(),
+                                      w.data_ptr<float>(), b.data_ptr<float>(), static_cast<float>(eps), rows,
+                                      d, out.data_ptr<float>());
   return out;
 }
 
@@ -195,18 +226,7 @@ at::Tensor& bias_relu_(at::Tensor& x, const at::Tensor& bias) {
   const int64_t rows = x.size(0), d = x.size(1);
   check_vector(bias, d, "bias_relu_(bias)");
   const at::Tensor b = bias.contiguous();
-  float* px = x.data_ptr<float>();
-  const float* pb = b.data_ptr<float>();
-  at::parallel_for(0, rows, 64, [&](int64_t first, int64_t last) {
-    for (int64_t r = first; r < last; ++r) {
-      float* xr = px + r * d;
-#pragma omp simd
-      for (int64_t c = 0; c < d; ++c) {
-        const float v = xr[c] + pb[c];
-        xr[c] = v < 0.0f ? 0.0f : v;  // NaN stays NaN, as in torch.relu
-      }
-    }
-  });
+  planrl_kernels::bias_relu_rows(x.data_ptr<float>(), b.data_ptr<float>(), rows, d);
   return x;
 }
 
@@ -216,6 +236,9 @@ TORCH_LIBRARY(planrl, m) {
   m.def("small_attention(Tensor qkv, Tensor bias, int steps, int heads) -> Tensor");
   m.def("add_layer_norm(Tensor x, Tensor residual, Tensor shift, Tensor weight, Tensor bias, float eps) -> Tensor");
   m.def("bias_relu_(Tensor(a!) x, Tensor bias) -> Tensor(a!)");
+  m.def(
+      "lean_chain(Tensor noise, Tensor coef, Tensor[] gates, Tensor[] shifts, Tensor[] concat_weights, "
+      "Tensor[] layers, int heads, float[] eps) -> Tensor");
 }
 TORCH_LIBRARY_IMPL(planrl, CPU, m) {
   m.impl("small_attention", &small_attention);

@@ -6,6 +6,9 @@
   masked pairs. The op keeps each (scene, head) in registers.
 - :func:`add_layer_norm` and :func:`bias_relu_`: after each product, a transformer layer's bias,
   residual and norm (or bias and ReLU) in one pass over the rows, where PyTorch makes two to four.
+- :func:`lean_chain` (``lean_chain.cpp``): a whole DDIM plan of the lean denoiser in one op, its
+  products into buffers allocated once and the row kernels above called directly. At batch 1 the
+  traced graph's ~350 calls per plan cost more than their arithmetic (3.8 -> 2.9 ms, interleaved).
 
 They are built with ``torch.utils.cpp_extension`` the first time they are asked for (~30 s on 2 cores,
 a C++ compiler needed), then loaded from :func:`build_directory`. The build targets the vector width
@@ -35,6 +38,8 @@ from torch import Tensor
 from planrl.errors import ConfigError
 
 SOURCE = Path(__file__).with_name("cpu_kernels.cpp")
+#: every file of the build: the row kernels and their ops, their header, the whole-plan op
+SOURCES = (SOURCE, SOURCE.with_suffix(".h"), SOURCE.with_name("lean_chain.cpp"))
 _log = logging.getLogger(__name__)
 # two threads that build at once would register the op namespace twice
 _build_lock = threading.Lock()
@@ -59,9 +64,8 @@ def build_directory(capability: str) -> Path:
     root = Path(os.environ.get("TORCH_EXTENSIONS_DIR", "~/.cache/torch_extensions")).expanduser()
     torch_tag = re.sub(r"\W", "_", torch.__version__)
     python_tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    key = hashlib.sha256(
-        b"\0".join([SOURCE.read_bytes(), " ".join(_flags(capability)).encode(), torch.__file__.encode()])
-    ).hexdigest()[:10]
+    parts = [*(path.read_bytes() for path in SOURCES), " ".join(_flags(capability)).encode()]
+    key = hashlib.sha256(b"\0".join([*parts, torch.__file__.encode()])).hexdigest()[:10]
     return root / f"{python_tag}_torch{torch_tag}" / f"planrl_cpu_kernels_{capability.lower()}_{key}"
 
 
@@ -104,7 +108,7 @@ def _build() -> None:
             warnings.simplefilter("ignore")  # cpp_extension's notes on compiler versions and ABI tags
             cpp_extension.load(
                 folder.name,
-                [str(SOURCE)],
+                [str(path) for path in SOURCES if path.suffix == ".cpp"],
                 extra_cflags=_flags(capability),
                 build_directory=str(folder),
                 is_python_module=False,
@@ -195,3 +199,21 @@ def bias_relu_(x: Tensor, bias: Tensor) -> Tensor:
     if not x.is_inference():
         torch.autograd.graph.increment_version(x)  # written in place, as autograd must know
     return out
+
+
+def lean_chain(
+    noise: Tensor,
+    coef: Tensor,
+    cond: list[tuple[Tensor, Tensor]],
+    concat_weights: list[Tensor],
+    layers: list[Tensor],
+    heads: int,
+    eps: list[float],
+) -> Tensor:
+    """A whole DDIM chain of :meth:`TransformerConcatLinear.lean` in one op (``lean_chain.cpp``), from
+    its noise (K+1, B, T, P), the folded update's ``coef`` (K, 3) and the per-plan ``cond`` of
+    :meth:`~planrl.models.denoiser.TransformerConcatLinear.lean_conditions`; the weights as
+    :meth:`~planrl.models.denoiser.TransformerConcatLinear.lean_weights` lists them. Returns x_0."""
+    _inference_only("lean_chain", noise, *concat_weights, *layers)
+    gates, shifts = [g for g, _ in cond], [s for _, s in cond]
+    return torch.ops.planrl.lean_chain(noise, coef, gates, shifts, concat_weights, layers, heads, eps)

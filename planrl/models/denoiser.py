@@ -244,6 +244,31 @@ class TransformerConcatLinear(nn.Module):
         folded[0] = (gate, shift + self.pos_emb.pe[:, : self.t_fut])
         return folded
 
+    def lean_weights(self) -> tuple[list[Tensor], list[Tensor], int, list[float]] | None:
+        """The weights :func:`planrl.models.cpu_kernels.lean_chain` reads: the 4 gated layers' transposed
+        weights, 12 tensors per encoder layer, the heads and the norms' eps; None where the network has
+        a part that op does not write out (a final norm, a pre-norm or GELU layer)."""
+        encoder = self.transformer_encoder
+        unwritten = [layer.norm_first or layer.activation_relu_or_gelu != 1 for layer in encoder.layers]
+        if encoder.norm is not None or any(unwritten):
+            return None
+        gated = (self.concat1, self.concat3, self.concat4, self.linear)
+        concat = [layer._layer.weight.t().contiguous() for layer in gated]
+        layers: list[Tensor] = []
+        eps: list[float] = []
+        for layer in encoder.layers:
+            attn = layer.self_attn
+            layers += [
+                attn.in_proj_weight.t().contiguous(), attn.in_proj_bias,
+                attn.out_proj.weight.t().contiguous(), attn.out_proj.bias,
+                layer.norm1.weight, layer.norm1.bias,
+                layer.linear1.weight.t().contiguous(), layer.linear1.bias,
+                layer.linear2.weight.t().contiguous(), layer.linear2.bias,
+                layer.norm2.weight, layer.norm2.bias,
+            ]  # fmt: skip
+            eps += [layer.norm1.eps, layer.norm2.eps]
+        return concat, layers, encoder.layers[0].self_attn.num_heads, eps
+
     def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], ops: str = "sdpa") -> Tensor:
         """:meth:`conditioned` in eval mode from one step's slice of :meth:`lean_conditions`, for ``x`` of
         (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``ops`` passed

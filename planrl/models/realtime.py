@@ -159,6 +159,10 @@ class _PlanGraph(nn.Module):
     def chain(self, context: Tensor, noise: Tensor) -> Tensor:
         denoiser, betas = self.planner.denoiser, self.betas.to(context.dtype)
         cond = denoiser.lean_conditions(betas, context)
+        weights = denoiser.lean_weights() if self.ops == "compiled" else None
+        if weights is not None:  # the chain as one op: at batch 1 its ~350 calls cost more than their maths
+            coef = self.coef.to(context.dtype)
+            return self.planner.to_positions(cpu_kernels.lean_chain(noise, coef, cond, *weights), context)
         step = functools.partial(denoiser.lean, ops=self.ops)
         # every step's slices by one unbind per tensor, not one select per step and tensor
         layers = [list(zip(gate.unbind(0), shift.unbind(0), strict=True)) for gate, shift in cond]
