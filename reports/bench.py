@@ -250,8 +250,9 @@ def _torch_ops_line(info: dict, latency: dict, throughput: dict) -> str:
             "ran on PyTorch's ops."
         )
     return (
-        "The realtime cells ran on planrl's CPU kernels (planrl/models/cpu_kernels.cpp: the attention "
-        "and the bias, residual and norm passes). On PyTorch's ops instead "
+        "The realtime cells ran on planrl's CPU kernels (planrl/models/cpu_kernels.cpp, lean_chain.cpp: "
+        "the DDIM chain as one op, with its own attention and one-pass bias, residual and norm). On "
+        "PyTorch's ops instead "
         f'(`kernels="torch"`), {COMPILED}: {info["latency_ms_batch1_torch_ops"][COMPILED]:.1f} ms at '
         f"batch 1 and {info['throughput_plans_per_s_batch1024_torch_ops'][COMPILED]:.0f} plans/s at "
         f"batch 1024, against {latency[COMPILED]:.1f} ms and {throughput[COMPILED]:.0f} plans/s."

@@ -192,3 +192,35 @@ def test_lean_chain_refuses_what_it_does_not_write_out(built) -> None:
         context = planner.encode(batch, batch["nbr_fut"])
         eager = planner.sample(context, torch.Generator().manual_seed(1), scheduler=sched).plan
     torch.testing.assert_close(plan, eager, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize(("d_model", "nhead"), [(128, 4), (32, 2)])  # the unrolled 8 x 32 path, then any
+def test_lean_chain_equals_the_lean_steps_with_distinct_layers(built, d_model: int, nhead: int) -> None:
+    planner = small_planner(d_model=d_model, nhead=nhead, dim_feedforward=2 * d_model, num_layers=2)
+    denoiser = planner.denoiser.eval()
+    g = torch.Generator().manual_seed(3)
+    with torch.no_grad():  # layers cloned at init share weights, biases start at 0 and norms at 1
+        for p in denoiser.parameters():
+            p.add_(0.1 * torch.randn(p.shape, generator=g))
+    for i, layer in enumerate(denoiser.transformer_encoder.layers):
+        layer.norm1.eps, layer.norm2.eps = 1e-3 * (2 * i + 1), 1e-3 * (2 * i + 2)
+    k, b = 3, 4
+    noise, coef = torch.randn(k + 1, b, denoiser.t_fut, 2, generator=g), torch.rand(k, 3, generator=g)
+    with torch.inference_mode():
+        betas, context = torch.rand(k, generator=g) * 0.2, torch.randn(b, denoiser.context_dim, generator=g)
+        cond = denoiser.lean_conditions(betas, context)
+        got = cpu_kernels.lean_chain(noise, coef, cond, *denoiser.lean_weights())
+        x = noise[0]
+        for step in range(k):
+            eps = denoiser.lean(x, [(gate[step], shift[step]) for gate, shift in cond], ops="compiled")
+            x = coef[step, 0] * x + coef[step, 1] * eps + coef[step, 2] * noise[step + 1]
+    torch.testing.assert_close(got, x, rtol=1e-5, atol=1e-5)
+    concat, layers, heads, eps = denoiser.lean_weights()
+    with torch.inference_mode(), pytest.raises(RuntimeError, match="encoder layer 0 tensor 1 has shape"):
+        swapped = [layers[0], layers[3], layers[2], layers[1], *layers[4:]]  # the two attention biases
+        cpu_kernels.lean_chain(noise, coef, cond, concat, swapped, heads, eps)
+    with torch.inference_mode(), pytest.raises(RuntimeError, match=r"shift 0 must be \(K, B, 8"):
+        unfolded = denoiser.condition(torch.rand(k), torch.randn(b, denoiser.context_dim))
+        cpu_kernels.lean_chain(noise, coef, unfolded, concat, layers, heads, eps)
+    with pytest.raises(ConfigError, match="eval mode only"):
+        denoiser.train().lean_weights()

@@ -214,6 +214,6 @@ def lean_chain(
     its noise (K+1, B, T, P), the folded update's ``coef`` (K, 3) and the per-plan ``cond`` of
     :meth:`~planrl.models.denoiser.TransformerConcatLinear.lean_conditions`; the weights as
     :meth:`~planrl.models.denoiser.TransformerConcatLinear.lean_weights` lists them. Returns x_0."""
-    _inference_only("lean_chain", noise, *concat_weights, *layers)
     gates, shifts = [g for g, _ in cond], [s for _, s in cond]
+    _inference_only("lean_chain", noise, coef, *gates, *shifts, *concat_weights, *layers)
     return torch.ops.planrl.lean_chain(noise, coef, gates, shifts, concat_weights, layers, heads, eps)

@@ -247,11 +247,13 @@ class TransformerConcatLinear(nn.Module):
     def lean_weights(self) -> tuple[list[Tensor], list[Tensor], int, list[float]] | None:
         """The weights :func:`planrl.models.cpu_kernels.lean_chain` reads: the 4 gated layers' transposed
         weights, 12 tensors per encoder layer, the heads and the norms' eps; None where the network has
-        a part that op does not write out (a final norm, a pre-norm or GELU layer)."""
+        a part that op does not write out (a final norm, a pre-norm or GELU layer, no layer)."""
         encoder = self.transformer_encoder
         unwritten = [layer.norm_first or layer.activation_relu_or_gelu != 1 for layer in encoder.layers]
-        if encoder.norm is not None or any(unwritten):
+        if encoder.norm is not None or any(unwritten) or not encoder.layers:
             return None
+        if self.training:
+            raise ConfigError("TransformerConcatLinear.lean_weights: eval mode only (it has no dropout)")
         gated = (self.concat1, self.concat3, self.concat4, self.linear)
         concat = [layer._layer.weight.t().contiguous() for layer in gated]
         layers: list[Tensor] = []

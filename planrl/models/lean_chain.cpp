@@ -8,10 +8,16 @@
 
 #include "cpu_kernels.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
 namespace {
+
+void check_float_cpu(const at::Tensor& t, const char* what) {
+  TORCH_CHECK(t.scalar_type() == at::kFloat && t.device().is_cpu(), "lean_chain: every ", what,
+              " must be float32 on the CPU");
+}
 
 // out = y * gate + shift over rows of y (scenes x steps, width); gate per scene, shift per scene or per row
 void gated(const float* y, const float* gate, const float* shift, bool shift_per_row, int64_t rows,
@@ -41,22 +47,50 @@ at::Tensor lean_chain(const at::Tensor& noise, const at::Tensor& coef, at::Tenso
   TORCH_CHECK(layers.size() % 12 == 0 && eps.size() * 6 == layers.size(),
               "lean_chain: 12 tensors and 2 eps per encoder layer expected");
   const int64_t steps_k = noise.size(0) - 1, scenes = noise.size(1), t = noise.size(2), p = noise.size(3);
-  const int64_t rows = scenes * t, d = concat_weights[0].size(1);
-  TORCH_CHECK(coef.dim() == 2 && coef.size(0) == steps_k && coef.size(1) == 3, "lean_chain: coef must be (K, 3)");
-  const int64_t ffn = layers.empty() ? 0 : layers[6].size(1);
-  TORCH_CHECK(heads > 0 && d % heads == 0, "lean_chain: d_model must be a multiple of heads");
-  std::vector<at::Tensor> g, s, wt, buf;
+  const int64_t rows = scenes * t;
+  TORCH_CHECK(steps_k >= 0 && coef.dim() == 2 && coef.size(0) == steps_k && coef.size(1) == 3,
+              "lean_chain: coef must be (K, 3)");
+  check_float_cpu(coef, "coef");
+  // every shape the loops below read by pointer, so that a wrong call errors instead of reading past a buffer
+  std::vector<at::Tensor> g, s, wt;
+  int64_t width_in = p;
   for (int64_t i = 0; i < 4; ++i) {
+    wt.push_back(concat_weights[i].contiguous());
+    check_float_cpu(wt[i], "concat weight");
+    TORCH_CHECK(wt[i].dim() == 2 && wt[i].size(0) == width_in,
+                "lean_chain: gated layer ", i, "'s transposed weight must be (", width_in, ", out)");
+    const int64_t width = wt[i].size(1);
+    width_in = width;
     g.push_back(gates[i].contiguous());
     s.push_back(shifts[i].contiguous());
-    wt.push_back(concat_weights[i].contiguous());
-    const int64_t width = wt[i].size(1);
-    TORCH_CHECK(g[i].numel() == steps_k * scenes * width, "lean_chain: gate ", i, " must be (K, B, 1, out)");
-    TORCH_CHECK(s[i].numel() == steps_k * scenes * width || s[i].numel() == steps_k * rows * width,
-                "lean_chain: shift ", i, " must be (K, B, 1 or T, out)");
+    check_float_cpu(g[i], "gate");
+    check_float_cpu(s[i], "shift");
+    TORCH_CHECK(g[i].sizes() == at::IntArrayRef({steps_k, scenes, 1, width}),
+                "lean_chain: gate ", i, " must be (K, B, 1, ", width, ")");
+    // the first layer's shift carries the positional encoding: one row per step (lean_conditions)
+    const int64_t shift_rows = i == 0 ? t : 1;
+    TORCH_CHECK(s[i].sizes() == at::IntArrayRef({steps_k, scenes, shift_rows, width}),
+                "lean_chain: shift ", i, " must be (K, B, ", shift_rows, ", ", width, ") as lean_conditions gives");
   }
+  TORCH_CHECK(width_in == p, "lean_chain: the last gated layer must give the ", p, " point coordinates");
+  const int64_t d = wt[0].size(1), n_layers = static_cast<int64_t>(layers.size() / 12);
+  TORCH_CHECK(heads > 0 && d % heads == 0, "lean_chain: d_model must be a multiple of heads");
+  TORCH_CHECK(wt[1].size(0) == d, "lean_chain: the encoder's width must be the first layer's output");
   std::vector<at::Tensor> w;
-  for (const at::Tensor& tensor : layers) w.push_back(tensor.contiguous());
+  int64_t ffn = 0;
+  for (int64_t l = 0; l < n_layers; ++l) {
+    const int64_t f = layers[12 * l + 6].dim() == 2 ? layers[12 * l + 6].size(1) : -1;
+    ffn = std::max(ffn, f);
+    const std::vector<std::vector<int64_t>> shapes = {{d, 3 * d}, {3 * d}, {d, d}, {d}, {d}, {d},
+                                                      {d, f},     {f},     {f, d}, {d}, {d}, {d}};
+    for (int64_t j = 0; j < 12; ++j) {
+      const at::Tensor& tensor = layers[12 * l + j];
+      check_float_cpu(tensor, "layer tensor");
+      TORCH_CHECK(f > 0 && tensor.sizes() == at::IntArrayRef(shapes[j]), "lean_chain: encoder layer ", l,
+                  " tensor ", j, " has shape ", tensor.sizes(), ", expected ", at::IntArrayRef(shapes[j]));
+      w.push_back(tensor.contiguous());
+    }
+  }
   const at::Tensor z = noise.contiguous(), c = coef.contiguous();
   const auto opts = z.options();
   at::Tensor x = z[0].reshape({rows, p}).clone(), h = at::empty({rows, d}, opts);
@@ -72,7 +106,7 @@ at::Tensor lean_chain(const at::Tensor& noise, const at::Tensor& coef, at::Tenso
   // step k's slice of gated layer i: its gate, its shift and whether the shift has a row per step
   auto apply = [&](int64_t i, int64_t k, const at::Tensor& product, at::Tensor& result) {
     const int64_t width = wt[i].size(1);
-    const bool per_row = s[i].numel() == steps_k * rows * width;
+    const bool per_row = i == 0;
     gated(product.data_ptr<float>(), g[i].data_ptr<float>() + k * scenes * width,
           s[i].data_ptr<float>() + k * (per_row ? rows : scenes) * width, per_row, rows, t, width,
           result.data_ptr<float>());
