@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 import torch.nn.functional as F
@@ -224,3 +226,17 @@ def test_lean_chain_equals_the_lean_steps_with_distinct_layers(built, d_model: i
         cpu_kernels.lean_chain(noise, coef, unfolded, concat, layers, heads, eps)
     with pytest.raises(ConfigError, match="eval mode only"):
         denoiser.train().lean_weights()
+
+
+def test_an_unwritable_extensions_folder_builds_in_the_temporary_one(tmp_path, monkeypatch) -> None:
+    from torch.utils import cpp_extension
+
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    monkeypatch.setenv("TORCH_EXTENSIONS_DIR", str(blocker / "ext"))
+    monkeypatch.setattr(cpu_kernels.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    seen: dict = {}
+    monkeypatch.setattr(cpp_extension, "load", lambda name, sources, **kw: seen.update(kw, name=name))
+    cpu_kernels._build()
+    assert Path(seen["build_directory"]).is_relative_to(tmp_path / "tmp" / "planrl_torch_extensions")
+    assert Path(seen["build_directory"]).name == seen["name"]

@@ -27,6 +27,7 @@ import os
 import re
 import shutil
 import sys
+import tempfile
 import threading
 import warnings
 from collections.abc import Iterator
@@ -100,7 +101,12 @@ def _build() -> None:
 
     capability = torch.backends.cpu.get_cpu_capability()
     folder = build_directory(capability)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:  # a read-only home (some CI runners): the system's temporary folder instead
+        folder = Path(tempfile.gettempdir()) / "planrl_torch_extensions" / folder.parent.name / folder.name
+        _log.info("building in %s: the extensions folder is not writable", folder)
+        folder.mkdir(parents=True, exist_ok=True)
     with _exclusive(folder):
         if not (folder / f"{folder.name}.so").exists():
             _log.info("building planrl's CPU kernels once (~30 s) in %s", folder)
