@@ -10,10 +10,10 @@ import torch.nn.functional as F
 
 from planrl.errors import ConfigError
 from planrl.models import cpu_kernels, realtime
-from planrl.models.ddim import make_scheduler
 from planrl.models.realtime import RealtimePlanner
 from tests._support import needs_cpu_kernels
 from tests.test_models import make_batch, small_planner
+from tests.test_realtime import _eager_plan
 
 
 @pytest.fixture
@@ -189,11 +189,7 @@ def test_lean_chain_refuses_what_it_does_not_write_out(built) -> None:
     plan = RealtimePlanner(planner, steps=3, kernels="compiled").plan(
         batch, batch["nbr_fut"], torch.Generator().manual_seed(1)
     )
-    sched = make_scheduler(planner.scheduler, "ddim", 3, 1.0)
-    with torch.inference_mode():
-        context = planner.encode(batch, batch["nbr_fut"])
-        eager = planner.sample(context, torch.Generator().manual_seed(1), scheduler=sched).plan
-    torch.testing.assert_close(plan, eager, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(plan, _eager_plan(planner, batch, 3, 1), rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize(("d_model", "nhead"), [(128, 4), (32, 2)])  # the unrolled 8 x 32 path, then any

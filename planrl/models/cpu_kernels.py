@@ -125,7 +125,9 @@ def _first_error(err: BaseException) -> str:
     """The compiler's first ``error:`` line of a failed build, else the exception's last line."""
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     errors = [line for line in lines if "error:" in line]
-    return (errors or lines or [repr(err)])[0 if errors else -1]
+    if errors:
+        return errors[0]
+    return lines[-1] if lines else repr(err)
 
 
 def toolchain_missing() -> str | None:
