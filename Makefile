@@ -76,4 +76,4 @@ sweep: $(STAMP)
 	$(BIN)/planrl sweep sweeps/$(SWEEP).yaml --workers $(WORKERS)
 
 bench: $(STAMP)
-	$(BIN)/python -m reports.bench
+	$(BIN)/python -m reports.bench.bench

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from planrl.models import cpu_kernels
-from reports import bench
+from reports.bench import bench
 
 SAMPLERS = {"ddpm100", "ddim20", "ddim10"}
 

@@ -23,7 +23,7 @@ from torch.utils.data import DataLoader
 from planrl.experiments.compose import composed
 from planrl.lit.ddpo import DDPOModule
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 _NOT_MODULE = ("init_ckpt", "reference_validation")
 
 

@@ -1,11 +1,11 @@
-"""``make bench``: timings of the planner's hot paths, written to ``reports/out/bench.{json,md}``.
+"""``make bench``: timings of the planner's hot paths, written to ``reports/out/bench/bench.{json,md}``.
 
-    python -m reports.bench [--repeats 5] [--tiny --out DIR]
+    python -m reports.bench.bench [--repeats 5] [--tiny --out DIR]
 
 Every figure is a median over repeats, on this machine, with the thread count recorded:
 1. latency of one plan at batch 1 on 1 thread: DDPM-100, DDIM-20 and DDIM-10 (CPU default size);
 2. throughput in plans/s at batch 1024 on 2 threads, same samplers;
-3. the DDPO iteration training runs (reports/bench_ddpo.py): rollout, reward with DT, update, total, and
+3. the DDPO iteration training runs (reports/bench/bench_ddpo.py): rollout, reward with DT, update, total, and
    the overhead ratio over its model passes timed alone; 1 thread, as each training job runs;
 4. pretraining throughput in samples/s (batch 256, 1 thread);
 5. the anchor: MID's paper-size denoiser (context 256, d 512, 3 layers) at batch 1, same samplers.
@@ -29,9 +29,9 @@ from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
 from planrl.models.realtime import CHUNK, RealtimePlanner
 from planrl.provenance import git_commit, machine
-from reports.bench_ddpo import ddpo_iteration
+from reports.bench.bench_ddpo import ddpo_iteration
 
-OUT = Path(__file__).resolve().parent / "out"
+OUT = Path(__file__).resolve().parents[1] / "out" / "bench"
 SIZES = {
     "cpu-default": dict(hidden=64, d_model=128, nhead=4, dim_feedforward=256, num_layers=2),
     "mid-paper": dict(hidden=128, d_model=512, nhead=4, dim_feedforward=1024, num_layers=3),
@@ -238,7 +238,8 @@ def render(info: dict) -> str:
         f"Pretraining: {info['pretrain_samples_per_s']:.0f} samples/s (batch {info['batches']['pretrain']}, "
         "1 thread). Medians of "
         f"{info['repeats']} repeats, the realtime and eager repeats of each cell alternating, so that the "
-        "VM's drift reaches both alike; `python -m reports.bench` regenerates this file and bench.json.",
+        "VM's drift reaches both alike; `python -m reports.bench.bench` regenerates this file and "
+        "bench.json.",
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
 
@@ -279,7 +280,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--repeats", type=int, default=5, help="repeats per figure (median); default 5")
     parser.add_argument("--tiny", action="store_true", help="toy sizes: checks the output, not the speed")
-    parser.add_argument("--out", type=Path, default=OUT, help="output folder (default reports/out)")
+    parser.add_argument("--out", type=Path, default=OUT, help="output folder (default reports/out/bench)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     info = {"machine": machine(), "git_commit": git_commit(), **run(args.tiny, args.repeats)}

@@ -1,0 +1,1 @@
+"""``make bench``: timings of the planner's hot paths and of one DDPO iteration."""
