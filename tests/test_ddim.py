@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from planrl.lit.ddpo import DDPOModule
+from planrl.errors import ConfigError
 from planrl.models.ddim import DDIMScheduler, make_scheduler
 from planrl.models.scheduler import DDPMScheduler
 from tests.test_ddpo import TINY_NET
@@ -90,3 +91,17 @@ def test_forecaster_uses_the_shared_ddim_with_eta_zero() -> None:
     sched = DiffusionForecaster(**small, sample_steps=5).sampler()
     assert isinstance(sched, DDIMScheduler) and sched.eta == 0.0 and len(sched.timesteps()) == 5
     assert type(DiffusionForecaster(**small, sample_steps=None).sampler()).__name__ == "DDPMScheduler"
+
+
+@pytest.mark.parametrize("eta", [1.0, 0.3])
+def test_step_with_variance_noise_is_the_step_that_draws_it(eta: float) -> None:
+    base = DDPMScheduler(20)
+    for sched in (base, make_scheduler(base, "ddim", 5, eta)):
+        x, eps = torch.randn(3, 8, 2), torch.randn(3, 8, 2)
+        t = int(sched.timesteps()[1])
+        drawn = sched.step(eps, t, x, generator=torch.Generator().manual_seed(0))
+        z = torch.randn(x.shape, generator=torch.Generator().manual_seed(0))
+        given = sched.step(eps, t, x, variance_noise=z, log_prob=False)
+        assert torch.equal(given.prev_sample, drawn.prev_sample) and given.log_prob is None
+        with pytest.raises(ConfigError, match="variance_noise"):
+            sched.step(eps, t, x, variance_noise=z[:1])

@@ -25,8 +25,8 @@ def _plans(scale: float, others: torch.Tensor, mask: torch.Tensor) -> tuple[torc
     with torch.no_grad():
         context = net.encode(batch)
         guide = collision_guidance(net, context, others, mask, scale=scale, threshold=0.6)
-        plain = net.sample(context, generator=torch.Generator().manual_seed(3)).plan
-        guided = net.sample(context, generator=torch.Generator().manual_seed(3), guidance=guide).plan
+        plain = net.plan(context, generator=torch.Generator().manual_seed(3))
+        guided = net.plan(context, generator=torch.Generator().manual_seed(3), guidance=guide)
     return plain, guided
 
 

@@ -77,9 +77,9 @@ def test_a_plan_with_precomputed_gates_is_the_chain_of_eps_steps() -> None:
     net = small_planner().eval()
     ctx = torch.randn(6, net.denoiser.context_dim)
     with torch.no_grad():
-        fast = net.sample(ctx, torch.Generator().manual_seed(3))
-        exact = net.sample(ctx, torch.Generator().manual_seed(3), return_chain=True)
-        torch.testing.assert_close(fast.plan, exact.plan, rtol=0, atol=1e-5)
+        fast = net.plan(ctx, torch.Generator().manual_seed(3))
+        exact = net.sample(ctx, torch.Generator().manual_seed(3))
+        torch.testing.assert_close(fast, exact.plan, rtol=0, atol=1e-5)
         x = torch.randn(6, T_FUT, 2)
         steps = torch.tensor([19, 7, 0])
         cond = net.denoiser.condition(net.scheduler.betas[steps], ctx)
@@ -225,20 +225,20 @@ def test_sampling_is_deterministic_and_chain_log_probs_match() -> None:
     batch = make_batch()
     with torch.no_grad():
         context = planner.encode(batch)
-        a = planner.sample(context, torch.Generator().manual_seed(7), return_chain=True)
-        b = planner.sample(context, torch.Generator().manual_seed(7))
+        a = planner.sample(context, torch.Generator().manual_seed(7))
+        b = planner.plan(context, torch.Generator().manual_seed(7))
         c = planner.sample(context, torch.Generator().manual_seed(8))
-        again = planner.sample(context, torch.Generator().manual_seed(7)).plan
+        again = planner.plan(context, torch.Generator().manual_seed(7))
     assert isinstance(a, SampleOutput)
     assert (
         a.plan.shape == (4, T_FUT, 2)
         and a.latents.shape == (21, 4, T_FUT, 2)
         and a.log_probs.shape == (20, 4)
     )
-    assert b.latents is None and b.log_probs is None and a.timesteps.tolist() == list(range(19, -1, -1))
-    assert torch.equal(b.plan, again) and not torch.allclose(a.plan, c.plan)
+    assert b.shape == (4, T_FUT, 2) and a.timesteps.tolist() == list(range(19, -1, -1))
+    assert torch.equal(b, again) and not torch.allclose(a.plan, c.plan)
     # a plan alone precomputes its gates (float rounding apart, the same chain as the rollout's)
-    torch.testing.assert_close(a.plan, b.plan, rtol=0, atol=1e-5)
+    torch.testing.assert_close(a.plan, b, rtol=0, atol=1e-5)
     torch.testing.assert_close(a.plan, planner.to_positions(a.latents[-1], context))
     assert torch.isfinite(a.log_probs).all()
     for i, t in enumerate(a.timesteps.tolist()):
@@ -338,13 +338,10 @@ def test_diffusion_forecaster_forecast_translation(monkeypatch: pytest.MonkeyPat
 
     # Replace the sampler by a known plan in each subject's frame: the forecast must be that plan
     # translated to the subject's current position in the ego frame.
-    def fake_sample(context: torch.Tensor, generator=None, return_chain=False, scheduler=None):
-        plan = (
-            torch.arange(T_FUT, dtype=torch.float32).reshape(1, T_FUT, 1).expand(context.shape[0], T_FUT, 2)
-        )
-        return SampleOutput(plan=plan, latents=None, log_probs=None, timesteps=torch.arange(1))
+    def fake_plan(context: torch.Tensor, generator=None, scheduler=None):
+        return torch.arange(T_FUT, dtype=torch.float32).reshape(1, T_FUT, 1).expand(context.shape[0], T_FUT, 2)
 
-    monkeypatch.setattr(model.planner, "sample", fake_sample)
+    monkeypatch.setattr(model.planner, "plan", fake_plan)
     model.max_subjects = 2  # exercise the chunking
     out = model.forecast(batch)
     steps = torch.arange(T_FUT, dtype=torch.float32).reshape(T_FUT, 1)

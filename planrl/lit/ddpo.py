@@ -191,9 +191,7 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
             with torch.enable_grad():
                 context = self.net.encode(batch, self.forecast_of(batch)).detach()
             with torch.no_grad():
-                return self.net.sample(
-                    context, generator=generator, return_chain=True, scheduler=self.rollout_scheduler
-                )
+                return self.net.sample(context, generator=generator, scheduler=self.rollout_scheduler)
         finally:
             torch.backends.mha.set_fastpath_enabled(fastpath)
 

@@ -192,12 +192,12 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
             with torch.no_grad():
                 context = self.net.encode(batch, self.forecast_of(batch))
                 guidance = self.guidance_for(batch, context)
-                return self.net.sample(
-                    context, generator=generator, guidance=guidance, scheduler=self.eval_scheduler
-                ).plan
+                return self.net.plan(
+                    context, generator=generator, scheduler=self.eval_scheduler, guidance=guidance
+                )
         finally:
             self.net.train(was_training)
 
     def guidance_for(self, batch: dict[str, torch.Tensor], context: torch.Tensor) -> Guidance | None:
-        """The ``guidance`` that :meth:`plan` passes to ``DiffusionPlanner.sample`` (None: unguided)."""
+        """The ``guidance`` that :meth:`plan` passes to ``DiffusionPlanner.plan`` (None: unguided)."""
         return None

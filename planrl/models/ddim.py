@@ -88,8 +88,11 @@ class DDIMScheduler(DDPMScheduler):
         x_t: Tensor,
         generator: torch.Generator | None = None,
         prev_sample: Tensor | None = None,
+        variance_noise: Tensor | None = None,
+        log_prob: bool = True,
     ) -> StepOutput:
-        """One DDIM step ``x_t -> x_prev``; samples it, or with ``prev_sample`` only scores it."""
+        """One DDIM step ``x_t -> x_prev``; samples it (from ``variance_noise`` when given, else from
+        ``generator``), or with ``prev_sample`` only scores it. At η = 0 no noise is drawn or used."""
         if model_out.shape != x_t.shape:
             raise ConfigError(
                 f"DDIMScheduler.step: model_out {tuple(model_out.shape)} != x_t {tuple(x_t.shape)}"
@@ -102,10 +105,15 @@ class DDIMScheduler(DDPMScheduler):
             if prev_sample is not None:
                 raise ConfigError("DDIMScheduler: eta = 0 is deterministic; it cannot score a prev_sample")
             nan = torch.full((x_t.shape[0],), float("nan"), device=x_t.device, dtype=x_t.dtype)
-            return StepOutput(mean, nan, mean, torch.zeros_like(var), pred_original_sample=x0)
+            score = nan if log_prob else None
+            return StepOutput(mean, score, mean, torch.zeros_like(var), pred_original_sample=x0)
         std = var.sqrt().clamp_min(self.min_std)
-        prev_sample, log_prob = self.gaussian_step(mean, std, generator, prev_sample)
-        return StepOutput(prev_sample, log_prob, mean, std, pred_original_sample=x0)
+        prev_sample, score = self.gaussian_step(mean, std, generator, prev_sample, variance_noise, log_prob)
+        return StepOutput(prev_sample, score, mean, std, pred_original_sample=x0)
+
+    @property
+    def stochastic(self) -> bool:
+        return self.eta > 0.0
 
 
 def make_scheduler(base: DDPMScheduler, kind: str = "ddpm", steps: int | None = None, eta: float = 1.0):

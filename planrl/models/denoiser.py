@@ -2,19 +2,12 @@
 
 from __future__ import annotations
 
-import functools
 import math
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
-from planrl.models import cpu_kernels
-
-#: The ops :func:`lean_encoder_layer` runs on: PyTorch's, attending with its fused kernel ("sdpa") or
-#: with :func:`_merged_head_attention` ("merged"), or the compiled ops of :mod:`planrl.models.cpu_kernels`.
-LEAN_OPS = ("sdpa", "merged", "compiled")
 
 
 class ConcatSquashLinear(nn.Module):
@@ -52,63 +45,6 @@ class ConcatSquashLinear(nn.Module):
     def conditioned(self, x: Tensor, gate: Tensor, shift: Tensor) -> Tensor:
         """The layer with a precomputed gate and shift (B, 1, out) each."""
         return self._layer(x) * gate + shift
-
-
-@functools.lru_cache(maxsize=16)
-def _same_head_mask(steps: int, heads: int) -> Tensor:
-    """(steps·heads)² additive mask over a scene's tokens merged step-major, head-minor: 0 where two
-    tokens share a head, -inf elsewhere."""
-    head = torch.arange(steps * heads) % heads
-    return torch.zeros(len(head), len(head)).masked_fill_(head[:, None] != head[None], float("-inf"))
-
-
-def _merged_head_attention(qkv: Tensor, steps: int, heads: int, head_dim: int) -> Tensor:
-    """Every head of a scene as one masked attention over its steps·heads tokens: two batched products
-    of (steps·heads)² per scene instead of one tiny one per head. For T = 8 and 4 heads that was ~1.5x
-    faster than the fused attention kernel at 64 to 1,024 scenes on 1 thread (session notes of
-    2026-12-18), whose fixed cost per (scene, head) dominates; at batch 1 the fused kernel wins."""
-    n = steps * heads
-    x = qkv.view(-1, steps, 3, heads, head_dim)
-    q, k, v = (x[:, :, i].reshape(-1, n, head_dim) for i in range(3))
-    mask = _same_head_mask(steps, heads).to(device=qkv.device, dtype=qkv.dtype)
-    scores = torch.baddbmm(mask, q, k.transpose(1, 2), alpha=head_dim**-0.5)
-    # the output's rows are already (scene, step) major with each step's heads side by side
-    return torch.bmm(torch.softmax(scores, dim=-1), v).view(-1, heads * head_dim)
-
-
-def lean_encoder_layer(layer: nn.TransformerEncoderLayer, h: Tensor, steps: int, ops: str = "sdpa") -> Tensor:
-    """``layer`` in eval mode (post-norm, ReLU, no mask) on rows ``h`` (B·T, d), in as few kernel calls as
-    the maths allows: 2-D products with the biases folded into the residuals, and one attention call, on
-    ``ops`` (one of :data:`LEAN_OPS`). At batch 1 a plan is bound by the number of calls (a few µs
-    each), not by arithmetic."""
-    if layer.norm_first or layer.activation_relu_or_gelu != 1:
-        raise ConfigError("lean_encoder_layer: only the post-norm ReLU layer (MID's) is written out")
-    if ops not in LEAN_OPS:
-        raise ConfigError(f"lean_encoder_layer: ops must be one of {LEAN_OPS}, got {ops!r}")
-    # sizes from the modules' ints, not from h.shape: a trace would record every shape read as ops
-    attn, d = layer.self_attn, layer.linear1.in_features
-    n1, n2 = layer.norm1, layer.norm2
-    if ops == "compiled":
-        cpu_kernels.require()  # one clear error where they cannot be built (cached once they are)
-        # each product's bias, ReLU, residual and norm ride in the pass that follows it
-        qkv = torch.mm(h, attn.in_proj_weight.t().contiguous())
-        a = cpu_kernels.small_attention(qkv, attn.in_proj_bias, steps, attn.num_heads)
-        a = torch.mm(a, attn.out_proj.weight.t().contiguous())
-        h = cpu_kernels.add_layer_norm(a, h, attn.out_proj.bias, n1.weight, n1.bias, n1.eps)
-        f = cpu_kernels.bias_relu_(torch.mm(h, layer.linear1.weight.t().contiguous()), layer.linear1.bias)
-        f = torch.mm(f, layer.linear2.weight.t().contiguous())
-        return cpu_kernels.add_layer_norm(f, h, layer.linear2.bias, n2.weight, n2.bias, n2.eps)
-    qkv = torch.addmm(attn.in_proj_bias, h, attn.in_proj_weight.t().contiguous())
-    if ops == "merged":
-        a = _merged_head_attention(qkv, steps, attn.num_heads, attn.head_dim)
-    else:
-        q, k, v = qkv.view(-1, steps, 3, attn.num_heads, attn.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
-        a = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(-1, d)
-    h = torch.addmm(h + attn.out_proj.bias, a, attn.out_proj.weight.t().contiguous())
-    h = F.layer_norm(h, (d,), n1.weight, n1.bias, n1.eps)
-    f = torch.addmm(layer.linear1.bias, h, layer.linear1.weight.t().contiguous()).relu_()
-    h = torch.addmm(h + layer.linear2.bias, f, layer.linear2.weight.t().contiguous())
-    return F.layer_norm(h, (d,), n2.weight, n2.bias, n2.eps)
 
 
 class PositionalEncoding(nn.Module):
@@ -231,60 +167,3 @@ class TransformerConcatLinear(nn.Module):
         h = self.concat3.conditioned(h, *cond[1])
         h = self.concat4.conditioned(h, *cond[2])
         return self.linear.conditioned(h, *cond[3])
-
-    def lean_conditions(self, beta: Tensor, context: Tensor) -> list[tuple[Tensor, Tensor]]:
-        """:meth:`condition` with each layer's bias folded into its shift, ``Linear(x) g + s = (x Wᵀ) g +
-        (b g + s)``, and the positional encoding into the first: (K, B, 1 or T, out) each."""
-        layers = (self.concat1, self.concat3, self.concat4, self.linear)
-        folded = [
-            (g, torch.addcmul(s, g, layer._layer.bias))
-            for layer, (g, s) in zip(layers, self.condition(beta, context), strict=True)
-        ]
-        gate, shift = folded[0]
-        folded[0] = (gate, shift + self.pos_emb.pe[:, : self.t_fut])
-        return folded
-
-    def lean_weights(self) -> tuple[list[Tensor], list[Tensor], int, list[float]] | None:
-        """The weights :func:`planrl.models.cpu_kernels.lean_chain` reads: the 4 gated layers' transposed
-        weights, 12 tensors per encoder layer, the heads and the norms' eps; None where the network has
-        a part that op does not write out (a final norm, a pre-norm or GELU layer, no layer)."""
-        encoder = self.transformer_encoder
-        unwritten = [layer.norm_first or layer.activation_relu_or_gelu != 1 for layer in encoder.layers]
-        if encoder.norm is not None or any(unwritten) or not encoder.layers:
-            return None
-        if self.training:
-            raise ConfigError("TransformerConcatLinear.lean_weights: eval mode only (it has no dropout)")
-        gated = (self.concat1, self.concat3, self.concat4, self.linear)
-        concat = [layer._layer.weight.t().contiguous() for layer in gated]
-        layers: list[Tensor] = []
-        eps: list[float] = []
-        for layer in encoder.layers:
-            attn = layer.self_attn
-            layers += [
-                attn.in_proj_weight.t().contiguous(), attn.in_proj_bias,
-                attn.out_proj.weight.t().contiguous(), attn.out_proj.bias,
-                layer.norm1.weight, layer.norm1.bias,
-                layer.linear1.weight.t().contiguous(), layer.linear1.bias,
-                layer.linear2.weight.t().contiguous(), layer.linear2.bias,
-                layer.norm2.weight, layer.norm2.bias,
-            ]  # fmt: skip
-            eps += [layer.norm1.eps, layer.norm2.eps]
-        return concat, layers, encoder.layers[0].self_attn.num_heads, eps
-
-    def lean(self, x: Tensor, cond: list[tuple[Tensor, Tensor]], ops: str = "sdpa") -> Tensor:
-        """:meth:`conditioned` in eval mode from one step's slice of :meth:`lean_conditions`, for ``x`` of
-        (B, t_fut, point_dim), in far fewer kernel calls (:func:`lean_encoder_layer`, ``ops`` passed
-        on); equal to float rounding."""
-        if self.training:
-            raise ConfigError("TransformerConcatLinear.lean: eval mode only (it has no dropout)")
-        steps, d = self.t_fut, self.concat1._layer.out_features
-        gate, shift = cond[0]
-        h = torch.addcmul(shift, x @ self.concat1._layer.weight.t().contiguous(), gate).view(-1, d)
-        for layer in self.transformer_encoder.layers:
-            h = lean_encoder_layer(layer, h, steps, ops)
-        if self.transformer_encoder.norm is not None:
-            h = self.transformer_encoder.norm(h)
-        h = h.view(-1, steps, d)
-        for layer, (gate, shift) in zip((self.concat3, self.concat4, self.linear), cond[1:], strict=True):
-            h = torch.addcmul(shift, h @ layer._layer.weight.t().contiguous(), gate)
-        return h

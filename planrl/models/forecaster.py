@@ -208,6 +208,6 @@ class DiffusionForecaster(nn.Module):
         for start in range(0, b_idx.numel(), self.max_subjects):
             chunk = slice(start, start + self.max_subjects)
             context = self.planner.encode({k: v[chunk] for k, v in sub_batch.items()})
-            plan = self.planner.sample(context, generator=generator, scheduler=self.sampler()).plan
+            plan = self.planner.plan(context, generator=generator, scheduler=self.sampler())
             out[b_idx[chunk], n_idx[chunk]] = plan + current[chunk, None]
         return out

@@ -227,46 +227,89 @@ class DiffusionPlanner(nn.Module):
         self,
         context: Tensor,
         generator: torch.Generator | None = None,
-        return_chain: bool = False,
-        guidance: Callable[[Tensor, Tensor, int], Tensor] | None = None,
         scheduler: DDPMScheduler | None = None,
     ) -> SampleOutput:
-        """Ancestral sampling ``x_{K-1} ~ N(0, I) -> ... -> x_{-1}``; one plan per context row.
+        """The eager chain with its log-probs, ``x_{K-1} ~ N(0, I) -> ... -> x_{-1}``: a DDPO rollout.
 
-        Deterministic for a given ``generator`` (on the context's device) in eval mode. Not wrapped in
-        ``no_grad``: callers that do not need gradients should wrap it. ``guidance(x_t, eps, t)``, when
-        given, returns the epsilon the step uses instead of the network's (``planrl/models/guidance.py``).
+        Every step runs :meth:`eps` (the network's training forward), so the log-probs are the PPO
+        update's to the bit. Differentiable unless the caller wraps it in ``no_grad``. A plan alone takes
+        :meth:`plan`, the same chain and noise without the log-probs (equal to float rounding).
         ``scheduler`` (default: the training DDPM) is any sampler with ``timesteps()`` and ``step()``,
         e.g. ``planrl.models.ddim.make_scheduler(planner.scheduler, "ddim", 20)``.
         """
         sched = self.scheduler if scheduler is None else scheduler
-        b = context.shape[0]
         timesteps = sched.timesteps()
-        x = torch.randn((b, self.t_fut, 2), generator=generator, device=context.device, dtype=context.dtype)
+        x = self.initial_noise(context, generator)
         latents, log_probs = [x], []
-        # A plan alone (no log-probs wanted) takes every step's context gates at once; a DDPO rollout
-        # keeps eps(), so that its log-probs are the PPO update's to the bit.
-        fast = not return_chain
-        if fast:
-            cond = self.denoiser.condition(self.scheduler.betas[timesteps].to(context.dtype), context)
-        for k, t in enumerate(timesteps.tolist()):
-            if fast:
-                eps = self.denoiser.conditioned(x, [(gate[k], shift[k]) for gate, shift in cond])
-            else:
-                eps = self.eps(x, t, context)
-            if guidance is not None:
-                eps = guidance(x, eps, t)
-            out = sched.step(eps, t, x, generator=generator)
+        for t in timesteps.tolist():
+            out = sched.step(self.eps(x, t, context), t, x, generator=generator)
             x = out.prev_sample
-            if return_chain:
-                latents.append(x)
-                log_probs.append(out.log_prob)
+            latents.append(x)
+            log_probs.append(out.log_prob)
         return SampleOutput(
             plan=self.to_positions(x, context),
-            latents=torch.stack(latents) if return_chain else None,
-            log_probs=torch.stack(log_probs) if return_chain else None,
+            latents=torch.stack(latents),
+            log_probs=torch.stack(log_probs),
             timesteps=timesteps,
         )
+
+    def initial_noise(self, context: Tensor, generator: torch.Generator | None) -> Tensor:
+        """The chain's start ``x_{K-1} ~ N(0, I)``, (B, T_fut, 2), one row per context row."""
+        shape = (context.shape[0], self.t_fut, 2)
+        return torch.randn(shape, generator=generator, device=context.device, dtype=context.dtype)
+
+    def plan_noise(
+        self, context: Tensor, generator: torch.Generator | None, scheduler: DDPMScheduler
+    ) -> tuple[Tensor, Tensor | None]:
+        """The start and every step's noise (K, B, T_fut, 2), drawn in :meth:`sample`'s order, so that a
+        plan from them is :meth:`sample`'s plan for the same generator; no step noise where the sampler
+        adds none (DDIM at η = 0)."""
+        x = self.initial_noise(context, generator)
+        if not scheduler.stochastic:
+            return x, None
+        draws = [torch.randn(x.shape, generator=generator, device=x.device, dtype=x.dtype)
+                 for _ in range(len(scheduler.timesteps()))]  # fmt: skip
+        return x, torch.stack(draws)
+
+    def plan(
+        self,
+        context: Tensor,
+        generator: torch.Generator | None = None,
+        scheduler: DDPMScheduler | None = None,
+        guidance: Callable[[Tensor, Tensor, int], Tensor] | None = None,
+    ) -> Tensor:
+        """One plan per context row (B, T_fut, 2), without gradients: evaluation, guidance, forecasts.
+
+        The fast path: the same chain and noise as :meth:`sample`, with every step's context gates
+        computed once per plan and no log-probs. ``guidance(x_t, eps, t)``, when given, returns the
+        epsilon the step uses instead of the network's (``planrl/models/guidance.py``).
+        """
+        sched = self.scheduler if scheduler is None else scheduler
+        with torch.no_grad():
+            x, noise = self.plan_noise(context, generator, sched)
+            return self.denoise(context, x, noise, sched, guidance)
+
+    def denoise(
+        self,
+        context: Tensor,
+        x: Tensor,
+        noise: Tensor | None,
+        scheduler: DDPMScheduler,
+        guidance: Callable[[Tensor, Tensor, int], Tensor] | None = None,
+    ) -> Tensor:
+        """The chain from ``x`` with the given step ``noise`` (:meth:`plan_noise`) -> positions; traceable
+        (``planrl.models.traced``) when there is no guidance."""
+        timesteps = scheduler.timesteps()
+        gates = self.denoiser.condition(self.scheduler.betas[timesteps].to(context.dtype), context)
+        # every step's slices by one unbind per tensor, not one select per step and tensor
+        per_step = list(zip(*[list(zip(g.unbind(0), s.unbind(0), strict=True)) for g, s in gates], strict=True))
+        for k, t in enumerate(timesteps.tolist()):
+            eps = self.denoiser.conditioned(x, list(per_step[k]))
+            if guidance is not None:
+                eps = guidance(x, eps, t)
+            z = None if noise is None else noise[k]
+            x = scheduler.step(eps, t, x, variance_noise=z, log_prob=False).prev_sample
+        return self.to_positions(x, context)
 
     def step_log_prob(
         self,

@@ -27,14 +27,15 @@ class StepOutput:
 
     Attributes:
         prev_sample: ``x_{t-1}``, sampled or the given one (B, ...).
-        log_prob: log-density of ``prev_sample`` under ``N(mean, std^2)``, reduced to (B,).
+        log_prob: log-density of ``prev_sample`` under ``N(mean, std^2)``, reduced to (B,); None when the
+            step was asked not to score (``log_prob=False``, a plan alone).
         mean: the DDPM posterior mean ``mu_theta(x_t, t)`` (B, ...).
         std: the step's standard deviation, broadcastable to ``mean`` (B, 1, ...).
         pred_original_sample: the clean-sample estimate ``x0_hat`` implied by the epsilon prediction.
     """
 
     prev_sample: Tensor
-    log_prob: Tensor
+    log_prob: Tensor | None
     mean: Tensor
     std: Tensor
     pred_original_sample: Tensor | None = None
@@ -160,13 +161,16 @@ class DDPMScheduler(nn.Module):
         x_t: Tensor,
         generator: torch.Generator | None = None,
         prev_sample: Tensor | None = None,
+        variance_noise: Tensor | None = None,
+        log_prob: bool = True,
     ) -> StepOutput:
         """One ancestral step ``x_t -> x_{t-1}`` given the epsilon prediction ``model_out``.
 
         ``mean = (x_t - beta_t / sqrt(1 - abar_t) * eps) / sqrt(alpha_t)``, ``std = max(sqrt(beta~_t),
-        min_std)``. With ``prev_sample`` the step only scores it (no sampling); otherwise it draws
-        ``mean + std * z`` with ``z ~ N(0, I)`` from ``generator``. The log-probability is evaluated at a
-        detached ``prev_sample`` so its gradient is the score-function (DDPO) gradient through ``mean``.
+        min_std)``. With ``prev_sample`` the step only scores it (no sampling); otherwise it returns
+        ``mean + std * z``, ``z`` being ``variance_noise`` when given (as in diffusers) or drawn from
+        ``generator``. The log-probability is evaluated at a detached ``prev_sample`` so its gradient is
+        the score-function (DDPO) gradient through ``mean``; ``log_prob=False`` skips it.
         """
         if model_out.shape != x_t.shape:
             raise ConfigError(
@@ -178,28 +182,49 @@ class DDPMScheduler(nn.Module):
         abar = self._expand(self.alpha_bars[idx], x_t)
         std = self._expand(self.reverse_std[idx], x_t)
         mean = (x_t - beta / (1.0 - abar).sqrt() * model_out) / alpha.sqrt()
-        prev_sample, log_prob = self.gaussian_step(mean, std, generator, prev_sample)
+        prev_sample, score = self.gaussian_step(mean, std, generator, prev_sample, variance_noise, log_prob)
         return StepOutput(
             prev_sample=prev_sample,
-            log_prob=log_prob,
+            log_prob=score,
             mean=mean,
             std=std,
             pred_original_sample=self.original_sample(model_out, idx, x_t),
         )
 
     def gaussian_step(
-        self, mean: Tensor, std: Tensor, generator: torch.Generator | None, prev_sample: Tensor | None
-    ) -> tuple[Tensor, Tensor]:
-        """Draw ``mean + std * z`` (or take ``prev_sample``) and its reduced log-density.
+        self,
+        mean: Tensor,
+        std: Tensor,
+        generator: torch.Generator | None,
+        prev_sample: Tensor | None,
+        variance_noise: Tensor | None = None,
+        log_prob: bool = True,
+    ) -> tuple[Tensor, Tensor | None]:
+        """``mean + std * z`` (or ``prev_sample``) and its reduced log-density (None without ``log_prob``).
 
-        The density is evaluated at a detached sample, so its gradient is the score-function (DDPO)
-        gradient through ``mean``.
+        ``z`` is ``variance_noise`` or a draw from ``generator``, so a caller that draws the noise itself
+        (a traced plan) gets the sample this step would have drawn. The density is evaluated at a detached
+        sample, so its gradient is the score-function (DDPO) gradient through ``mean``.
         """
+        name = type(self).__name__
         if prev_sample is None:
-            noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
-            prev_sample = mean + std * noise
+            if variance_noise is None:
+                variance_noise = torch.randn(
+                    mean.shape, generator=generator, device=mean.device, dtype=mean.dtype
+                )
+            elif variance_noise.shape != mean.shape:
+                got, want = tuple(variance_noise.shape), tuple(mean.shape)
+                raise ConfigError(f"{name}.step: variance_noise {got} != x_t {want}")
+            prev_sample = mean + std * variance_noise
         elif prev_sample.shape != mean.shape:
             got, want = tuple(prev_sample.shape), tuple(mean.shape)
-            raise ConfigError(f"{type(self).__name__}.step: prev_sample {got} != x_t {want}")
+            raise ConfigError(f"{name}.step: prev_sample {got} != x_t {want}")
+        if not log_prob:
+            return prev_sample, None
         per_coord = -((prev_sample.detach() - mean) ** 2) / (2.0 * std**2) - std.log() - _LOG_SQRT_2PI
         return prev_sample, self._reduce(per_coord)
+
+    @property
+    def stochastic(self) -> bool:
+        """Whether a step adds noise (DDPM always; DDIM for η > 0), so a plan draws one per step."""
+        return True

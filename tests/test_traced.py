@@ -1,8 +1,8 @@
-"""The traced low-latency planner gives the eager sampler's plans, and the forecast cache's atomic write."""
+"""The two ways to compute a plan agree: the eager chain with log-probs (DDPO) and the fast no-grad
+path, eager (evaluation) or traced (control-loop latency)."""
 
 from __future__ import annotations
 
-import shutil
 import threading
 
 import numpy as np
@@ -11,36 +11,57 @@ import torch
 
 from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
-from planrl.models import cpu_kernels, realtime
+from planrl.models import traced
 from planrl.models.ddim import make_scheduler
-from planrl.models.denoiser import LEAN_OPS, lean_encoder_layer
-from planrl.models.realtime import MERGED_HEADS_MIN_BATCH, RealtimePlanner
-from tests._support import needs_cpu_kernels
+from planrl.models.traced import TracedPlanner
 from tests.test_models import make_batch, small_planner
 
 
 def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
+    """The plan of the eager chain with log-probs (the DDPO rollout), the reference of every fast path."""
     sched = make_scheduler(planner.scheduler, "ddim", steps, 1.0)
-    with torch.inference_mode():
+    with torch.no_grad():
         context = planner.encode(batch, batch["nbr_fut"])
         return planner.sample(context, torch.Generator().manual_seed(seed), scheduler=sched).plan
 
 
-@pytest.mark.parametrize("kernels", ["compiled", "torch"])
+@pytest.mark.parametrize(("kind", "steps", "eta"), [("ddpm", None, 1.0), ("ddim", 5, 1.0), ("ddim", 5, 0.5)])
 @pytest.mark.parametrize("use_goal", [True, False])
-@pytest.mark.parametrize("b", [1, 4, MERGED_HEADS_MIN_BATCH + 1])  # "torch": fused, then merged heads
-def test_realtime_plan_equals_sample(use_goal: bool, b: int, kernels: str) -> None:
-    if kernels == "compiled":
-        needs_cpu_kernels()
+def test_fast_plan_equals_the_eager_chain(kind: str, steps: int | None, eta: float, use_goal: bool) -> None:
+    planner = small_planner(use_goal=use_goal).eval()
+    batch = make_batch(5)
+    sched = make_scheduler(planner.scheduler, kind, steps, eta)
+    context = planner.encode(batch, batch["nbr_fut"])
+    fast = planner.plan(context, torch.Generator().manual_seed(4), scheduler=sched)
+    with torch.no_grad():
+        exact = planner.sample(context, torch.Generator().manual_seed(4), scheduler=sched)
+    assert not fast.requires_grad
+    # the gates computed once per plan round differently from the training forward: float rounding only
+    torch.testing.assert_close(fast, exact.plan, rtol=1e-5, atol=1e-5)
+    assert not torch.allclose(fast, planner.plan(context, torch.Generator().manual_seed(5), scheduler=sched))
+
+
+def test_fast_plan_of_the_deterministic_chain_draws_no_step_noise() -> None:
+    planner = small_planner().eval()
+    batch = make_batch(3)
+    sched = make_scheduler(planner.scheduler, "ddim", 4, 0.0)
+    context = planner.encode(batch, batch["nbr_fut"])
+    x, noise = planner.plan_noise(context, torch.Generator().manual_seed(0), sched)
+    assert noise is None
+    a = planner.plan(context, torch.Generator().manual_seed(0), scheduler=sched)
+    torch.testing.assert_close(a, planner.denoise(context, x, None, sched))
+
+
+@pytest.mark.parametrize("use_goal", [True, False])
+@pytest.mark.parametrize("b", [1, 4])
+def test_traced_plan_equals_the_eager_chain(use_goal: bool, b: int) -> None:
     planner = small_planner(use_goal=use_goal).eval()
     batch = {k: v[:b] for k, v in make_batch(max(b, 4)).items()}
     if not use_goal:
         del batch["nav_goal"]
-    fast = RealtimePlanner(planner, steps=5, kernels=kernels)
-    assert fast.compiled == (kernels == "compiled")
+    fast = TracedPlanner(planner, steps=5)
     plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(7))
     assert plan.shape == (b, planner.t_fut, 2)
-    # equal to float rounding (10 µm): the folded DDIM update and the lean step round differently
     torch.testing.assert_close(plan, _eager_plan(planner, batch, 5, 7), rtol=1e-5, atol=1e-5)
     # a different seed is a different plan: the noise really comes from the caller's generator
     other = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(8))
@@ -56,16 +77,13 @@ def _fresh_thread_count() -> int:
     return seen[0]
 
 
-@pytest.mark.parametrize(("threads", "kernels"), [(1, "torch"), (2, "torch"), (2, "compiled")])
-def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int, kernels: str) -> None:
-    if kernels == "compiled":
-        needs_cpu_kernels()
-    # chunks of 16, 16 and 1 (with "torch": merged heads, then the fused kernel), in 2 lanes or one
-    # after another
-    monkeypatch.setattr(realtime, "CHUNK", 16)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_traced_chunked_plan_equals_the_eager_chain(monkeypatch, threads: int) -> None:
+    # chunks of 16, 16 and 1, in 2 lanes or one after another
+    monkeypatch.setattr(traced, "CHUNK", 16)
     planner = small_planner().eval()
     batch = make_batch(33)
-    fast = RealtimePlanner(planner, steps=4, kernels=kernels)
+    fast = TracedPlanner(planner, steps=4)
     before = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
@@ -78,9 +96,9 @@ def test_realtime_chunked_plan_equals_sample(monkeypatch, threads: int, kernels:
     torch.testing.assert_close(plan, _eager_plan(planner, batch, 4, 3), rtol=1e-5, atol=1e-5)
 
 
-def test_realtime_chunked_plan_restores_threads_when_a_lane_fails(monkeypatch) -> None:
-    monkeypatch.setattr(realtime, "CHUNK", 16)
-    fast = RealtimePlanner(small_planner().eval(), steps=2)
+def test_traced_chunked_plan_restores_threads_when_a_lane_fails(monkeypatch) -> None:
+    monkeypatch.setattr(traced, "CHUNK", 16)
+    fast = TracedPlanner(small_planner().eval(), steps=2)
 
     def failing_lane(*inputs: torch.Tensor) -> torch.Tensor:
         raise RuntimeError("lane failed")
@@ -97,9 +115,9 @@ def test_realtime_chunked_plan_restores_threads_when_a_lane_fails(monkeypatch) -
         torch.set_num_threads(before)
 
 
-def test_realtime_traces_once_per_shape() -> None:
+def test_traced_traces_once_per_shape() -> None:
     planner = small_planner().eval()
-    fast = RealtimePlanner(planner, steps=3)
+    fast = TracedPlanner(planner, steps=3)
     for b in (2, 2, 3):
         batch = make_batch(b)
         fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
@@ -114,9 +132,9 @@ def test_realtime_traces_once_per_shape() -> None:
     )
 
 
-def test_realtime_refuses_deterministic_chain() -> None:
+def test_traced_refuses_deterministic_chain() -> None:
     with pytest.raises(ConfigError, match="eta"):
-        RealtimePlanner(small_planner(), eta=0.0)
+        TracedPlanner(small_planner(), eta=0.0)
 
 
 def test_forecast_cache_write_is_atomic_under_concurrency(tmp_path) -> None:
@@ -141,9 +159,9 @@ def test_forecast_cache_write_is_atomic_under_concurrency(tmp_path) -> None:
     assert [p.name for p in path.parent.iterdir()] == ["key.npy"]  # no temporary file left behind
 
 
-def test_realtime_retraces_after_the_weights_change() -> None:
+def test_traced_retraces_after_the_weights_change() -> None:
     planner = small_planner().eval()
-    fast = RealtimePlanner(planner, steps=3)
+    fast = TracedPlanner(planner, steps=3)
     batch = make_batch(2)
     before = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
     other = small_planner()
@@ -154,47 +172,3 @@ def test_realtime_retraces_after_the_weights_change() -> None:
     after = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(0))
     assert not torch.allclose(before, after)
     torch.testing.assert_close(after, _eager_plan(planner, batch, 3, 0), rtol=1e-5, atol=1e-6)
-
-
-def test_lean_layer_and_step_equal_the_modules() -> None:
-    torch.manual_seed(0)
-    layer = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True).eval()
-    x = torch.randn(3, 6, 16)
-    ops_here = [ops for ops in LEAN_OPS if ops != "compiled" or not cpu_kernels.toolchain_missing()]
-    if "compiled" in ops_here:
-        cpu_kernels.require()  # a build error fails here; only a missing toolchain leaves them out
-    with torch.inference_mode():  # the condition under which nn takes its fused fast path
-        for ops in ops_here:
-            lean = lean_encoder_layer(layer, x.reshape(18, 16), 6, ops).view(3, 6, 16)
-            torch.testing.assert_close(lean, layer(x), rtol=1e-5, atol=1e-6)
-    pre_norm = torch.nn.TransformerEncoderLayer(16, 4, 32, 0.0, batch_first=True, norm_first=True)
-    with pytest.raises(ConfigError, match="post-norm"):
-        lean_encoder_layer(pre_norm, x.reshape(18, 16), 6)
-    denoiser = small_planner().denoiser.eval()
-    beta, context = torch.tensor([0.01, 0.3]), torch.randn(3, denoiser.context_dim)
-    noisy = torch.randn(3, denoiser.t_fut, 2)
-    with torch.inference_mode():
-        plain = denoiser.conditioned(noisy, [(g[1], s[1]) for g, s in denoiser.condition(beta, context)])
-        cond = denoiser.lean_conditions(beta, context)
-        torch.testing.assert_close(denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond]), plain)
-        for ops in ops_here:
-            lean = denoiser.lean(noisy, [(g[1], s[1]) for g, s in cond], ops=ops)
-            torch.testing.assert_close(lean, plain)
-    with pytest.raises(ConfigError, match="ops must be one of"):
-        lean_encoder_layer(layer, x.reshape(18, 16), 6, "flash")
-    with pytest.raises(ConfigError, match="eval mode only"):
-        denoiser.train().lean(noisy, [(g[1], s[1]) for g, s in cond])
-
-
-@pytest.mark.skipif(shutil.which("g++") is None, reason="inductor's C++ wrapper needs g++")
-def test_inductor_backend_plans_as_the_eager_sampler() -> None:
-    planner = small_planner().eval()
-    batch = {k: v[:1] for k, v in make_batch(4).items()}
-    fast = RealtimePlanner(planner, steps=2, backend="inductor")
-    plan = fast.plan(batch, batch["nbr_fut"], torch.Generator().manual_seed(3))
-    torch.testing.assert_close(plan, _eager_plan(planner, batch, 2, 3), rtol=1e-4, atol=1e-5)
-    assert not fast.compiled  # dynamo cannot trace the compiled ops: inductor takes PyTorch's
-    with pytest.raises(ConfigError, match="backend must be one of"):
-        RealtimePlanner(planner, backend="jit")
-    with pytest.raises(ConfigError, match="needs backend='trace'"):
-        RealtimePlanner(planner, backend="inductor", kernels="compiled")
