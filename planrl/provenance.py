@@ -39,3 +39,63 @@ def machine() -> dict:
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
     }
+
+
+#: A wall is contended when its process CPU time falls below this share of wall x threads.
+CLEAN_CPU_SHARE = 0.8
+
+
+def load_average() -> float | None:
+    """The machine's 1-minute load average, or None where the OS has none."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
+class ChildClock:
+    """Wall, CPU time and machine load of the child processes run while it is open.
+
+    A wall alone cannot say whether a run had the cores to itself: ``record()`` adds the children's CPU
+    seconds (user + system, from ``os.times``), the threads each was given (``OMP_NUM_THREADS``), the
+    load average at both ends, and ``contended``: CPU time below :data:`CLEAN_CPU_SHARE` of wall x
+    threads, so that projections can use only clean walls.
+
+    Example:
+        >>> with ChildClock() as clock:
+        ...     _ = subprocess.run(["true"])
+        >>> sorted(clock.record())[:3]
+        ['contended', 'cpu_s', 'load_end']
+    """
+
+    def __init__(self, threads: int | None = None) -> None:
+        self.threads = threads or int(os.environ.get("OMP_NUM_THREADS") or 0) or (os.cpu_count() or 1)
+
+    def __enter__(self) -> ChildClock:
+        import time
+
+        self._t0, self._times0, self.load_start = time.perf_counter(), os.times(), load_average()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import time
+
+        self.wall_s = time.perf_counter() - self._t0
+        t1 = os.times()
+        self.cpu_s = (t1.children_user - self._times0.children_user) + (
+            t1.children_system - self._times0.children_system
+        )
+        self.load_end = load_average()
+
+    def record(self) -> dict:
+        """The provenance fields: ``wall_s``, ``cpu_s``, ``threads``, ``load_start``, ``load_end``,
+        ``contended``."""
+        share = self.cpu_s / max(self.wall_s * self.threads, 1e-9)
+        return {
+            "wall_s": round(self.wall_s, 1),
+            "cpu_s": round(self.cpu_s, 1),
+            "threads": self.threads,
+            "load_start": self.load_start,
+            "load_end": self.load_end,
+            "contended": bool(share < CLEAN_CPU_SHARE),
+        }

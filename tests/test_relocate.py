@@ -31,7 +31,7 @@ def fake_fits(repo_copy: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:  #
     monkeypatch.setattr(resolved, "REPO", repo_copy)
     calls: list[str] = []
 
-    def fake_cli(args: list[str], log_file: Path) -> float:
+    def fake_cli(args: list[str], log_file: Path) -> dict:
         folder = log_file.parent
         calls.append(folder.relative_to(repo_copy).as_posix())
         (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -46,7 +46,7 @@ def fake_fits(repo_copy: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:  #
         saved = folder / "logs" / "version_0" / "config.yaml"
         saved.parent.mkdir(parents=True, exist_ok=True)
         saved.write_text(yaml.safe_dump(config))
-        return 0.1
+        return {"wall_s": 0.1}
 
     monkeypatch.setattr(runner, "run_cli", fake_cli)
     return calls

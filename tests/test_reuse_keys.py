@@ -12,9 +12,9 @@ import yaml
 import planrl.experiments.compose as compose
 import planrl.experiments.inputs as inputs
 import planrl.experiments.runner as runner
-import reports.table1_runs as table1_runs
+import reports.common.table1_rows as table1_rows
 from planrl.experiments.runner import Run
-from reports.references import reference_config
+from reports.paper.references import reference_config
 from tests._support import REPO
 
 
@@ -41,12 +41,12 @@ def test_a_changed_data_config_retrains_the_forecaster_and_the_fits_and_moves_th
 ) -> None:
     calls: list[str] = []
 
-    def fake_cli(args: list[str], log_file: Path) -> float:
+    def fake_cli(args: list[str], log_file: Path) -> dict:
         calls.append(log_file.parent.relative_to(repo_copy).as_posix())
         ckpt = log_file.parent / "checkpoints" / "best.ckpt"
         ckpt.parent.mkdir(parents=True, exist_ok=True)
         ckpt.write_text(f"weights #{len(calls)}")
-        return 0.1
+        return {"wall_s": 0.1}
 
     monkeypatch.setattr(runner, "run_cli", fake_cli)
     monkeypatch.setattr(runner, "same_as_saved", lambda *a: False)  # the resolved config differs
@@ -87,29 +87,29 @@ def test_the_guidance_scale_is_rechosen_for_a_new_backbone_or_new_data(
             "chosen_scale": 3.0,
             "checkpoint_sha256": inputs.file_sha256(backbone),
             "sampler": sampler or {"kind": "ddpm"},
-            "data": table1_runs.data_identity(table1_runs.backbone_data(dataset)),
+            "data": table1_rows.data_identity(table1_rows.backbone_data(dataset)),
         }
-        path = table1_runs.sweep_path(dataset, variant, seed).with_suffix(".json")
+        path = table1_rows.sweep_path(dataset, variant, seed).with_suffix(".json")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record))
         return record
 
-    monkeypatch.setattr(table1_runs, "sweep", fake_sweep)
-    monkeypatch.setattr(table1_runs, "sweep_path", lambda d, v, s: out / f"{d}{v}_seed{s}")
+    monkeypatch.setattr(table1_rows, "sweep", fake_sweep)
+    monkeypatch.setattr(table1_rows, "sweep_path", lambda d, v, s: out / f"{d}{v}_seed{s}")
     backbone = Run("pretrain", "crowdnav", 0).checkpoint()
     backbone.parent.mkdir(parents=True)
     backbone.write_text("backbone #1")
     guided = Run("guidance", "crowdnav", 0)
-    chosen = table1_runs.with_chosen_guidance_scale(guided)
+    chosen = table1_rows.with_chosen_guidance_scale(guided)
     assert swept == [0] and chosen.extra_args[-2:] == ("--model.init_args.guidance_scale", "3.0")
-    table1_runs.with_chosen_guidance_scale(guided)
+    table1_rows.with_chosen_guidance_scale(guided)
     assert swept == [0]  # same backbone, sampler and data: reused
     assert "chosen on validation" in capsys.readouterr().out
     backbone.write_text("backbone #2")  # retrained
-    table1_runs.with_chosen_guidance_scale(guided)
+    table1_rows.with_chosen_guidance_scale(guided)
     assert swept == [0, 0]
     _change_scene_seeds(repo_copy, 3000)
-    table1_runs.with_chosen_guidance_scale(guided)
+    table1_rows.with_chosen_guidance_scale(guided)
     assert swept == [0, 0, 0] and "another backbone, sampler or data" in capsys.readouterr().out
 
 

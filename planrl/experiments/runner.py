@@ -26,6 +26,7 @@ from planrl.experiments.compose import DEFAULT_PROFILE, GOAL, PROFILED, kind, pr
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
+from planrl.provenance import ChildClock
 
 REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
@@ -173,21 +174,20 @@ def config_digest(run: Run, config_text: str) -> str:
     return h.hexdigest()[:16]
 
 
-def run_cli(args: list[str], log_file: Path) -> float:
-    """Run ``planrl <args>`` with output to ``log_file``; returns wall seconds; raises on failure."""
+def run_cli(args: list[str], log_file: Path) -> dict:
+    """Run ``planrl <args>`` with output to ``log_file``; returns its clock (``ChildClock.record``: wall,
+    CPU time, threads, load, contended); raises on failure."""
     log_file.parent.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    with open(log_file, "w") as fh:
+    with open(log_file, "w") as fh, ChildClock() as clock:
         proc = subprocess.run(
             [sys.executable, "-m", "planrl.cli", *args], cwd=REPO, stdout=fh, stderr=subprocess.STDOUT
         )
-    wall = time.perf_counter() - start
     if proc.returncode != 0:
         tail = log_file.read_text()[-3000:]
         raise RuntimeError(
             f"planrl {' '.join(args)} failed (exit {proc.returncode}); see {log_file}:\n{tail}"
         )
-    return wall
+    return clock.record()
 
 
 def _wait_for_other_process(lock: Path, name: str) -> None:
@@ -250,11 +250,12 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
             args += ["--ckpt_path", str(resume[0])]
         else:
             log(f"{run.name}: training ({repo_relative(config)}) ...")
-        wall = run_cli(args, run.folder / "fit.log" if not resume else run.folder / "fit_resumed.log")
+        clock = run_cli(args, run.folder / "fit.log" if not resume else run.folder / "fit_resumed.log")
     finally:
         lock.unlink(missing_ok=True)
+    wall = clock["wall_s"]
     info = {
-        "wall_s": round(wall, 1),
+        **clock,
         "config": repo_relative(config).as_posix(),
         "config_sha256": digest,
         "base": repo_relative(run.base_config).as_posix(),
@@ -312,9 +313,11 @@ def test(run: Run, force: bool = False) -> dict:
     else:
         log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
     run.results.unlink(missing_ok=True)  # a test that crashes must not leave the old results behind
-    wall = run_cli(["test", *args], run.folder / "test.log")
+    clock = run_cli(["test", *args], run.folder / "test.log")
+    wall = clock["wall_s"]
     results = json.loads(run.results.read_text())
-    results["test_wall_s"] = round(wall, 1)
+    results["test_wall_s"] = wall
+    results["test_clock"] = clock
     results["config_sha256"] = digest
     results["inputs"] = inputs
     run.results.write_text(json.dumps(results, indent=2, sort_keys=True, default=str) + "\n")
