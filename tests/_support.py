@@ -5,13 +5,13 @@ from __future__ import annotations
 import json
 import os
 import signal
+import time
 from pathlib import Path
 
 import lightning as L
 import pytest
 
 from planrl.experiments.compose import config_args
-from planrl.models import cpu_kernels
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -19,6 +19,8 @@ REPO = Path(__file__).resolve().parents[1]
 def needs_cpu_kernels() -> None:
     """Skip where this machine cannot build planrl's CPU kernels at all (no compiler, no ninja); where it
     can, build them, so that a build error fails the test instead of skipping it."""
+    from planrl.models import cpu_kernels  # imported here: the kernels are optional for every other test
+
     missing = cpu_kernels.toolchain_missing()
     if missing:
         pytest.skip(f"planrl's CPU kernels need a toolchain: {missing}")
@@ -104,6 +106,29 @@ class TermAfter(KillAfter):
     """Sends its own process SIGTERM when epoch ``epoch`` starts, as a scheduler stopping a job would."""
 
     signal = signal.SIGTERM
+
+
+class HoldAtFirstStep(L.Callback):
+    """Holds a fit at its first training step until ``gate/release`` exists, after writing
+    ``gate/held-<pid>``: a test then acts on a run that is provably inside its fit, however fast it is.
+
+    Raises ``TimeoutError`` after ``timeout`` seconds, so a test that never releases cannot hang.
+    """
+
+    def __init__(self, gate: str, timeout: float = 300.0) -> None:
+        self.gate, self.timeout, self.done = Path(gate), timeout, False
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if self.done:
+            return
+        self.done = True
+        self.gate.mkdir(parents=True, exist_ok=True)
+        (self.gate / f"held-{os.getpid()}").touch()
+        deadline = time.monotonic() + self.timeout
+        while not (self.gate / "release").exists():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{self.gate / 'release'} did not appear within {self.timeout} s")
+            time.sleep(0.05)
 
 
 class DumpThresholds(L.Callback):

@@ -7,19 +7,20 @@ the PostgreSQL binaries it skips with the reason, except under ``CI=true`` (``.c
 from __future__ import annotations
 
 import glob
+import json
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import optuna
 import pytest
+import yaml
 from optuna.trial import TrialState
 
 from tests._support import REPO
@@ -71,50 +72,67 @@ def postgres_url() -> Iterator[str]:
         shutil.rmtree(root, ignore_errors=True)
 
 
+def _wait_for(ready: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``ready`` until it holds; fail naming ``what`` after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.1)
+
+
 def test_two_workers_one_killed_mid_trial(
     crowdnav_backbone: dict[str, Path], tmp_path: Path, postgres_url: str
 ) -> None:
     spec = tiny_spec(tmp_path, crowdnav_backbone, {"lambda_collision": LAMBDA}, name="pg", trials=4)
     spec.write_text(spec.read_text().replace("trainer.max_epochs: 2", "trainer.max_epochs: 4"))
+    # Every trial's fit waits at its first step until the test releases it: the victim is killed while its
+    # trial is provably RUNNING, and the survivor cannot use up the budget first, however fast trials are.
+    gate = tmp_path / "gate"
+    gate.mkdir()
+    holder = {"class_path": "tests._support.HoldAtFirstStep", "init_args": {"gate": str(gate)}}
+    with_hold = yaml.safe_load(spec.read_text())
+    with_hold["args"] += [f"--trainer.callbacks+={json.dumps(holder)}"]
+    spec.write_text(yaml.safe_dump(with_hold, sort_keys=False))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO)}
+    heartbeat, grace = 1, 3
 
     def worker(i: int) -> subprocess.Popen:
         log = open(tmp_path / f"worker{i}.log", "w")  # noqa: SIM115 (closed with the process)
         cmd = [sys.executable, "-m", "planrl.cli", "sweep", str(spec), "--worker", str(i), "--storage",
-               postgres_url, "--out", str(tmp_path / "t"), "--heartbeat", "1", "--grace", "3"]  # fmt: skip
+               postgres_url, "--out", str(tmp_path / "t"), "--heartbeat", str(heartbeat), "--grace",
+               str(grace)]  # fmt: skip
         return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
 
-    victim, survivor = worker(0), worker(1)
+    def hold(p: subprocess.Popen, i: int) -> None:
+        held = gate / f"held-{p.pid}"
+        _wait_for(lambda: held.exists() or p.poll() is not None, 300, f"worker {i} to hold in a fit")
+        assert held.exists(), (tmp_path / f"worker{i}.log").read_text()[-2000:]
+
+    # The survivor starts once the victim has made the study: two workers creating Optuna's schema on an
+    # empty PostgreSQL at once can collide (CREATE TYPE ... already exists).
+    victim, survivor = worker(0), None
     try:
-        deadline = time.time() + 180
-        killed = None
-        while time.time() < deadline and killed is None:
-            time.sleep(0.5)
-            try:
-                study = optuna.load_study(study_name="pg", storage=postgres_url)
-            except KeyError:  # not created yet
-                continue
-            running = [
-                t for t in study.get_trials(states=(TrialState.RUNNING,)) if t.user_attrs.get("worker") == 0
-            ]
-            if not running:
-                continue
-            time.sleep(1.0)  # inside its fit
-            # Freeze, then confirm the trial is still RUNNING before the kill: a short trial can finish
-            # between the poll and the signal (CI once saw that), and then there is nothing to recover.
-            victim.send_signal(signal.SIGSTOP)
-            number = running[0].number
-            fresh = optuna.load_study(study_name="pg", storage=postgres_url).get_trials()
-            if fresh[number].state == TrialState.RUNNING:
-                victim.send_signal(signal.SIGKILL)
-                killed = number
-            else:
-                victim.send_signal(signal.SIGCONT)
-        assert killed is not None, (tmp_path / "worker0.log").read_text()[-2000:]
+        hold(victim, 0)
+        survivor = worker(1)
+        hold(survivor, 1)
+        study = optuna.load_study(study_name="pg", storage=postgres_url)
+        running = [
+            t for t in study.get_trials(states=(TrialState.RUNNING,)) if t.user_attrs.get("worker") == 0
+        ]
+        assert len(running) == 1, [(t.number, t.state.name, t.user_attrs) for t in study.get_trials()]
+        victim.kill()
+        victim.wait(timeout=30)
+        killed = running[0].number
+        # The survivor counts a trial RUNNING until its heartbeat is older than the grace period; the victim
+        # is dead, so after heartbeat + grace (plus a margin) it is stale for good: a lower bound, no race.
+        time.sleep(heartbeat + grace + 1)
+        (gate / "release").touch()
         assert survivor.wait(timeout=300) == 0, (tmp_path / "worker1.log").read_text()[-3000:]
     finally:
+        (gate / "release").touch()
         for p in (victim, survivor):
-            if p.poll() is None:
+            if p is not None and p.poll() is None:
                 p.kill()
     trials = optuna.load_study(study_name="pg", storage=postgres_url).get_trials()
     states = {t.number: t.state for t in trials}
