@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 import planrl.experiments.runner as runner
-from reports import ablation_curves
-from reports.ablation_render import best_cells, render_latex, render_markdown, table_frame, write
-from reports.ablation_runs import CURVES, TABLES, TARGETS, runs_for, variant_run
+from reports.paper import ablation_curves
+from reports.paper.ablation_render import best_cells, render_latex, render_markdown, table_frame, write
+from reports.paper.ablation_runs import CURVES, TABLES, TARGETS, runs_for, variant_run
 from tests._support import REPO
 
 
@@ -114,7 +114,7 @@ def test_train_all_orders_fits_after_their_backbone(monkeypatch) -> None:
     import threading
     import time
 
-    from reports import ablations
+    from reports.paper import ablations
 
     fitted, tested, lock = [], [], threading.Lock()
 
@@ -145,10 +145,10 @@ def test_train_all_orders_fits_after_their_backbone(monkeypatch) -> None:
 
 
 def test_a_render_keeps_the_training_calls_and_each_runs_recorded_walls(tmp_path: Path) -> None:
-    from reports.ablations import recorded_walls, training_calls
+    from reports.paper.ablations import recorded_walls, training_calls
 
     previous = tmp_path / "ablations_table3_provenance.json"
-    record = {"command": "python -m reports.ablations table3", "seeds": [0], "git_commit": "abc",
+    record = {"command": "python -m reports.paper.ablations table3", "seeds": [0], "git_commit": "abc",
               "wall_s": 2266.0, "written_at": "t0"}  # fmt: skip
     previous.write_text(json.dumps({"training_calls": training_calls(previous, record, trained=True)}))
     kept = training_calls(previous, {**record, "wall_s": 1.2, "command": "... --render-only"}, trained=False)
@@ -163,7 +163,7 @@ def test_a_render_keeps_the_training_calls_and_each_runs_recorded_walls(tmp_path
 
 
 def test_the_backbone_note_gives_the_start_of_every_row(monkeypatch) -> None:
-    import reports.ablations as ablations
+    import reports.paper.ablations as ablations
 
     found = {0: _result(0, collision_rate=0.10, success_rate=0.2, discomfort_rate=0.02),
              1: _result(1, collision_rate=0.12, success_rate=0.2, discomfort_rate=0.04)}  # fmt: skip

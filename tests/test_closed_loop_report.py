@@ -8,8 +8,8 @@ from types import SimpleNamespace
 
 import pytest
 
-import reports.closed_loop as closed_loop
-from reports.closed_loop_render import render, write_figures
+import reports.studies.closed_loop as closed_loop
+from reports.studies.closed_loop_render import render, write_figures
 
 
 def _record(success: float, collision: float, seed: int = 100000) -> dict:
@@ -42,7 +42,7 @@ def test_the_report_tabulates_means_over_seeds_and_ranks_against_table_1(tmp_pat
             ("Backbone + guidance", "collision_rate", 0.05), ("Backbone + guidance", "success_rate", 0.20)])
     )  # fmt: skip
     provenance = {"episodes": 500, "episode_seeds": [100000, 100499], "commit": "abc"}
-    paths = render(results, provenance, tmp_path) + write_figures(results, tmp_path)
+    paths = render(results, provenance, tmp_path, tmp_path / "table1.csv") + write_figures(results, tmp_path)
     md = (tmp_path / "closed_loop.md").read_text()
     assert "| Backbone | 0.550 ± 0.050 | 0.250 ± 0.050 |" in md  # mean ± std over seeds 0 and 1
     assert "| ORCA expert (the data's policy) | 0.950 | 0.020 |" in md  # one run: no ± (n = 1)

@@ -10,7 +10,8 @@ import yaml
 
 from planrl.cli import main as cli_main
 from planrl.experiments.runner import REPO, config_digest
-from reports import ddpo_ablation, ddpo_diagnosis
+from reports.common import ddpo_ladder
+from reports.studies import ddpo_diagnosis
 
 
 def _resolved(capsys: pytest.CaptureFixture, *configs: str) -> dict:
@@ -25,7 +26,7 @@ def _overlays(run) -> list[str]:
 
 def test_ladder_rungs_compose_and_the_top_rung_is_the_shipped_config(capsys: pytest.CaptureFixture) -> None:
     base = "conf/finetune/crowdnav.yaml"
-    run = ddpo_ablation.ablation_run("timesteps", 1)
+    run = ddpo_ladder.ablation_run("timesteps", 1)
     assert run.folder.name == "seed1" and run.folder.parent.name == "crowdnav_abl_timesteps"
     # conf/finetune/crowdnav.yaml holds the settings chosen on validation: the ladder's top rung.
     shipped, top = _resolved(capsys, base), _resolved(capsys, base, *_overlays(run))
@@ -34,23 +35,23 @@ def test_ladder_rungs_compose_and_the_top_rung_is_the_shipped_config(capsys: pyt
     assert (args["group_size"], args["num_minibatches"], args["t_min"]) == (8, 4, 10)
     assert args["thresholding"]["mode"] == "sparse_only" and args["sampler"]["kind"] == "ddim"
     # The first rung restores Algorithm 1 and DDPO as the paper writes them, under the same protocol.
-    paper = _resolved(capsys, base, *_overlays(ddpo_ablation.ablation_run("paper", 1)))
+    paper = _resolved(capsys, base, *_overlays(ddpo_ladder.ablation_run("paper", 1)))
     args = paper["model"]["init_args"]
     assert (args["group_size"], args["num_minibatches"], args["t_min"], args["lr"]) == (1, 1, 0, 1e-4)
     assert args["step_weighting"] == "uniform" and not args["per_sample_timesteps"]
     assert args["thresholding"]["mode"] == "paper" and "comfort" in args["thresholding"]["eps_init"]
     assert paper["data"]["batch_size"] == 128 and args["rollout_sampler"]["kind"] == "ddim"
     # Each rung adds exactly one overlay to the one before it.
-    overlays = [o for _, o in ddpo_ablation.LADDER]
+    overlays = [o for _, o in ddpo_ladder.LADDER]
     for a, b in zip(overlays, overlays[1:], strict=False):
         assert len(b) == len(a) + 1 and b[: len(a)] == a
     # A run's key follows its overlays' contents, not only their names.
-    first = ddpo_ablation.ablation_run("paper", 0)
+    first = ddpo_ladder.ablation_run("paper", 0)
     assert config_digest(first, "x") != config_digest(run, "x")
 
 
 def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -> None:
-    run = ddpo_ablation.ablation_run("timesteps", 0, "eth_ucy_goal")
+    run = ddpo_ladder.ablation_run("timesteps", 0, "eth_ucy_goal")
     assert run.folder.parent.name == "eth_ucy_goal_abl_timesteps"
     assert "conf/finetune/ablation/eth_ucy/dt_bounded.yaml" in run.extra_args
     base = "conf/finetune/eth_ucy.yaml"
@@ -60,10 +61,10 @@ def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -
     assert bounds == {"collision": [0.2, 0.3], "success": [0.5, 1.0]}
     assert config["data"]["batch_size"] == 16 and config["trainer"]["max_epochs"] == 150
     assert config["model"]["init_args"]["thresholding"]["delta"] == 4.0  # 4 of 128 plans
-    bounded = ddpo_ablation.ablation_run("dt_bounded", 0, "eth_ucy")  # still the base's B = 8 plans
+    bounded = ddpo_ladder.ablation_run("dt_bounded", 0, "eth_ucy")  # still the base's B = 8 plans
     config = _resolved(capsys, "conf/finetune/eth_ucy.yaml", *_overlays(bounded))
     assert config["model"]["init_args"]["thresholding"]["delta"] == 0.0 and config["data"]["batch_size"] == 8
-    paper = _resolved(capsys, base, *_overlays(ddpo_ablation.ablation_run("paper", 0, "eth_ucy")))
+    paper = _resolved(capsys, base, *_overlays(ddpo_ladder.ablation_run("paper", 0, "eth_ucy")))
     args = paper["model"]["init_args"]
     assert (args["group_size"], args["num_minibatches"], args["thresholding"]["mode"]) == (1, 1, "paper")
     assert paper["trainer"]["max_epochs"] == 400 and args["rollout_sampler"]["kind"] == "ddim"

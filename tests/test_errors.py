@@ -126,7 +126,7 @@ def test_table1_never_overwrites_results_with_fewer_rows(
     import pandas as pd
 
     from planrl.experiments import runner
-    from reports import table1
+    from reports.paper import table1
 
     committed = pd.DataFrame(
         [{"method": "Backbone", "dataset": "crowdnav", "metric": "test/ade", "mean": 0.43, "std": 0.0,

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reports.figures import _batch_of, _scene, render, snapshot_iterations
-from reports.figures_render import _closest, select_scenes
+from reports.paper.figures import _batch_of, _scene, render, snapshot_iterations
+from reports.paper.figures_render import _closest, select_scenes
 
 T_OBS, T_FUT, N = 8, 12, 3
 
@@ -125,7 +125,7 @@ def test_snapshot_iterations_reads_kept_checkpoints(tmp_path) -> None:
 
 
 def test_a_panel_that_is_not_a_flip_says_so() -> None:
-    from reports.figures_render import panel_title
+    from reports.paper.figures_render import panel_title
 
     base = {"dataset": "eth_ucy", "window": 7, "thresholds": {"collision": 0.2}, "flips": 2}
     flip = panel_title({**base, "clearance": {"backbone": 0.16, "ours": 0.30}})

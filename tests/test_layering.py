@@ -84,11 +84,11 @@ def test_the_check_catches_an_upward_import(tmp_path: Path) -> None:
 
 def test_script_entry_points_come_last() -> None:
     """``if __name__ == "__main__": main()`` runs at import; a definition after it is missing when the
-    file runs as a script (``python -m reports.table1`` crashed on a helper defined below the guard)."""
+    file runs as a script (``python -m reports.paper.table1`` crashed on a helper defined below the guard)."""
     import ast
 
     bad = []
-    for path in sorted([*REPO.glob("reports/*.py"), *REPO.glob("planrl/**/*.py")]):
+    for path in sorted([*REPO.glob("reports/**/*.py"), *REPO.glob("planrl/**/*.py")]):
         body = ast.parse(path.read_text()).body
         for i, node in enumerate(body):
             test = getattr(node, "test", None)

@@ -33,7 +33,7 @@ def test_paper_profile_composes_and_moves_runs(monkeypatch) -> None:
     # the forecaster and the baselines are not profiled: every profile reads the same F̂
     assert Run("forecaster", "crowdnav").folder == RUNS / "forecaster" / "crowdnav"
     assert not any("profiles" in f for f in shared_files("baselines/dipp", "crowdnav"))
-    assert out_dir() == REPO / "reports" / "out" / "paper"
+    assert out_dir() == REPO / "reports" / "out" / "profiles" / "paper"
 
 
 def test_paper_profile_resolves_to_mid_size(monkeypatch) -> None:

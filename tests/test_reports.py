@@ -10,8 +10,8 @@ import pytest
 
 from planrl.experiments.compose import GOAL
 from planrl.experiments.runner import Run
-from reports.render import collect_rows, paper_rows, write_table
-from reports.table1 import runs_of
+from reports.common.render import collect_rows, paper_rows, write_table
+from reports.paper.table1 import runs_of
 
 
 def fake(col: float, succ: float, ade: float, seed: int) -> dict:
@@ -90,11 +90,11 @@ def test_untrained_runs_are_retested_when_their_config_changes(
 
     calls: list[list[str]] = []
 
-    def fake_cli(args: list[str], log_file: Path) -> float:
+    def fake_cli(args: list[str], log_file: Path) -> dict:
         calls.append(args)
         results = Path(args[args.index("--results_path") + 1])
         results.write_text(json.dumps({"metrics": {"test/ade": 1.0}}))
-        return 0.1
+        return {"wall_s": 0.1}
 
     monkeypatch.setattr(pipeline, "RUNS", tmp_path)
     monkeypatch.setattr(pipeline, "run_cli", fake_cli)
@@ -118,7 +118,7 @@ def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
 
     calls: list[str] = []
 
-    def fake_cli(args: list[str], log_file: Path) -> float:
+    def fake_cli(args: list[str], log_file: Path) -> dict:
         calls.append(f"{args[0]} {log_file.parent.relative_to(tmp_path).as_posix()}")
         if args[0] == "fit":
             ckpt = log_file.parent / "checkpoints" / "best.ckpt"
@@ -128,7 +128,7 @@ def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
             Path(args[args.index("--results_path") + 1]).write_text(
                 json.dumps({"metrics": {"test/ade": 1.0}})
             )
-        return 0.1
+        return {"wall_s": 0.1}
 
     monkeypatch.setattr(runner, "RUNS", tmp_path / "runs")
     monkeypatch.setattr(inputs, "REPO", tmp_path)
@@ -163,7 +163,7 @@ def test_table1_jobs_run_chains_in_parallel_and_gather_them_in_order(
     import pandas as pd
 
     from planrl.experiments import runner
-    from reports import table1
+    from reports.paper import table1
 
     running, peak, lock = [0], [0], threading.Lock()
 
@@ -201,7 +201,7 @@ def test_baseline_rows_read_their_own_configs_and_goal_variants() -> None:
 
 
 def test_wall_summary_keeps_the_last_fresh_total_until_a_call_trains_everything() -> None:
-    from reports.walls import wall_summary
+    from reports.paper.walls import wall_summary
 
     timings = {
         "pretrain/crowdnav/seed0": {"wall_s": 100.0, "test_wall_s": 5.0, "fit_this_call": "reused"},
@@ -219,7 +219,7 @@ def test_wall_summary_keeps_the_last_fresh_total_until_a_call_trains_everything(
 
 
 def test_vs_paper_bolds_each_columns_best_and_gives_relative_changes(tmp_path: Path) -> None:
-    from reports.vs_paper import write_vs_paper
+    from reports.paper.vs_paper import write_vs_paper
 
     results = {
         ("Backbone", "crowdnav"): [fake(0.2, 0.1, 0.5, 0)],
@@ -251,7 +251,7 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
 
     calls: list[list[str]] = []
 
-    def fake_cli(args: list[str], log_file: Path) -> float:
+    def fake_cli(args: list[str], log_file: Path) -> dict:
         """A fit as LightningCLI makes it: its resolved config saved, then checkpoints."""
         calls.append(args)
         version = log_file.parent / "logs" / f"version_{len(calls)}"
@@ -259,7 +259,7 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
         (version / "config.yaml").write_text("saved")
         (log_file.parent / "checkpoints").mkdir(exist_ok=True)
         (log_file.parent / "checkpoints" / "best.ckpt").write_text("weights")
-        return 0.1
+        return {"wall_s": 0.1}
 
     monkeypatch.setattr(runner, "RUNS", tmp_path / "runs")
     monkeypatch.setattr(inputs, "REPO", tmp_path)

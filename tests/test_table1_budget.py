@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from reports.table1_budget import inputs_of, render, schedule
+from reports.paper.table1_budget import inputs_of, render, schedule
 
 
 def test_runs_wait_for_their_inputs_and_fill_both_lanes() -> None:

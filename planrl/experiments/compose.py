@@ -74,10 +74,12 @@ def profile() -> str:
 
 
 def out_dir() -> Path:
-    """Where the reports write: ``reports/out/``, or ``reports/out/<profile>/`` under another profile, so
-    that a paper-size table never overwrites the committed CPU one."""
+    """Where the reports write: ``reports/out/``, or ``reports/out/profiles/<profile>/`` under another
+    profile, so that a paper-size table never overwrites the committed CPU one (nor lands in
+    ``reports/out/paper/``, the paper's tables)."""
     name = profile()
-    return REPO / "reports" / "out" / ("" if name == DEFAULT_PROFILE else name)
+    out = REPO / "reports" / "out"
+    return out if name == DEFAULT_PROFILE else out / "profiles" / name
 
 
 def profile_files(stage: str) -> list[str]:

@@ -30,7 +30,7 @@ from planrl.lit.evaluation import metric_inputs
 from planrl.lit.guidance import GuidedPlannerModule
 from planrl.provenance import git_commit, machine
 
-OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
+OUT = out_dir()  # reports/out/, or reports/out/profiles/<profile>/ under PLANRL_PROFILE
 #: Training-only hyperparameters of a PretrainModule checkpoint, not options of the guided planner.
 _TRAIN_ONLY = ("lr", "weight_decay", "lr_min_ratio", "results_path")
 DEFAULT_SCALES = "0.1 0.3 1 3 10 30 100"

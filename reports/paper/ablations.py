@@ -1,12 +1,12 @@
 """``make table2``, ``make table3``, ``make ablation-dt``: the paper's ablations on CrowdNav, from real runs.
 
-    python -m reports.ablations {table2,table3,ablation-dt} [--seeds "0 1 2"] [--jobs 2] [--render-only]
+    python -m reports.paper.ablations {table2,table3,ablation-dt} [--seeds "0 1 2"] [--jobs 2] [--render-only]
 
 Trains what is missing (reusing every finished run: the forecaster, the backbones, Table 1's Ours, and a
 row's run shared between tables), tests the table rows on the test split, and renders from the saved
-``results_test.json`` files into ``reports/out/`` (each table as ``.csv``, ``.md`` and ``.tex``; Fig. 5 as
-``threshold_ablation.{png,csv,md}``). ``FORCE=1`` retrains. Rows and curves are declared in
-``reports/ablation_runs.py``. Settings were chosen on validation; the test split is only reported.
+``results_test.json`` files into ``reports/out/paper/`` (each table as ``.csv``, ``.md`` and ``.tex``;
+Fig. 5 as ``threshold_ablation.{png,csv,md}``). ``FORCE=1`` retrains. Rows and curves are declared in
+``reports/paper/ablation_runs.py``. Settings were chosen on validation; the test split is only reported.
 """
 
 from __future__ import annotations
@@ -21,14 +21,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from planrl.experiments.compose import out_dir
-from planrl.experiments.inputs import changed_inputs, input_checkpoints
-from planrl.experiments.runner import REPO, Run, log, test, train
+from planrl.experiments.inputs import changed_inputs
+from planrl.experiments.runner import REPO, Run, log, repo_relative, test, train
 from planrl.provenance import git_commit, machine
-from reports import ablation_curves, ablation_render
-from reports.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
+from reports.common.paths import out_folder
+from reports.paper import ablation_curves, ablation_render
+from reports.paper.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
 
-OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
+OUT = out_folder("paper")
 NOTES = [
     "Each row fine-tunes the CrowdNav backbone from the shipped settings (conf/finetune/crowdnav.yaml, "
     "chosen on validation) with one overlay of conf/finetune/variants/ named after the row; 'Multi-reward "
@@ -102,7 +102,7 @@ def current_result(run: Run) -> dict | None:
     if not (run.results.exists() and (run.folder / "fit_done.json").exists()):
         return None
     result = json.loads(run.results.read_text())
-    inputs = input_checkpoints(run.config_texts(run.render_config()), run.checkpoint())
+    inputs = run.inputs(run.checkpoint())
     stale = changed_inputs(result, inputs, run.results)
     if stale:
         log(f"{run.name}: its test result predates {', '.join(stale)}; left out")
@@ -149,6 +149,10 @@ def training_calls(previous: Path, record: dict, trained: bool) -> list[dict]:
     return calls[-20:]
 
 
+def _rel(path: Path) -> str:
+    return repo_relative(path).as_posix()
+
+
 def _previous_n(path) -> int:
     """Finished (row, seed) cells of a committed table, so a rerun never writes fewer."""
     if not path.exists():
@@ -193,7 +197,7 @@ def main(argv: list[str] | None = None) -> None:
         if part == "fig5":
             paths = ablation_curves.write(seeds, OUT, [], args.allow_fewer)
             if not paths:
-                log("fig5: fewer finished curves than reports/out/threshold_ablation.csv; not overwritten")
+                log(f"fig5: fewer finished curves than {_rel(OUT)}/threshold_ablation.csv; not overwritten")
                 held_back.append(part)
             written += paths
             continue
@@ -203,13 +207,13 @@ def main(argv: list[str] | None = None) -> None:
         if have < before and not args.allow_fewer:
             log(
                 f"{part}: {have} finished (row, seed) cells, fewer than the {before} in "
-                f"reports/out/{part}.csv; not overwritten (--allow-fewer to overwrite)"
+                f"{_rel(OUT)}/{part}.csv; not overwritten (--allow-fewer to overwrite)"
             )
             held_back.append(part)
             continue
         written += ablation_render.write(table, frame, OUT, [*NOTES, backbone_note(table, seeds)])
     record = {
-        "command": "python -m reports.ablations " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": "python -m reports.paper.ablations " + " ".join(sys.argv[1:] if argv is None else argv),
         "seeds": seeds,
         "runs": {
             run.name: {

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from reports.render import DATASET_NAMES, METRICS, PAPER_TABLE1
+from reports.common.render import DATASET_NAMES, METRICS, PAPER_TABLE1
 
 #: Whether a larger value is better, per metric.
 HIGHER = {"collision_rate": False, "success_rate": True, "ade": False}

@@ -42,9 +42,9 @@ def _fmt(mean: float, std: float, n: int) -> str:
     return f"{mean:.3f}" if n == 1 else f"{mean:.3f} ± {std:.3f}"
 
 
-def open_loop(out: Path) -> dict[str, tuple[float, float]]:
-    """Table 1's CrowdNav (collision, success) per method, for the ranking comparison."""
-    path = out / "table1.csv"
+def open_loop(path: Path) -> dict[str, tuple[float, float]]:
+    """Table 1's CrowdNav (collision, success) per method from its ``table1.csv``, for the ranking
+    comparison (none where it is missing)."""
     if not path.exists():
         return {}
     rows: dict[str, dict[str, float]] = {}
@@ -60,8 +60,9 @@ def ranks(values: dict[str, float], higher_better: bool) -> dict[str, int]:
     return {k: i + 1 for i, k in enumerate(order)}
 
 
-def render(results: list[tuple], provenance: dict, out: Path) -> list[Path]:
-    """Write closed_loop.{csv,md,tex,json}; returns the paths."""
+def render(results: list[tuple], provenance: dict, out: Path, table1: Path) -> list[Path]:
+    """Write closed_loop.{csv,md,tex,json} into ``out``, ranked against Table 1's ``table1.csv``;
+    returns the paths."""
     table = aggregate(results)
     labels = list(dict.fromkeys(label for label, _ in table))
     modes = [m for m in MODES if any(mode == m for _, mode in table)]
@@ -73,7 +74,7 @@ def render(results: list[tuple], provenance: dict, out: Path) -> list[Path]:
         for (label, mode), cell in table.items():
             for k, (mean, std, n) in cell.items():
                 writer.writerow([label, mode, k, f"{mean:.6g}", f"{std:.6g}", n])
-    ol = open_loop(out)
+    ol = open_loop(table1)
     first, last = provenance["episode_seeds"]
     lines = [f"# Closed-loop CrowdNav: {provenance['episodes']} episodes (seeds {first}..{last}) per row "
              "and training seed", ""]  # fmt: skip

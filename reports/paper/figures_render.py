@@ -1,4 +1,4 @@
-"""Drawing for ``make figures`` (reports/figures.py): scenes, a plan over fine-tuning, training curves.
+"""Drawing for ``make figures`` (reports/paper/figures.py): scenes, a plan over fine-tuning, training curves.
 
 Everything here reads plain data (the scenes JSON that figures.py writes, or the runs' logged curves),
 so it is tested on fixtures and re-renders without a model.

@@ -1,8 +1,8 @@
 """Validation quality and speed of one planner under DDPM-100, DDIM-20 and DDIM-10.
 
-    python -m reports.sampler_quality --run runs/pretrain/crowdnav/seed0 [--windows 8192]
+    python -m reports.studies.sampler_quality --run runs/pretrain/crowdnav/seed0 [--windows 8192]
 
-Writes ``reports/out/sampler_quality_<name>.{json,md}``: the numbers that chose the evaluation and
+Writes ``reports/out/studies/sampler_quality_<name>.{json,md}``: the numbers that chose the evaluation and
 rollout samplers of the table protocol.
 """
 
@@ -17,9 +17,10 @@ import torch
 
 from planrl.experiments.runner import REPO, log
 from planrl.provenance import git_commit
-from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
+from reports.common.paths import out_folder
+from reports.common.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
 
-OUT = REPO / "reports" / "out"
+OUT = out_folder("studies")
 
 
 def _relative(row: dict, base: dict | None, key: str) -> str:
@@ -58,7 +59,7 @@ def main(argv: list[str] | None = None) -> None:
         "threads": args.threads,
         "git_commit": git_commit(),
         "results": rows,
-        "command": f"python -m reports.sampler_quality --run {rel} --windows {args.windows}",
+        "command": f"python -m reports.studies.sampler_quality --run {rel} --windows {args.windows}",
     }
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"sampler_quality_{tag}.json").write_text(json.dumps(record, indent=2) + "\n")

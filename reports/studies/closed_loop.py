@@ -1,6 +1,7 @@
 """``make closed-loop``: every CrowdNav row of Table 1 drives the robot in the simulator (issue #15).
 
-    python -m reports.closed_loop [--seeds "0 1 2"] [--episodes 500] [--jobs 2] [--modes "ignore react"]
+    python -m reports.studies.closed_loop [--seeds "0 1 2"] [--episodes 500] [--jobs 2]
+        [--modes "ignore react"]
 
 Each (row, training seed, human mode) runs ``planrl sim`` on episode seeds 100000 .. 100000 + N - 1, the
 same scenes for every planner, disjoint from the data's 2000..11999. A result is kept beside its run
@@ -8,7 +9,7 @@ same scenes for every planner, disjoint from the data's 2000..11999. A result is
 hash, the episodes) is the same. The untrained references (the ORCA expert that made the data, constant
 velocity, straight at the goal) do not depend on a training seed and run once.
 
-Writes ``reports/out/closed_loop.{csv,md,tex,json}``, ``closed_loop_scatter.png`` (success against
+Writes ``reports/out/studies/closed_loop.{csv,md,tex,json}``, ``closed_loop_scatter.png`` (success against
 collision) and ``closed_loop_filmstrip.png`` (the first 3 episode seeds, training seed 0, humans that
 ignore the robot). Trains nothing: the rows must exist (``make table1``).
 """
@@ -25,13 +26,15 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from planrl.experiments.inputs import changed_inputs, file_sha256, input_checkpoints
+from planrl.experiments.inputs import changed_inputs, file_sha256
 from planrl.experiments.runner import REPO, RUNS, Run, config_digest, log, repo_relative, test_key
 from planrl.provenance import git_commit, machine
-from reports.closed_loop_render import render, write_figures
-from reports.table1_runs import runs_of, with_chosen_guidance_scale
+from reports.common.paths import out_folder
+from reports.common.table1_rows import runs_of, with_chosen_guidance_scale
+from reports.studies.closed_loop_render import render, write_figures
 
-OUT = REPO / "reports" / "out"
+OUT = out_folder("studies")
+TABLE1 = out_folder("paper") / "table1.csv"  # the open-loop ranks the closed loop is set against
 FIRST_SEED = 100_000
 #: The untrained references: label -> sim arguments (they need no training seed).
 REFERENCES = {
@@ -52,10 +55,10 @@ def _stale(run: Run) -> str:
     done = run.folder / "fit_done.json"
     if not done.exists():
         return "has not finished training"
-    info, rendered = json.loads(done.read_text()), run.render_config()
-    if changed_inputs(info, input_checkpoints(run.config_texts(rendered)), done):
+    info = json.loads(done.read_text())
+    if changed_inputs(info, run.inputs(), done):
         return "was trained from other checkpoints than its config names now"
-    if info.get("config_sha256") not in (None, config_digest(run, rendered)):
+    if info.get("config_sha256") not in (None, config_digest(run)):
         return "was trained with another config"
     return ""
 
@@ -134,7 +137,7 @@ def sim_once(job: tuple, mode: str, episodes: int, force: bool) -> dict:
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog="python -m reports.closed_loop", description=__doc__,
+        prog="python -m reports.studies.closed_loop", description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
     p.add_argument("--seeds", default=os.environ.get("SEEDS", "0 1 2"), help="training seeds of the rows")
@@ -169,13 +172,13 @@ def main(argv: list[str] | None = None) -> None:
         if len(results) < had:
             sys.exit(f"closed_loop: {len(results)} results, fewer than the {had} in {previous}; not "
                      "overwritten (--allow-fewer-rows to replace it)")  # fmt: skip
-    provenance = {"command": "python -m reports.closed_loop " + " ".join(argv or sys.argv[1:]),
+    provenance = {"command": "python -m reports.studies.closed_loop " + " ".join(argv or sys.argv[1:]),
                   "commit": git_commit(), "machine": machine(), "seeds": seeds, "modes": modes,
                   "episodes": args.episodes, "episode_seeds": [FIRST_SEED, FIRST_SEED + args.episodes - 1],
                   "wall_s_this_call": round(time.perf_counter() - start, 1),
                   "sim_wall_s": {f"{r[0]}|{r[1]}|{r[2]}": r[3]["wall_s"] for r in results},
                   "written_at": time.strftime("%Y-%m-%dT%H:%M:%S")}  # fmt: skip
-    paths = render(results, provenance, OUT) + write_figures(results, OUT)
+    paths = render(results, provenance, OUT, TABLE1) + write_figures(results, OUT)
     for path in paths:
         log(f"wrote {repo_relative(path)}")
 

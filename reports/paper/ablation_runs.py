@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from planrl.experiments.runner import REPO, Run
-from reports.table1_runs import OURS
+from reports.common.table1_rows import OURS
 
 DATASET = "crowdnav"
 VARIANTS = "conf/finetune/variants"

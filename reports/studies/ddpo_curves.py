@@ -1,7 +1,7 @@
 """Plot DDPO training traces (rewards, thresholds, KL, validation) of the finished fine-tune runs.
 
-Writes ``reports/out/ddpo_curves_<dataset>.png`` and ``ddpo_curves_<dataset>.json`` (the runs and logs
-it read). Usage: ``python -m reports.ddpo_curves --dataset crowdnav``.
+Writes ``reports/out/studies/ddpo_curves_<dataset>.png`` and ``ddpo_curves_<dataset>.json`` (the runs and logs
+it read). Usage: ``python -m reports.studies.ddpo_curves --dataset crowdnav``.
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import matplotlib
 
@@ -18,8 +17,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from planrl.experiments.runner import REPO, RUNS  # noqa: E402
+from reports.common.paths import out_folder  # noqa: E402
+from reports.common.run_logs import metrics_csvs, read_run  # noqa: E402
 
-OUT = REPO / "reports" / "out"
+OUT = out_folder("studies")
 PANELS = [
     ("train/reward_mean", "R = Σ λ r (train, DT thresholds)"),
     ("thresholds/collision", "collision ε (m)"),
@@ -30,22 +31,6 @@ PANELS = [
     ("val/ade", "val ADE (m)"),
     ("val/discomfort_rate", "val discomfort rate"),
 ]
-
-
-def metrics_csvs(folder: Path) -> list[Path]:
-    """A run's CSV-logger files in version order (numerically: version_10 after version_2), so that a
-    resumed run's later values win; a fit from scratch clears logs/ first (planrl/experiments/resume.py),
-    so no older run mixes in."""
-    return sorted(folder.glob("logs/version_*/metrics.csv"), key=lambda p: int(p.parent.name[8:]))
-
-
-def read_run(folder: Path) -> pd.DataFrame:
-    """All CSV-logger versions of one run (a resumed run has several), one row per epoch and key."""
-    frames = [pd.read_csv(p) for p in metrics_csvs(folder)]
-    if not frames:
-        return pd.DataFrame()
-    df = pd.concat(frames, ignore_index=True)
-    return df.groupby("epoch").last().reset_index()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -87,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
     png = OUT / f"ddpo_curves_{args.dataset}.png"
     fig.savefig(png, dpi=110)
     info = {
-        "command": f"python -m reports.ddpo_curves --dataset {args.dataset}",
+        "command": f"python -m reports.studies.ddpo_curves --dataset {args.dataset}",
         "runs": [str(f.relative_to(REPO)) for f in runs],
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }

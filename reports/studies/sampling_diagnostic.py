@@ -6,8 +6,9 @@ future is y = m(x) + noise, one sample's expected error is about sqrt(2) times t
 with the mean of K plans here, as a probe of what the backbone has learned. The table's metrics stay
 single-sample (a planner commits to one plan).
 
-Writes ``reports/out/sampling_diagnostic.{json,md}``. Usage:
-``python -m reports.sampling_diagnostic [--datasets "eth_ucy crowdnav"] [--samples 8] [--windows 1024]``.
+Writes ``reports/out/studies/sampling_diagnostic.{json,md}``. Usage:
+``python -m reports.studies.sampling_diagnostic [--datasets "eth_ucy crowdnav"] [--samples 8]
+[--windows 1024]``.
 """
 
 from __future__ import annotations
@@ -19,14 +20,15 @@ import time
 import torch
 
 from planrl.data.datamodule import PlanningDataModule
-from planrl.experiments.runner import REPO, Run, log
+from planrl.experiments.runner import REPO, Run, log, repo_relative
 from planrl.lit.pretrain import PretrainModule
 from planrl.models.forecaster import constant_velocity
 from planrl.provenance import git_commit, machine
-from reports.table1 import GOAL_VARIANT
+from reports.common.paths import out_folder
+from reports.common.table1_rows import GOAL_VARIANT
 
-OUT = REPO / "reports" / "out"
-FORECASTERS = {d: f"runs/forecaster/{d}/checkpoints/best.ckpt" for d in ("crowdnav", "eth_ucy")}
+OUT = out_folder("studies")
+FORECASTERS = {d: f"{repo_relative(Run('forecaster', d).folder)}/checkpoints/best.ckpt" for d in ("crowdnav", "eth_ucy")}
 
 
 def backbones(dataset: str, seeds: list[int]) -> list[tuple[str, Run]]:
@@ -108,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
             f"{r['spread']:.4f} |"
         )
     provenance = {
-        "command": "python -m reports.sampling_diagnostic " + " ".join(argv or []),
+        "command": "python -m reports.studies.sampling_diagnostic " + " ".join(argv or []),
         "git_commit": git_commit(),
         "checkpoints": sorted({r["checkpoint"] for r in rows}),
         "evaluation_seeds": [1234 + k for k in range(args.samples)],

@@ -1,4 +1,4 @@
-"""``make table1``: train what is missing and write ``reports/out/table1.{csv,md}`` plus provenance.
+"""``make table1``: train what is missing and write ``reports/out/paper/table1.{csv,md}`` plus provenance.
 
 Stages per dataset: the frozen forecaster (once), the DDPM backbone and the DDPO fine-tune ("Ours") for
 every seed in ``$SEEDS`` (default ``0 1 2``), each evaluated on the test split. ``FORCE=1`` retrains.
@@ -15,25 +15,31 @@ from concurrent.futures import ThreadPoolExecutor
 
 import torch
 
-from planrl.experiments.compose import out_dir
 from planrl.experiments.runner import Run, log, train
 from planrl.provenance import git_commit, machine
-from reports.references import reference_results
-from reports.render import METHOD_ORDER, collect_rows, fewer_rows, keep_missing_cells, paper_rows, write_table
-from reports.table1_notes import table_notes
-from reports.table1_runs import (  # noqa: F401  (runs_of and Run: the table's declaration, re-exported)
+from reports.common.paths import out_folder
+from reports.common.render import (
+    METHOD_ORDER,
+    collect_rows,
+    fewer_rows,
+    keep_missing_cells,
+    paper_rows,
+    write_table,
+)
+from reports.common.table1_rows import (  # noqa: F401  (runs_of and Run: the table's declaration, re-exported)
     OURS_GOAL_RUNG,
     OURS_RUNG,
     eval_sampler,
-    run_chain,
-    run_record,
     runs_of,
 )
-from reports.vs_paper import write_vs_paper
-from reports.walls import wall_summary
+from reports.paper.references import reference_results
+from reports.paper.table1_notes import table_notes
+from reports.paper.table1_runs import run_chain, run_record
+from reports.paper.vs_paper import write_vs_paper
+from reports.paper.walls import wall_summary
 
 DATASETS = ("crowdnav", "eth_ucy")
-OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
+OUT = out_folder("paper")
 
 
 def previous_provenance() -> dict:
@@ -85,7 +91,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--allow-fewer-rows",
         action="store_true",
-        help="overwrite reports/out/table1.* even where it loses rows or seeds (refused by default)",
+        help="overwrite reports/out/paper/table1.* even where it loses rows or seeds (refused by default)",
     )
     return parser.parse_args(argv)
 
@@ -165,7 +171,9 @@ def main(argv: list[str] | None = None) -> None:
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     write_vs_paper(rows, OUT / "table1_vs_paper", notes=["Ours: test split, mean over seeds (table1.md)."])
     provenance = {
-        "command": " ".join(["python -m reports.table1", *(argv if argv is not None else sys.argv[1:])]),
+        "command": " ".join(
+            ["python -m reports.paper.table1", *(argv if argv is not None else sys.argv[1:])]
+        ),
         "seeds": seeds,
         "datasets": datasets,
         "git_commits_of_evaluations": sorted(
@@ -174,7 +182,7 @@ def main(argv: list[str] | None = None) -> None:
         "configs": {
             name: {
                 "base": info.get("base", f"conf/{name.split('/')[0]}/{name.split('/')[1]}.yaml"),
-                "substitutions": info.get("substitutions", []),
+                "overrides": info.get("overrides", []),
                 "seed": None if name.startswith("forecaster") else int(name.rsplit("seed", 1)[-1]),
                 "rendered_as": info.get("config"),
                 "shared": info.get("shared", []),
@@ -197,10 +205,10 @@ def main(argv: list[str] | None = None) -> None:
             }
             for name, info in timings.items()
         },
-        "config_rendering": "each run is its stage file (runs/<stage>/<dataset>/seed0 -> seed<k>, "
-        "seed_everything and train_seed -> k: planrl/experiments/runner.py Run.render_config), then the "
-        "dataset's shared files (planrl configs <stage> <dataset>), the goal overlay for '(goal)' rows, "
-        "and the run's overlays",
+        "config_rendering": "each run is its stage file, the dataset's shared files (planrl configs <stage> "
+        "<dataset>), the goal overlay for '(goal)' rows and the run's overlays, then its overrides "
+        "(--seed_everything k, --run.variant): the configs derive its folder and the checkpoints it reads "
+        "from them (planrl/lightning_cli.py)",
         "notes": [n for info in timings.values() for n in [info.get("note")] if n],
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},

@@ -1,7 +1,9 @@
-"""Table 1 declared as data: which runs make each row, and how one (seed, dataset) chain is made.
+"""Table 1's rows declared as data: which runs make each row, and the guidance scale each guided row uses.
 
 A row is ``(label, Run)`` in :func:`runs_of`; adding a planner to the table is one line there (or in
-:data:`BASELINES`). ``reports/table1.py`` runs the chains and renders; nothing here renders.
+:data:`BASELINES`). Shared by Table 1 (``reports/paper/table1.py`` runs the chains and renders), the
+ablations and figures that start from its "Backbone + Ours", and the studies that evaluate its rows
+(the closed loop, the backbone probe); nothing here renders.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ import yaml
 
 from planrl.experiments.guidance_scale import backbone_data, data_identity, recorded_data, sweep, sweep_path
 from planrl.experiments.inputs import file_sha256
-from planrl.experiments.runner import REPO, Run, backbone_substitutions, log, repo_relative, test, train
-from reports.ddpo_ablation import ablation_run
+from planrl.experiments.runner import REPO, Run, log, repo_relative
+from reports.common.ddpo_ladder import ablation_run
 
 #: ETH-UCY plans with no goal by default (its goal is the ground-truth endpoint). Table 1 also reports
 #: the goal-conditioned planner (``use_goal: true``), the goal-directed setting that the paper's ETH-UCY
@@ -28,7 +30,7 @@ GOAL_VARIANT = {"eth_ucy": "goal"}
 EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml", "eth_ucy": "conf/eval/ddim20.yaml"}
 
 
-#: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/ddpo_ablation.py): the
+#: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/common/ddpo_ladder.py): the
 #: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
 #: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
 OURS_RUNG = {"crowdnav": "timesteps", "eth_ucy": "timesteps"}
@@ -71,7 +73,7 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = T
     if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
     if variant and goal_rows:
-        on_goal = dict(goal=True, substitutions=backbone_substitutions(dataset, variant))  # goal backbone
+        on_goal = dict(goal=True, backbone=variant)  # the goal backbone
         rows += [
             (
                 "Backbone (goal)",
@@ -115,40 +117,3 @@ def with_chosen_guidance_scale(run: Run, force: bool = False) -> Run:
 
 def _rel(path) -> str:
     return repo_relative(path).as_posix()
-
-
-def run_record(run: Run) -> dict:
-    """What the provenance says of a run: its fit record, or for a guided planner its scale sweep."""
-    done = run.folder / "fit_done.json"
-    record = json.loads(done.read_text()) if done.exists() else {}
-    record.setdefault("base", _rel(run.base_config))
-    record.setdefault("substitutions", [list(pair) for pair in run.substitutions])
-    record["shared"] = list(run.shared_args[1::2])
-    record["overlays"] = list(run.extra_args)
-    record["test_overlays"] = list(run.test_args)
-    if not run.trains:
-        record["config"] = _rel(run.config)
-        sweep_record = sweep_path(run.dataset, run.variant, run.seed).with_suffix(".json")
-        record["guidance_scale_sweep"] = _rel(sweep_record)
-        if sweep_record.exists():
-            record["guidance_scale"] = json.loads(sweep_record.read_text())["chosen_scale"]
-    return record
-
-
-def run_chain(dataset: str, seed: int, force: bool, goal_rows: bool, baselines: bool = True) -> list[tuple]:
-    """Train what is missing and test every Table 1 row of one (dataset, seed), in order; returns
-    ``(method, dataset, run name, results, provenance)`` per row."""
-    out = []
-    for method, run in runs_of(dataset, seed, goal_rows, baselines):
-        fit = train(run, force=force) if run.trains else None
-        run = run if run.trains else with_chosen_guidance_scale(run, force=force)
-        result = test(run, force=force)
-        timing = run_record(run) | {
-            "test_wall_s": result.get("test_wall_s"),
-            "fit_this_call": None if fit is None else ("reused" if fit.get("reused") else "trained"),
-            "test_this_call": "reused" if result.get("reused") else "tested",
-            "test_config_sha256": result.get("config_sha256"),
-            "test_inputs": result.get("inputs"),
-        }
-        out.append((method, dataset, run.name, result, timing))
-    return out

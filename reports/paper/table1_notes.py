@@ -8,7 +8,7 @@ from pathlib import Path
 import yaml
 
 NAMES = {"crowdnav": "CrowdNav", "eth_ucy": "ETH-UCY"}
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _epochs(dataset: str) -> int:
@@ -35,7 +35,7 @@ def table_notes(
     notes = [
         "Test splits: " + "; ".join(filter(None, (_test_windows(results, ds) for ds in datasets)))
         + "; one sampled plan per scene, evaluation seed 1234. Samplers, chosen on validation "
-        "(reports/out/sampler_quality_pretrain_<dataset>_seed0.md): "
+        "(reports/out/studies/sampler_quality_pretrain_<dataset>_seed0.md): "
         + "; ".join(f"{NAMES[ds]} {sampler(ds)} for every row" for ds in datasets) + ".",
         "Thresholds (conf/eval/<dataset>.yaml): CrowdNav collision 0.6 m, success 0.2 m; ETH-UCY collision "
         "0.2 m, success 0.5 m (the paper's). Collisions are judged against the others' ground-truth futures.",
@@ -46,9 +46,9 @@ def table_notes(
         "Backbone = DDPM pretraining (conf/pretrain/<dataset>.yaml), best checkpoint by val ADE: "
         + "; ".join(f"{NAMES[ds]} {_epochs(ds)} epochs" for ds in datasets)
         + (". CrowdNav's 32 (16 before issue #9) were chosen on validation by the backbone probe "
-           "(reports/out/backbone_probe_crowdnav_seed<k>.md), which also showed Ours on it better than its "
-           "backbone on all three; the DDPO settings themselves were chosen on the 16-epoch backbone "
-           "(reports/out/ddpo_diagnosis.md)." if "crowdnav" in datasets else "."),
+           "(reports/out/studies/backbone_probe_crowdnav_seed<k>.md), which also showed Ours on it better "
+           "than its backbone on all three; the DDPO settings themselves were chosen on the 16-epoch "
+           "backbone (reports/out/studies/ddpo_diagnosis.md)." if "crowdnav" in datasets else "."),
         "Backbone + guidance = the backbone sampled with collision-cost gradient guidance against F̂, its "
         "scale chosen per seed on the validation split (reports/out/guidance_scale/).",
     ]  # fmt: skip
@@ -62,15 +62,15 @@ def table_notes(
         diagnosis = "ddpo_diagnosis.md" if ds == "crowdnav" else f"ddpo_diagnosis_{ds}.md"
         notes.append(
             f"{NAMES[ds]} Ours = DDPO with the settings chosen on validation: the DDPO ablation's rung "
-            f"'{rung}' (reports/out/{diagnosis}), best-on-validation checkpoint; 'Algorithm 1 as written' = "
-            "its first rung, DDPO and DT as the paper writes them under the same DDIM-20 protocol."
+            f"'{rung}' (reports/out/studies/{diagnosis}), best-on-validation checkpoint; 'Algorithm 1 as "
+            "written' = its first rung, DDPO and DT as the paper writes them under the same DDIM-20 protocol."
         )
         if (goal_rung or {}).get(ds, rung) != rung:
             notes.append(
                 f"{NAMES[ds]} Ours (goal) = the goal variant's own rung '{goal_rung[ds]}', chosen on its "
-                f"validation split (reports/out/ddpo_diagnosis_{ds}_goal.md): planning toward the endpoint, "
-                "success at the evaluation's threshold is saturated, so success's ε re-centres on the batch "
-                "median FDE (conf/finetune/ablation/eth_ucy_goal/precision.yaml)."
+                f"validation split (reports/out/studies/ddpo_diagnosis_{ds}_goal.md): planning toward the "
+                "endpoint, success at the evaluation's threshold is saturated, so success's ε re-centres on "
+                "the batch median FDE (conf/finetune/ablation/eth_ucy_goal/precision.yaml)."
             )
     if any(method.split(" (")[0] in ("DTPP", "DIPP", "GameTheoretic") for method, _ in results):
         notes.append(

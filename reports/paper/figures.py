@@ -1,14 +1,15 @@
 """``make figures``: the paper's qualitative figures and the training curves, from real runs.
 
-    python -m reports.figures [--datasets "crowdnav eth_ucy"] [--seed 0] [--windows 8192] [--render-only]
+    python -m reports.paper.figures [--datasets "crowdnav eth_ucy"] [--seed 0] [--windows 8192]
+        [--render-only]
 
 Trains what is missing (the forecaster, the backbone and Table 1's Backbone + Ours of ``--seed``; every
-finished run is reused), then writes into ``reports/out/``:
+finished run is reused), then writes into ``reports/out/paper/``:
 
 - ``fig3_scenes.png``: test windows where the backbone's plan collides with a true neighbour and Ours's
-  does not, by Ours's clearance gain (largest first; reports/figures_render.select_scenes states the rule),
-  from the first ``--windows`` test windows of each data set, one plan per scene with the evaluation's
-  sampler and seeds;
+  does not, by Ours's clearance gain (largest first; reports/paper/figures_render.select_scenes states
+  the rule), from the first ``--windows`` test windows of each data set, one plan per scene with the
+  evaluation's sampler and seeds;
 - ``fig4_plan_evolution.png``: the first CrowdNav scene's plan at the backbone and at every snapshot the
   fine-tune kept (every 25 iterations), one fixed noise seed for all of them, so the change is the model's;
 - ``training_curves.{png,csv}``: the training reward and the DT thresholds of every finished Ours seed;
@@ -28,17 +29,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from planrl.experiments.compose import out_dir
 from planrl.experiments.runner import REPO, Run, log, train
 from planrl.lit.evaluation import metric_inputs
 from planrl.metrics.functional.collision import clearance_per_sample
 from planrl.provenance import git_commit, machine
-from reports.ddpo_curves import read_run
-from reports.figures_render import curves_figure, evolution_figure, scenes_figure, select_scenes
-from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches
-from reports.table1_runs import OURS
+from reports.common.paths import out_folder
+from reports.common.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches
+from reports.common.run_logs import read_run
+from reports.common.table1_rows import OURS
+from reports.paper.figures_render import curves_figure, evolution_figure, scenes_figure, select_scenes
 
-OUT = out_dir()  # reports/out/, or reports/out/<profile>/ under PLANRL_PROFILE
+OUT = out_folder("paper")
 SCENES_JSON = OUT / "figures_scenes.json"
 SAMPLER = "ddim20"  # the table protocol's evaluation sampler
 EVOLUTION_SEED = 7  # Fig. 4's one noise seed, the same for every checkpoint
@@ -189,7 +190,7 @@ def main(argv: list[str] | None = None) -> None:
     ensure_runs(datasets, args.seed)
     panels = [p for ds in datasets for p in scene_panels(ds, args.seed, args.windows, args.scenes)]
     record = {
-        "command": "python -m reports.figures " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": "python -m reports.paper.figures " + " ".join(sys.argv[1:] if argv is None else argv),
         "fig3_title": (
             f"Backbone vs Backbone + Ours (seed {args.seed}, {SAMPLER}): test windows where the backbone "
             "collides and Ours does not, by clearance gain (first "

@@ -1,12 +1,12 @@
 """The DDPO diagnosis (issue #9): where DT's thresholds sit in the data, and the ablation's curves.
 
-    python -m reports.ddpo_diagnosis [--measure] [--windows 8192]
+    python -m reports.studies.ddpo_diagnosis [--measure] [--windows 8192]
 
 ``--measure`` (no training; needs the backbone and the ablation runs): clearance quantiles to F̂ and to
 the ground-truth neighbours, FDE quantiles with success at 0.2 / 0.4 / 0.6 m, and jerk quantiles, for the
 expert, the backbone and each ablation variant (seed 0) on validation windows -> ``ddpo_diagnosis.json``.
 Always: the ablation's validation curves (mean ± std over seeds, the backbone dotted) and ε traces ->
-``reports/out/ddpo_diagnosis.{md,png}``, with a table at the last and at the best-on-validation check.
+``reports/out/studies/ddpo_diagnosis.{md,png}``, with a table at the last and at the best-on-validation check.
 """
 
 from __future__ import annotations
@@ -19,14 +19,15 @@ import numpy as np
 import pandas as pd
 import torch
 
-from planrl.experiments.runner import REPO, Run, log, repo_relative
+from planrl.experiments.runner import Run, log, repo_relative
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.provenance import git_commit
-from reports.ddpo_ablation import DATASETS, LADDER, ablation_run, ladder
-from reports.ddpo_curves import metrics_csvs
+from reports.common.ddpo_ladder import DATASETS, LADDER, ablation_run, ladder
+from reports.common.paths import out_folder
+from reports.common.run_logs import metrics_csvs
 
-OUT = REPO / "reports" / "out"
+OUT = out_folder("studies")
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 METRICS = {"val/collision_rate": "collision ↓", "val/success_rate": "success ↑", "val/ade": "ADE ↓"}
 TRACES = {"thresholds/collision": "ε collision (m)", "thresholds/success": "ε success (m)"}
@@ -53,7 +54,7 @@ def behaviour(plans: list[torch.Tensor], data: list[dict], dt: float) -> dict[st
 
 
 def measure(windows: int) -> dict:
-    from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches
+    from reports.common.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches
 
     backbone = Run("pretrain", "crowdnav", 0)
     data = batches(datamodule_of(backbone.folder), "val", windows)
@@ -167,7 +168,8 @@ def main(argv: list[str] | None = None) -> None:
     data = curves([int(s) for s in args.seeds.split()], args.dataset)
     if not data:
         raise SystemExit(
-            f"no ablation runs found: run `python -m reports.ddpo_ablation --dataset {args.dataset}` first"
+            "no ablation runs found: run "
+            f"`python -m reports.studies.ddpo_ablation --dataset {args.dataset}` first"
         )
     name, windows = {"crowdnav": ("CrowdNav", "8,192 fixed"), "eth_ucy": ("ETH-UCY", "all 5,422"),
                      "eth_ucy_goal": ("ETH-UCY, goal-conditioned", "all 5,422")}[args.dataset]  # fmt: skip
@@ -188,7 +190,7 @@ def main(argv: list[str] | None = None) -> None:
              "(ADE₀: the backbone's), 'last' the final check. Seeds: the backbone seed k is fine-tuned "
              "with seed k; a row with fewer seeds did not run the others.", "", *summary(data), "",
              f"![curves]({stem}.png)", "",
-             f"Regenerate: `python -m reports.ddpo_ablation --dataset {args.dataset} --variants "
+             f"Regenerate: `python -m reports.studies.ddpo_ablation --dataset {args.dataset} --variants "
              f"'{' '.join(data)}' && python -m "
              f"reports.ddpo_diagnosis --dataset {args.dataset}{measure_flag}`; "
              f"commit {record['git_commit']}."]  # fmt: skip

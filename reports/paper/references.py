@@ -17,7 +17,7 @@ from planrl.experiments.compose import composed
 from planrl.lit.evaluation import metric_inputs, planning_metrics
 from planrl.planners import build_planner
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 DATASETS = ("crowdnav", "eth_ucy")
 _EVAL_KEYS = ("dt", "collision_threshold", "success_threshold", "discomfort_threshold")
 

@@ -1,15 +1,16 @@
 """How long ``make table1`` takes from a fresh clone, and what fitting it in a budget would cost.
 
-    python -m reports.table1_budget [--lanes 2] [--budget-min 90] [--slowdown 1.0]
+    python -m reports.paper.table1_budget [--lanes 2] [--budget-min 90] [--slowdown 1.0]
 
-Reads the recorded per-run fit walls and per-stage test walls of ``reports/out/table1_provenance.json``
-and schedules every run on ``--lanes`` lanes the way the experiments runner does (a run starts when its
-inputs are trained: forecaster -> backbone -> fine-tunes and guidance; baselines after the forecaster),
-longest remaining chain first. ``--slowdown`` scales the recorded walls to another machine (the ratio of
-its ``make bench`` eager DDPM-100 latency to the recording machine's). The cost of cutting pretraining is
-read from ``reports/out/backbone_probe_crowdnav_seed*.json`` (16 against 32 epochs, on val). Writes
-``reports/out/table1_budget.md``. A projection from measured walls, not a run: ``fresh_total_wall_s`` in
-the provenance stays the only measured fresh total.
+Reads the recorded per-run fit walls and per-stage test walls of
+``reports/out/paper/table1_provenance.json`` and schedules every run on ``--lanes`` lanes the way the
+experiments runner does (a run starts when its inputs are trained: forecaster -> backbone -> fine-tunes
+and guidance; baselines after the forecaster), longest remaining chain first. ``--slowdown`` scales the
+recorded walls to another machine (the ratio of its ``make bench`` eager DDPM-100 latency to the
+recording machine's). The cost of cutting pretraining is read from
+``reports/out/studies/backbone_probe_crowdnav_seed*.json`` (16 against 32 epochs, on val). Writes
+``reports/out/paper/table1_budget.md``. A projection from measured walls, not a run: ``fresh_total_wall_s``
+in the provenance stays the only measured fresh total.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ import json
 import statistics
 from pathlib import Path
 
-from reports.walls import stage_of
+from reports.common.paths import out_folder
+from reports.paper.walls import stage_of
 
-OUT = Path(__file__).resolve().parent / "out"
+OUT = out_folder("paper")
+PROBES = out_folder("studies")  # the backbone probe's records
 
 
 def _dataset_seed(name: str) -> tuple[str, str]:
@@ -89,7 +92,7 @@ def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
 def probe_rows() -> list[tuple[int, dict, dict]]:
     """(epochs, backbone val, Ours val) per probed 418k-parameter backbone, over the probe's seeds."""
     rows = []
-    for path in sorted(OUT.glob("backbone_probe_crowdnav_seed*.json")):
+    for path in sorted(PROBES.glob("backbone_probe_crowdnav_seed*.json")):
         for row in json.loads(path.read_text())["rows"]:
             if row["size"] == "default" and "ours" in row:
                 rows.append((row["epochs"], row["val"]["best"], row["ours"]["val"]["best"]))

@@ -1,6 +1,6 @@
 """Does a stronger backbone change the picture? Two model sizes × two training lengths, on validation.
 
-    python -m reports.backbone_probe [--dataset crowdnav] [--jobs 2] [--windows 8192] [--finetune]
+    python -m reports.studies.backbone_probe [--dataset crowdnav] [--jobs 2] [--windows 8192] [--finetune]
 
 DT's thresholds sit at the backbone's median behaviour, so a weak backbone (our CrowdNav success at 0.2 m
 is ~0.15, the paper's 0.354) may be what holds "Ours" back (issue #9, point 5). Each cell is the default
@@ -14,7 +14,7 @@ best-on-validation and its last checkpoint (so checkpoint selection cannot favou
 
 ``--finetune`` also fine-tunes "Ours" (the table's chosen settings) on the cell with the best val ADE and
 compares it with Ours on the default backbone. Finished runs are reused. Writes
-``reports/out/backbone_probe_<dataset>_seed<k>.{json,md}``. Validation only: never the test split.
+``reports/out/studies/backbone_probe_<dataset>_seed<k>.{json,md}``. Validation only: never the test split.
 """
 
 from __future__ import annotations
@@ -30,12 +30,13 @@ import torch
 import yaml
 
 from planrl.experiments.inputs import file_sha256
-from planrl.experiments.runner import REPO, Run, log, repo_relative, train
+from planrl.experiments.runner import REPO, Run, log, train
 from planrl.provenance import git_commit, machine
-from reports.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
-from reports.table1_runs import OURS
+from reports.common.paths import out_folder
+from reports.common.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
+from reports.common.table1_rows import OURS
 
-OUT = REPO / "reports" / "out"
+OUT = out_folder("studies")
 VAL_SAMPLER = ("--model.init_args.sampler", json.dumps(SAMPLERS["ddim20"]))
 #: Network overrides per size; "default" is conf/model/<dataset>.yaml as shipped (d_model 128, 2 layers).
 SIZES: dict[str, dict[str, int]] = {
@@ -72,14 +73,13 @@ def finetune_run(backbone: Run) -> Run:
     if not backbone.variant:
         return ours
     size = backbone.variant.split("_")[1]
-    old = f"runs/pretrain/{backbone.dataset}/seed{backbone.seed}/"
     return Run(
         "finetune",
         backbone.dataset,
         backbone.seed,
         extra_args=(*ours.extra_args, *network_args(size)),
         variant=f"{ours.variant}_{backbone.variant}",
-        substitutions=(*ours.substitutions, (old, repo_relative(backbone.folder).as_posix() + "/")),
+        backbone=backbone.variant,
     )
 
 
@@ -195,7 +195,8 @@ def main(argv: list[str] | None = None) -> None:
         "git_commit": git_commit(),
         "machine": machine(),
         "wall_s": round(time.perf_counter() - start, 1),
-        "command": "python -m reports.backbone_probe " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": "python -m reports.studies.backbone_probe "
+        + " ".join(sys.argv[1:] if argv is None else argv),
     }
     OUT.mkdir(parents=True, exist_ok=True)
     stem = OUT / f"backbone_probe_{args.dataset}_seed{args.seed}"
