@@ -5,32 +5,45 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from planrl.models import cpu_kernels
 from reports.bench import bench
+from reports.bench.stages import STAGES
 
 SAMPLERS = {"ddpm100", "ddim20", "ddim10"}
 
 
+def _fit_record(folder: Path, contended: bool, wall: float = 10.0) -> None:
+    """A finished fit's files as the runner and Lightning leave them: 2 logged steps of batch 8."""
+    (folder / "logs" / "version_0").mkdir(parents=True)
+    (folder / "logs" / "version_0" / "metrics.csv").write_text("epoch,step,train/loss\n0,0,1.0\n0,1,0.9\n")
+    (folder / "config.yaml").write_text("data:\n  batch_size: 8\n")
+    record = {"wall_s": wall, "cpu_s": wall, "threads": 1, "contended": contended}
+    (folder / "fit_done.json").write_text(json.dumps(record))
+
+
 def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
-    bench.main(["--tiny", "--repeats", "1", "--out", str(tmp_path)])
+    runs = tmp_path / "runs"
+    _fit_record(runs / "pretrain" / "crowdnav" / "seed0", contended=False)
+    _fit_record(runs / "pretrain" / "eth_ucy" / "seed0", contended=True)  # never a stage figure
+    bench.main(["--tiny", "--repeats", "1", "--out", str(tmp_path), "--runs", str(runs)])
     info = json.loads((tmp_path / "bench.json").read_text())
     for key in ("latency_ms_batch1", "throughput_plans_per_s_batch1024", "mid_paper_latency_ms_batch1"):
-        assert set(info[key]) == SAMPLERS and all(v > 0 for v in info[key].values()), key
+        for path in (key, key + "_traced"):
+            assert set(info[path]) == SAMPLERS and all(v > 0 for v in info[path].values()), path
+    assert info["eval_plans_per_s"] > 0 and info["gemm_gflops_1thread"] > 0
     assert set(info["ddpo_iteration_s"]) == {"rollout", "reward", "update", "total"}
     split = info["ddpo_iteration_s"]
     assert split["rollout"] + split["reward"] + split["update"] <= split["total"] * 1.01
-    assert info["ddpo_overhead_ratio"] > 0 and info["pretrain_samples_per_s"] > 0
+    assert info["ddpo_overhead_ratio"] > 0
     # The iteration is the shipped one: grad passes at the minibatch size, 4 minibatches of 2 x 8 plans.
     assert any(k.endswith("_grad") and k.startswith("batch4_") for k in info["ddpo_passes"])
     assert {"machine", "threads", "git_commit"} <= set(info) and info["tiny"] is True
-    assert "overhead ratio" in (tmp_path / "bench.md").read_text()
-    # inductor compiles for minutes, so the tiny mode leaves it out and says so
-    assert info["latency_ms_batch1_inductor"] == info["throughput_plans_per_s_batch1024_inductor"] == {}
-    assert "not measured (--tiny)" in (tmp_path / "bench.md").read_text()
-    # the realtime cells say which ops they ran on, beside the same planner on PyTorch's
-    built = cpu_kernels.toolchain_missing() is None
-    assert info["realtime_kernels"] == ("compiled" if built else "torch")
-    for key in ("latency_ms_batch1_torch_ops", "throughput_plans_per_s_batch1024_torch_ops"):
-        assert set(info[key]) == {bench.COMPILED} and info[key][bench.COMPILED] > 0, key
-    said = "On PyTorch's ops instead" if built else "did not build here"
-    assert said in (tmp_path / "bench.md").read_text()
+    stages = info["stages"]
+    assert set(stages) == {f"{s}/{d}" for s, d in STAGES}
+    for key, figures in stages.items():
+        assert figures["flops_per_sample"] > 0 and figures["step_samples_per_s"] > 0, key
+    clean = stages["pretrain/crowdnav"]
+    assert clean["stage_samples_per_s"] == 8 * 1 / 10.0  # last logged step 1 x batch 8 over 10 s
+    assert clean["stage_efficiency"] == clean["stage_samples_per_s"] / clean["step_samples_per_s"]
+    assert stages["pretrain/eth_ucy"]["stage_efficiency"] is None  # its wall was contended
+    text = (tmp_path / "bench.md").read_text()
+    assert "overhead ratio" in text and "stage efficiency" in text

@@ -103,7 +103,10 @@ class DiffusionPlanner(nn.Module):
         heading_frame: bool = True,
         residual: bool = True,
     ) -> None:
+        given = dict(locals())
         super().__init__()
+        #: The constructor's arguments, which a checkpoint records to name the network its weights fit.
+        self.init_args = {k: v for k, v in given.items() if k not in ("self", "__class__")}
         self.t_obs, self.t_fut, self.dt = t_obs, t_fut, float(dt)
         self.heading_frame, self.residual = heading_frame, residual
         self.encoder = PlanningContextEncoder(
@@ -302,7 +305,8 @@ class DiffusionPlanner(nn.Module):
         timesteps = scheduler.timesteps()
         gates = self.denoiser.condition(self.scheduler.betas[timesteps].to(context.dtype), context)
         # every step's slices by one unbind per tensor, not one select per step and tensor
-        per_step = list(zip(*[list(zip(g.unbind(0), s.unbind(0), strict=True)) for g, s in gates], strict=True))
+        layers = [list(zip(gate.unbind(0), shift.unbind(0), strict=True)) for gate, shift in gates]
+        per_step = list(zip(*layers, strict=True))
         for k, t in enumerate(timesteps.tolist()):
             eps = self.denoiser.conditioned(x, list(per_step[k]))
             if guidance is not None:
