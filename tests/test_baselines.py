@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from planrl.cli import main as cli_main
-from planrl.lit.game_theoretic import GameTheoreticModule
+from planrl.lit.game_theoretic_module import GameTheoreticModule
 from planrl.planners import build_planner
 from tests._support import TINY_CROWDNAV, stage, tiny_trainer
 
@@ -126,7 +126,7 @@ def test_dtpp_tree_has_the_right_candidates_at_the_right_dt() -> None:
 
 
 def test_dtpp_label_follows_the_shuffled_candidates() -> None:
-    from planrl.lit.dtpp import shuffled_with_label
+    from planrl.lit.dtpp_module import shuffled_with_label
 
     paths = torch.randn(64, 30, 4, 2)
     target = paths[:, 0] + 0.01  # the nearest candidate is index 0 before shuffling

@@ -10,13 +10,18 @@ import numpy as np
 import pytest
 import torch
 
-from planrl.data.closed_loop import CrowdNavEnv, EnvConfig
 from planrl.data.crowdnav import episode_windows
+from planrl.data.crowdnav_env import CrowdNavEnv, EnvConfig
 from planrl.data.crowdnav_sim import CrowdNavParams, simulate_episode
 from planrl.data.forecast_cache import compute_forecasts
 from planrl.data.windows import TrajectoryWindows
 from planrl.errors import ConfigError
-from planrl.experiments.closed_loop import EXPERT, evaluate_closed_loop, online_forecasts, run_episodes
+from planrl.experiments.closed_loop_runner import (
+    EXPERT,
+    evaluate_closed_loop,
+    online_forecasts,
+    run_episodes,
+)
 from planrl.experiments.sim_cli import sim_main
 from planrl.models.forecaster_io import build_forecaster
 from planrl.planners.references import GoalStraight

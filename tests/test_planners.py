@@ -77,7 +77,7 @@ def test_adding_a_planner_takes_one_class(tmp_path: Path) -> None:
     """docs/extending.md's example: a planner that stays where it is."""
     import lightning as L
 
-    from planrl.lit.evaluate import EvaluationModule
+    from planrl.lit.evaluation import EvaluationModule
 
     @register_planner("test_standstill")
     class Standstill(Planner):

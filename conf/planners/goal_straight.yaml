@@ -2,7 +2,7 @@
 # everyone, so it bounds closed-loop success from above and safety from below. No training:
 #   planrl sim $(planrl configs planners/goal_straight crowdnav)
 model:
-  class_path: planrl.lit.evaluate.EvaluationModule
+  class_path: planrl.lit.evaluation.EvaluationModule
   init_args:
     planner: goal_straight
     planner_options: {speed: 1.0}   # m/s; the step's dt is the dataset's (conf/data, conf/eval)

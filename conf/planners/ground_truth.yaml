@@ -1,7 +1,7 @@
 # The expert's own future (an oracle: a reference row, never a method), evaluated like every planner.
 #   planrl test $(planrl configs planners/ground_truth eth_ucy)
 model:
-  class_path: planrl.lit.evaluate.EvaluationModule
+  class_path: planrl.lit.evaluation.EvaluationModule
   init_args:
     planner: ground_truth
 trainer:

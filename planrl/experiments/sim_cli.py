@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from planrl.data.closed_loop import EnvConfig
+from planrl.data.crowdnav_env import EnvConfig
 from planrl.data.crowdnav_sim import CrowdNavParams
 from planrl.errors import ConfigError, MissingFileError
-from planrl.experiments.closed_loop import EXPERT, evaluate_closed_loop
+from planrl.experiments.closed_loop_runner import EXPERT, evaluate_closed_loop
 from planrl.experiments.inputs import file_sha256
 from planrl.models.forecaster_io import load_forecaster
 from planrl.provenance import git_commit, machine
@@ -76,7 +76,7 @@ def build_planner_from_config(args: list[str], ckpt_path: str | None):
     """The planner module and datamodule that ``planrl test <args>`` would evaluate, weights loaded."""
     from planrl.cli import PlanRLCLI
     from planrl.data.datamodule import PlanningDataModule
-    from planrl.lit.evaluate import EvaluationModule
+    from planrl.lit.evaluation import EvaluationModule
     from planrl.lit.guidance import GuidedPlannerModule
 
     cli = PlanRLCLI(

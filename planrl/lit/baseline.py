@@ -6,7 +6,7 @@ import lightning as L
 import torch
 from torch import Tensor
 
-from planrl.lit.eval_loop import EvaluationLoop
+from planrl.lit.evaluation import EvaluationLoop
 
 
 class BaselineModule(EvaluationLoop, L.LightningModule):

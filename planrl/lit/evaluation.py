@@ -1,17 +1,30 @@
-"""Evaluation shared by every planner: the paper's metrics at fixed thresholds, on ground truth."""
+"""Evaluation shared by every planner: the paper's metrics at fixed thresholds on ground truth, the val/test
+loop every planner module shares (one committed plan per scene, ``results.json`` with its provenance), and
+:class:`EvaluationModule`, which evaluates any registered planner that needs no training (a planner is then
+only a config: ``planrl test $(planrl configs planners/constant_velocity crowdnav)``).
+"""
 
 from __future__ import annotations
 
+import inspect
 import json
+import logging
+import os
 import time
 from pathlib import Path
+from typing import Any
 
+import lightning as L
 import torch
 from torchmetrics import MetricCollection
 
+from planrl.errors import ConfigError
 from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
 from planrl.models.context import forecast_presence
+from planrl.planners import PLANNERS, build_planner
 from planrl.provenance import git_commit
+
+log = logging.getLogger(__name__)
 
 
 def planning_metrics(
@@ -74,3 +87,127 @@ def write_results(path: Path, metrics: dict[str, float], **info) -> Path:
     payload.update(info)
     path.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n")
     return path
+
+
+class EvaluationLoop:
+    """Mixin for a LightningModule with ``plan(batch, generator)``, ``val_metrics``, ``test_metrics``,
+    ``results_path_override``, ``eval_sampler_spec`` and the hparams ``eval_seed`` and ``results_path``."""
+
+    def init_eval_metrics(self, **thresholds: float) -> None:
+        """``val_metrics`` and ``test_metrics`` at the evaluation's ``dt`` and thresholds."""
+        self.val_metrics = planning_metrics("val/", **thresholds)
+        self.test_metrics = planning_metrics("test/", **thresholds)
+
+    def init_evaluation(self) -> None:
+        """The whole evaluation state of a module whose hparams hold ``dt`` and the three thresholds (a
+        planner without a sampler of its own: ``eval_sampler_spec`` stays None)."""
+        hp = self.hparams
+        self.results_path_override: str | None = None
+        self.eval_sampler_spec = None
+        self.init_eval_metrics(
+            dt=hp.dt,
+            collision_threshold=hp.collision_threshold,
+            success_threshold=hp.success_threshold,
+            discomfort_threshold=hp.discomfort_threshold,
+        )
+
+    def _eval_generator(self, batch_idx: int) -> torch.Generator:
+        return torch.Generator(device=self.device).manual_seed(int(self.hparams.eval_seed) + batch_idx)
+
+    def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        plan = self.plan(batch, self._eval_generator(batch_idx))
+        self.val_metrics.update(**metric_inputs(plan, batch))
+
+    def on_validation_epoch_end(self) -> None:
+        self.log_dict(self.val_metrics.compute(), prog_bar=False, sync_dist=False)
+        self.val_metrics.reset()
+
+    def on_test_epoch_start(self) -> None:
+        self._test_scenes = 0
+
+    def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        plan = self.plan(batch, self._eval_generator(batch_idx))
+        self.test_metrics.update(**metric_inputs(plan, batch))
+        self._test_scenes += len(plan)
+
+    def on_test_epoch_end(self) -> None:
+        values = {k: float(v) for k, v in self.test_metrics.compute().items()}
+        self.log_dict(values)
+        self.test_metrics.reset()
+        scenes = int(self.all_gather(torch.tensor(self._test_scenes, device=self.device)).sum())
+        if self.trainer.is_global_zero:
+            path = self._results_path()
+            dm = getattr(self.trainer, "datamodule", None)
+            write_results(
+                path,
+                values,
+                n_test_scenes=scenes,
+                seed=_seed_of(self.trainer),
+                model_config=dict(self.hparams),
+                data_config=dict(dm.hparams) if dm is not None else None,
+                ckpt_path=getattr(self.trainer, "ckpt_path", None),
+                eval_sampler=self.eval_sampler_spec,
+            )
+            log.info("wrote %s", path)
+
+    def _results_path(self) -> Path:
+        if self.results_path_override:
+            return Path(self.results_path_override)
+        if self.hparams.results_path:
+            return Path(self.hparams.results_path)
+        base = self.trainer.log_dir or self.trainer.default_root_dir
+        return Path(base) / "results.json"
+
+
+def _seed_of(trainer: L.Trainer) -> int | None:
+    value = os.environ.get("PL_GLOBAL_SEED")
+    return int(value) if value is not None else None
+
+
+class EvaluationModule(EvaluationLoop, L.LightningModule):
+    """Runs val/test of ``planner`` with the dataset's evaluation settings and writes ``results.json``.
+
+    Args:
+        planner: a name registered with :func:`planrl.planners.register_planner`.
+        planner_options: its constructor's keyword arguments.
+        t_fut: the evaluated horizon in steps; given to planners whose constructor takes ``t_fut``, and
+            every plan must have it.
+        dt: seconds per step (the jerk metrics); given to planners whose constructor takes ``dt``.
+        collision_threshold: evaluation collision threshold in m.
+        success_threshold: evaluation success threshold in m.
+        discomfort_threshold: evaluation mean-jerk threshold in m/s³.
+        eval_seed: seed of the planner's sampling noise, per batch.
+        results_path: where ``test`` writes results.json (default: the logger's directory).
+    """
+
+    def __init__(
+        self,
+        planner: str,
+        planner_options: dict[str, Any] | None = None,
+        t_fut: int = 8,
+        dt: float = 0.4,
+        collision_threshold: float = 0.6,
+        success_threshold: float = 0.2,
+        discomfort_threshold: float = 3.1,
+        eval_seed: int = 1234,
+        results_path: str | None = None,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        options = dict(planner_options or {})
+        takes = inspect.signature(PLANNERS.get(planner, object)).parameters
+        for name, value in (("t_fut", t_fut), ("dt", dt)):  # the dataset's horizon and clock
+            if name in takes:
+                options.setdefault(name, value)
+        self.planner = build_planner(planner, **options)
+        self.init_evaluation()
+
+    def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
+        with torch.inference_mode():
+            plan = self.planner.plan(batch, generator=generator)
+        if plan.shape != (len(batch["ego_hist"]), self.hparams.t_fut, 2):
+            raise ConfigError(
+                f"planner {self.hparams.planner!r} returned plans of shape {tuple(plan.shape)}; the "
+                f"evaluation needs (B, t_fut={self.hparams.t_fut}, 2)"
+            )
+        return plan

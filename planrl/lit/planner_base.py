@@ -1,4 +1,4 @@
-"""What every diffusion-planner LightningModule shares: the network and sampling (evaluation: eval_loop)."""
+"""What every diffusion-planner LightningModule shares: the network and sampling (val/test: evaluation.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import lightning as L
 import torch
 
 from planrl.errors import ConfigError, MissingFileError
-from planrl.lit.eval_loop import EvaluationLoop
+from planrl.lit.evaluation import EvaluationLoop
 from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
 from planrl.models.planner import DiffusionPlanner

@@ -4,7 +4,8 @@ Network as in their ``crowd_nav/policy/planner.py``: an MLP on the ego state giv
 each neighbour's history and forecast go through their own LSTMs, are concatenated and mapped to keys and
 values; attention pools the neighbours; a task MLP on (goal − position, velocity) joins where a goal is
 given; a linear head gives per-step displacements, and the plan is the current position plus their cumsum.
-Training (MLE, then the game stage against an adversarial forecaster) is :mod:`planrl.lit.game_theoretic`.
+Training (MLE, then the game stage against an adversarial forecaster) is
+:mod:`planrl.lit.game_theoretic_module`.
 """
 
 from __future__ import annotations

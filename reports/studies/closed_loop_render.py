@@ -110,7 +110,7 @@ def render(results: list[tuple], provenance: dict, out: Path, table1: Path) -> l
             lines += [f"\nSpearman ρ, closed vs open: collision {_spearman(col, col_open):.2f}, success "
                       f"{_spearman(suc, suc_open):.2f}.", ""]  # fmt: skip
     lines += [
-        "- Episode rules (planrl/data/closed_loop.py): the robot executes the first step of each plan and "
+        "- Episode rules (planrl/data/crowdnav_env.py): the robot executes the first step of each plan and "
         "replans; collision = the swept robot–human distance below the two radii (0.6 m between centres); "
         "success = within 0.3 m of the goal (0, 4) before 25 s; discomfort = a step within 0.2 m of a "
         "human's border. Every planner faces the same scenes. Untrained references run once (n = 1).",

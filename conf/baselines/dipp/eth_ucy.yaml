@@ -3,7 +3,7 @@
 # test), trained on smooth-L1 to the expert plus the CHOMP collision cost against F̂ at 0.2 m.
 seed_everything: 0
 model:
-  class_path: planrl.lit.dipp.DIPPModule
+  class_path: planrl.lit.dipp_module.DIPPModule
   init_args:
     t_obs: 8
     hidden: 64

@@ -3,7 +3,7 @@
 # cross-entropy on the candidate nearest the expert (shuffled) plus L2 of the conditional prediction.
 seed_everything: 0
 model:
-  class_path: planrl.lit.dtpp.DTPPModule
+  class_path: planrl.lit.dtpp_module.DTPPModule
   init_args:
     t_obs: 8
     hidden: 64

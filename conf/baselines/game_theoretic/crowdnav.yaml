@@ -1,9 +1,9 @@
 # The GameTheoretic baseline (Kedia et al., IROS 2023) on CrowdNav: MLE for 6 epochs, then 6 of the
-# planner–forecaster game (planrl/lit/game_theoretic.py). It reads the same frozen forecaster's F̂ as
+# planner–forecaster game (planrl/lit/game_theoretic_module.py). It reads the same frozen forecaster's F̂ as
 # every Table 1 row; their collision weight 0.1 and the CHOMP cost at the evaluation's 0.6 m, band 0.2 m.
 seed_everything: 0
 model:
-  class_path: planrl.lit.game_theoretic.GameTheoreticModule
+  class_path: planrl.lit.game_theoretic_module.GameTheoreticModule
   init_args:
     t_obs: 8
     hidden: 64

@@ -3,7 +3,7 @@
 # the evaluation's 0.2 m collision threshold.
 seed_everything: 0
 model:
-  class_path: planrl.lit.game_theoretic.GameTheoreticModule
+  class_path: planrl.lit.game_theoretic_module.GameTheoreticModule
   init_args:
     t_obs: 8
     hidden: 64

@@ -2,7 +2,7 @@
 
 Open-loop metrics score one plan against a logged future. Here the robot executes its plans (receding
 horizon), the humans move on (ignoring it, as in the data, or reacting to it with ORCA), and an episode
-ends in success, collision or timeout (:mod:`planrl.data.closed_loop`). Every episode is stepped
+ends in success, collision or timeout (:mod:`planrl.data.crowdnav_env`). Every episode is stepped
 together: one planner call and one forecaster call per step serve all running episodes.
 
 The frozen forecaster runs on the live history at every replanning step (no cache can apply: the
@@ -18,7 +18,7 @@ from dataclasses import asdict
 import torch
 from torch import Tensor, nn
 
-from planrl.data.closed_loop import CrowdNavEnv, EnvConfig
+from planrl.data.crowdnav_env import CrowdNavEnv, EnvConfig
 from planrl.metrics import (
     DiscomfortFrequency,
     EpisodeCollisionRate,
