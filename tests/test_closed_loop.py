@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from planrl.data.crowdnav import episode_windows
+from planrl.data.crowdnav_demos import simulate_episode
 from planrl.data.crowdnav_env import CrowdNavEnv, EnvConfig
-from planrl.data.crowdnav_sim import CrowdNavParams, simulate_episode
+from planrl.data.crowdnav_sim import CrowdNavParams
 from planrl.data.forecast_cache import compute_forecasts
 from planrl.data.windows import TrajectoryWindows
 from planrl.errors import ConfigError

@@ -1,4 +1,4 @@
-"""Tests of the CrowdNav demonstration generator (planrl.data.crowdnav / crowdnav_sim)."""
+"""Tests of the CrowdNav demonstration generator (planrl.data.crowdnav / crowdnav_demos / crowdnav_sim)."""
 
 from __future__ import annotations
 

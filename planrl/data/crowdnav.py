@@ -1,10 +1,11 @@
 """CrowdNav-style demonstrations as planning windows, generated deterministically and cached.
 
-The simulator is :mod:`planrl.data.crowdnav_sim` (CrowdNav ``circle_crossing``, 5 ORCA humans, an ORCA
-expert robot invisible to them, Social-NCE's exploration noise). Episode ``i`` draws everything from
-``np.random.default_rng(seed + i)`` (CrowdNav's training scenes start at seed 2000), so a dataset is a
-pure function of its parameters: the same parameters give byte-identical files and the same hash,
-whatever the number of worker processes.
+The demonstrations are the CrowdNav environment's episodes driven by its ORCA expert
+(:mod:`planrl.data.crowdnav_demos`; the world is :mod:`planrl.data.crowdnav_sim`: CrowdNav
+``circle_crossing``, 5 ORCA humans, an ORCA expert robot invisible to them, Social-NCE's exploration
+noise). Episode ``i`` draws everything from ``np.random.default_rng(seed + i)`` (CrowdNav's training
+scenes start at seed 2000), so a dataset is a pure function of its parameters: the same parameters give
+byte-identical files and the same hash, whatever the number of worker processes.
 
 Only successful episodes become demonstrations; collisions and timeouts are counted in the manifest.
 
@@ -35,13 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planrl.data.crowdnav_sim import (
-    OUTCOMES,
-    CrowdNavParams,
-    EpisodeResult,
-    simulate_episode,
-    swept_min_distance,
-)
+from planrl.data.crowdnav_demos import EpisodeResult, simulate_episode
+from planrl.data.crowdnav_sim import OUTCOMES, CrowdNavParams, swept_min_distance
 from planrl.data.windows import ARRAY_FIELDS, TrajectoryWindows
 from planrl.errors import ConfigError, DataError, MissingFileError
 

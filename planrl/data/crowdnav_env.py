@@ -1,22 +1,27 @@
-"""Closed-loop CrowdNav: a planner drives the robot in the simulator the data came from.
+"""The CrowdNav environment: its episode rules, defined once. A planner drives the robot in closed loop, and a
+demonstration of the dataset is the same environment driven by the ORCA expert
+(:func:`planrl.data.crowdnav_demos.simulate_episode`).
 
     env = CrowdNavEnv(EnvConfig(humans_react=False))
     obs = env.reset(range(10000, 10500))    # one episode per seed, in the planners' batch format
     while not env.done:
         obs = env.step(plans_for(obs), k=1)  # (E_running, T_fut, 2) plans in each episode's ego frame
 
-The geometry, radii, dt and human policy are :mod:`planrl.data.crowdnav_sim`'s (the generator's), and
-episode seed ``s`` draws its humans from ``np.random.default_rng(s)`` as the generator's episode ``s``
-does. The ORCA expert (:meth:`CrowdNavEnv.expert_velocities`) draws its exploration noise from the same
-stream in the same order, so with it an episode is the generator's own, step for step.
+The world (geometry, radii, dt, the ORCA humans and expert) is :mod:`planrl.data.crowdnav_sim`'s. Episode
+seed ``s`` draws its humans from ``np.random.default_rng(s)``, and the expert
+(:meth:`CrowdNavEnv.expert_velocities`) its exploration noise from the same stream, so the dataset's
+episode ``s`` is this environment's episode ``s`` under the expert.
 
 * **Receding horizon:** :meth:`CrowdNavEnv.step` executes the first ``k`` steps of each plan (its
   displacements), then the planner replans from the new state.
 * **Humans** either ignore the robot, as in the data (``humans_react: false``), or see it as one more
   ORCA agent with the robot's position and velocity (``humans_react: true``).
-* **Episode rules**, after every step, in the generator's order: *collision* when the closest approach of
-  the robot's and a human's motion within the step is below the sum of radii (the swept test); *success*
-  when the robot ends the step within ``radius`` of its goal; *timeout* when ``time_limit`` is reached.
+* **Episode rules**, checked in this order after every step: *collision* when the closest approach of the
+  robot's and a human's linear motions within the step is below the sum of radii (CrowdNav's
+  ``point_to_segment_dist``; here with the humans' actual displacement of this step, where CrowdNav used
+  their previous velocity); *success* when the robot ends the step within ``radius`` of its goal;
+  *timeout* when the next step would pass ``time_limit`` (CrowdNav checks the timeout first and at
+  ``time_limit - 1``; the stricter reading loses no successful episode).
 * **Observations** are the windows the planners were trained on (:func:`planrl.data.crowdnav.
   episode_windows`): ego-centred at the current position, the history padded with the start state, every
   human present. The future is unknown here: no ``ego_fut`` / ``nbr_fut``, and ``goal`` is the
@@ -25,7 +30,7 @@ stream in the same order, so with it an episode is the generator's own, step for
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,9 +39,9 @@ import torch
 from planrl.data.crowdnav_sim import (
     OUTCOMES,
     CrowdNavParams,
-    _add_agent,
-    _ExpertRobot,
-    _orca_sim,
+    OrcaExpert,
+    add_orca_agent,
+    orca_simulator,
     preferred_velocity,
     spawn_humans,
     swept_min_distance,
@@ -70,6 +75,7 @@ class ClosedLoopEpisode:
         robot: (T+1, 2) robot positions; humans: (T+1, N, 2); human_goals: (N, 2).
         outcome: one of :data:`OUTCOMES`, or "" while running.
         min_separation: smallest border-to-border distance to a human over the swept steps (m).
+        min_distance: smallest centre-to-centre distance to a human over the swept steps (m).
         path_length: the robot's travelled distance (m).
         discomfort_steps: steps in which a human came within ``discomfort_dist`` of the robot's border
             without touching it (CrowdNav's discomfort).
@@ -83,6 +89,7 @@ class ClosedLoopEpisode:
     human_goals: np.ndarray
     outcome: str = ""
     min_separation: float = float("inf")
+    min_distance: float = float("inf")
     path_length: float = 0.0
     discomfort_steps: int = 0
 
@@ -104,18 +111,26 @@ class CrowdNavEnv:
         self.episodes: list[ClosedLoopEpisode] = []
         self._rngs: list[np.random.Generator] = []
         self._sims: list = []
-        self._experts: list[_ExpertRobot | None] = []
+        self._experts: list[OrcaExpert | None] = []
 
     # --- episodes -------------------------------------------------------------------------------------
-    def reset(self, seeds: Iterable[int], human_starts: np.ndarray | None = None) -> dict[str, torch.Tensor]:
+    def reset(
+        self,
+        seeds: Iterable[int],
+        human_starts: np.ndarray | None = None,
+        rngs: Sequence[np.random.Generator] | None = None,
+    ) -> dict[str, torch.Tensor]:
         """Start one episode per seed; returns the observations of all of them.
 
         Args:
             seeds: one per episode: its spawns and, for the expert, its exploration noise.
             human_starts: (E, N, 2) scripted starts instead of the spawns (each walks to the opposite point).
+            rngs: one stream per episode in place of ``np.random.default_rng(seed)``.
         """
         p = self.params
         seeds = list(seeds)
+        if rngs is not None and len(rngs) != len(seeds):
+            raise ConfigError(f"CrowdNavEnv.reset: {len(rngs)} rngs for {len(seeds)} seeds")
         if human_starts is not None and np.shape(human_starts) != (len(seeds), p.n_humans, 2):
             raise ConfigError(
                 f"CrowdNavEnv.reset: human_starts of shape {np.shape(human_starts)}; expected "
@@ -123,14 +138,14 @@ class CrowdNavEnv:
             )
         self.episodes, self._rngs, self._sims, self._experts = [], [], [], []
         for e, seed in enumerate(seeds):
-            rng = np.random.default_rng(int(seed))
+            rng = np.random.default_rng(int(seed)) if rngs is None else rngs[e]
             spawned = spawn_humans(rng, p)  # drawn either way, so the stream stays the generator's
             starts = spawned if human_starts is None else np.asarray(human_starts[e], dtype=np.float64)
-            sim = _orca_sim(p)
+            sim = orca_simulator(p)
             for start in starts:
-                _add_agent(sim, p, start, p.human_safety_space)
+                add_orca_agent(sim, p, start, p.human_safety_space)
             if self.config.humans_react:  # agent N is the robot, as the humans see it
-                _add_agent(sim, p, np.asarray(p.robot_start, dtype=np.float64), 0.0)
+                add_orca_agent(sim, p, np.asarray(p.robot_start, dtype=np.float64), 0.0)
             self.episodes.append(
                 ClosedLoopEpisode(
                     seed=int(seed),
@@ -204,30 +219,30 @@ class CrowdNavEnv:
         return self.step_velocities(steps / self.params.dt)
 
     def expert_velocities(self) -> np.ndarray:
-        """(len(running), 1, 2): CrowdNav's ORCA expert's action, with the generator's exploration noise
-        (and its speed clip, where set) drawn from each episode's stream."""
-        p, out = self.params, []
+        """(len(running), 1, 2): the ORCA expert's action (:class:`~planrl.data.crowdnav_sim.OrcaExpert`),
+        its exploration noise drawn from each episode's stream."""
+        out = []
         for i in self.running:
             ep = self.episodes[i]
             if self._experts[i] is None:
-                self._experts[i] = _ExpertRobot(p)
-            action = self._experts[i].act(ep.robot[-1], ep.robot_vel, ep.humans[-1], ep.human_vel)
-            if p.noise_explore > 0:
-                action = action + self._rngs[i].uniform(-p.noise_explore, p.noise_explore, size=2)
-            if p.clip_robot_speed:
-                speed = float(np.hypot(*action))
-                action = action * min(1.0, p.v_pref / speed) if speed > 0 else action
-            out.append(action)
+                self._experts[i] = OrcaExpert(self.params)
+            out.append(
+                self._experts[i].act(ep.robot[-1], ep.robot_vel, ep.humans[-1], ep.human_vel, self._rngs[i])
+            )
         return np.asarray(out, dtype=np.float64)[:, None]
 
     def step_velocities(self, velocities: np.ndarray) -> dict[str, torch.Tensor]:
-        """Drive each running episode with (len(running), k, 2) velocities, one per step; observations."""
+        """:meth:`advance`, then the new observations."""
+        self.advance(velocities)
+        return self.observe()
+
+    def advance(self, velocities: np.ndarray) -> None:
+        """Drive each running episode with (len(running), k, 2) velocities, one per step."""
         running = self.running
         for j in range(velocities.shape[1]):
             for row, i in enumerate(running):
                 if not self.episodes[i].outcome:
                     self._advance(i, velocities[row, j])
-        return self.observe()
 
     def _advance(self, i: int, action: np.ndarray) -> None:
         """One simulator step of episode ``i`` with the robot moving at ``action`` (the generator's order)."""
@@ -247,6 +262,7 @@ class CrowdNavEnv:
         swept = float(swept_min_distance(robot_pos, new_robot, human_pos, new_humans).min())
         border = swept - 2 * p.radius
         ep.min_separation = min(ep.min_separation, border)
+        ep.min_distance = min(ep.min_distance, swept)
         ep.path_length += float(np.hypot(*(new_robot - robot_pos)))
         ep.robot.append(new_robot)
         ep.robot_vel = np.asarray(action, dtype=np.float64)

@@ -1,7 +1,9 @@
-"""One CrowdNav ``circle_crossing`` episode: ORCA humans, an ORCA expert robot they cannot see.
+"""CrowdNav's ``circle_crossing`` world: its parameters, spawns, ORCA humans and the ORCA expert robot.
 
 This reproduces the simulator behind CrowdNav (Chen et al. 2019) as used for Social-NCE's and
-GameTheoretic's (Kedia et al. 2023) demonstrations, on top of the RVO2 bindings ``pyrvo``.
+GameTheoretic's (Kedia et al. 2023) demonstrations, on top of the RVO2 bindings ``pyrvo``. The episode
+rules (stepping, collision, success, timeout) are the environment's (:mod:`planrl.data.crowdnav_env`), and
+a demonstration is that environment driven by :class:`OrcaExpert`.
 
 * Spawning (CrowdNav's ``generate_circle_crossing_human``): a human starts at
   ``r (cos a, sin a) + U(-0.5, 0.5) v_pref`` per axis and walks to the opposite point; a start is
@@ -18,12 +20,6 @@ GameTheoretic's (Kedia et al. 2023) demonstrations, on top of the RVO2 bindings 
 * Preferred velocity (CrowdNav's ORCA policy): toward the goal at ``v_pref``, slowed to
   ``distance / arrival_time`` within ``v_pref * arrival_time`` of it (CrowdNav: 1 s), so agents settle on
   their goal; ``arrival_time = dt`` would make them stop there in one step instead.
-* Termination, checked in this order after every step: *collision* when the closest approach of the
-  robot's and a human's linear motions within the step is below the sum of radii (CrowdNav's
-  ``point_to_segment_dist``; here with the humans' actual displacement of this step, where CrowdNav
-  used their previous velocity); *success* when the robot ends the step within ``radius`` of its goal;
-  *timeout* when the next step would pass ``time_limit`` (CrowdNav checks the timeout first and at
-  ``time_limit - 1``; the stricter reading loses no successful episode).
 """
 
 from __future__ import annotations
@@ -75,33 +71,6 @@ class CrowdNavParams:
         return int(math.floor(self.time_limit / self.dt + 1e-9))
 
 
-@dataclass
-class EpisodeResult:
-    """A simulated episode; index 0 is the start, index ``n_steps`` the state after the last step.
-
-    Attributes:
-        robot: (T+1, 2) robot positions.
-        robot_vel: (T+1, 2) robot velocities (the noisy action of the step leading to each state).
-        humans: (T+1, N, 2) human positions.
-        human_goals: (N, 2) human goals.
-        outcome: one of :data:`OUTCOMES`.
-        min_human_distance: smallest centre distance between two humans over the recorded states.
-        min_robot_distance: smallest swept centre distance between the robot and a human.
-    """
-
-    robot: np.ndarray
-    robot_vel: np.ndarray
-    humans: np.ndarray
-    human_goals: np.ndarray
-    outcome: str
-    min_human_distance: float
-    min_robot_distance: float
-
-    @property
-    def n_steps(self) -> int:
-        return len(self.robot) - 1
-
-
 def swept_min_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
     """Closest distance between points moving linearly from ``a0`` to ``a1`` and ``b0`` to ``b1``.
 
@@ -150,7 +119,8 @@ def preferred_velocity(position: np.ndarray, goal: np.ndarray, params: CrowdNavP
     return float(to_goal[0] / dist * speed), float(to_goal[1] / dist * speed)
 
 
-def _orca_sim(params: CrowdNavParams) -> pyrvo.RVOSimulator:
+def orca_simulator(params: CrowdNavParams) -> pyrvo.RVOSimulator:
+    """An empty RVO2 simulation with CrowdNav's ORCA settings."""
     return pyrvo.RVOSimulator(
         params.dt,
         params.neighbor_dist,
@@ -162,8 +132,11 @@ def _orca_sim(params: CrowdNavParams) -> pyrvo.RVOSimulator:
     )
 
 
-def _add_agent(sim: pyrvo.RVOSimulator, params: CrowdNavParams, position: np.ndarray, safety: float) -> int:
-    # CrowdNav's ORCA policy inflates every agent by 0.01 m plus the policy's safety space.
+def add_orca_agent(
+    sim: pyrvo.RVOSimulator, params: CrowdNavParams, position: np.ndarray, safety: float
+) -> int:
+    """Add an agent at rest at ``position``; returns its index. CrowdNav's ORCA policy inflates every agent
+    by 0.01 m plus the policy's ``safety`` space."""
     return sim.add_agent(
         (float(position[0]), float(position[1])),
         params.neighbor_dist,
@@ -176,92 +149,40 @@ def _add_agent(sim: pyrvo.RVOSimulator, params: CrowdNavParams, position: np.nda
     )
 
 
-class _ExpertRobot:
-    """CrowdNav's ORCA policy for the robot: one RVO sim whose agents are reset to the observed state."""
+class OrcaExpert:
+    """CrowdNav's ORCA policy for the robot, with Social-NCE's exploration noise: one RVO sim whose agents are
+    reset to the observed state at every action."""
 
     def __init__(self, params: CrowdNavParams) -> None:
         self.params = params
-        self.sim = _orca_sim(params)
+        self.sim = orca_simulator(params)
         zero = np.zeros(2)
         for _ in range(params.n_humans + 1):  # agent 0 is the robot
-            _add_agent(self.sim, params, zero, params.robot_safety_space)
+            add_orca_agent(self.sim, params, zero, params.robot_safety_space)
 
     def act(
-        self, robot_pos: np.ndarray, robot_vel: np.ndarray, human_pos: np.ndarray, human_vel: np.ndarray
+        self,
+        robot_pos: np.ndarray,
+        robot_vel: np.ndarray,
+        human_pos: np.ndarray,
+        human_vel: np.ndarray,
+        rng: np.random.Generator,
     ) -> np.ndarray:
-        sim = self.sim
+        """The robot's velocity for this step: ORCA's, plus noise drawn from ``rng`` (and the speed clip,
+        where set)."""
+        p, sim = self.params, self.sim
         sim.set_agent_position(0, (float(robot_pos[0]), float(robot_pos[1])))
         sim.set_agent_velocity(0, (float(robot_vel[0]), float(robot_vel[1])))
-        goal = np.array(self.params.robot_goal)
-        sim.set_agent_pref_velocity(0, preferred_velocity(robot_pos, goal, self.params))
+        sim.set_agent_pref_velocity(0, preferred_velocity(robot_pos, np.array(p.robot_goal), p))
         for i, (pos, vel) in enumerate(zip(human_pos, human_vel, strict=True), start=1):
             sim.set_agent_position(i, (float(pos[0]), float(pos[1])))
             sim.set_agent_velocity(i, (float(vel[0]), float(vel[1])))
             sim.set_agent_pref_velocity(i, (0.0, 0.0))  # the robot does not know the humans' goals
         sim.do_step()
-        return np.array(sim.get_agent_velocity(0).to_tuple())
-
-
-def simulate_episode(rng: np.random.Generator, params: CrowdNavParams | None = None) -> EpisodeResult:
-    """Simulate one episode, drawing spawns and exploration noise from ``rng``."""
-    params = params or CrowdNavParams()
-    starts = spawn_humans(rng, params)
-    goals = -starts
-    human_sim = _orca_sim(params)
-    for start in starts:
-        _add_agent(human_sim, params, start, params.human_safety_space)
-    expert = _ExpertRobot(params)
-    robot_goal = np.array(params.robot_goal)
-
-    robot_pos, robot_vel = np.array(params.robot_start, dtype=np.float64), np.zeros(2)
-    human_pos, human_vel = starts.copy(), np.zeros_like(starts)
-    robots, robot_vels, humans = [robot_pos], [robot_vel], [human_pos]
-    min_robot_distance = math.inf
-    outcome = "timeout"
-    for _step in range(params.max_steps):
-        action = expert.act(robot_pos, robot_vel, human_pos, human_vel)
-        if params.noise_explore > 0:
-            action = action + rng.uniform(-params.noise_explore, params.noise_explore, size=2)
-        if params.clip_robot_speed:
+        action = np.array(sim.get_agent_velocity(0).to_tuple())
+        if p.noise_explore > 0:
+            action = action + rng.uniform(-p.noise_explore, p.noise_explore, size=2)
+        if p.clip_robot_speed:
             speed = float(np.hypot(*action))
-            action = action * min(1.0, params.v_pref / speed) if speed > 0 else action
-        for i, goal in enumerate(goals):
-            human_sim.set_agent_pref_velocity(i, preferred_velocity(human_pos[i], goal, params))
-        human_sim.do_step()
-        new_human_pos = np.array([human_sim.get_agent_position(i).to_tuple() for i in range(params.n_humans)])
-        human_vel = np.array([human_sim.get_agent_velocity(i).to_tuple() for i in range(params.n_humans)])
-        new_robot_pos = robot_pos + action * params.dt
-
-        swept = swept_min_distance(robot_pos, new_robot_pos, human_pos, new_human_pos)
-        min_robot_distance = min(min_robot_distance, float(swept.min()))
-        robot_pos, robot_vel, human_pos = new_robot_pos, action, new_human_pos
-        robots.append(robot_pos)
-        robot_vels.append(robot_vel)
-        humans.append(human_pos)
-        if swept.min() < 2 * params.radius:
-            outcome = "collision"
-            break
-        if np.linalg.norm(robot_pos - robot_goal) < params.radius:
-            outcome = "success"
-            break
-
-    humans_arr = np.array(humans)
-    return EpisodeResult(
-        robot=np.array(robots),
-        robot_vel=np.array(robot_vels),
-        humans=humans_arr,
-        human_goals=goals,
-        outcome=outcome,
-        min_human_distance=_min_pairwise_distance(humans_arr),
-        min_robot_distance=min_robot_distance,
-    )
-
-
-def _min_pairwise_distance(humans: np.ndarray) -> float:
-    """Smallest centre distance between two different humans over (T, N, 2) positions."""
-    if humans.shape[1] < 2:
-        return math.inf
-    diff = humans[:, :, None, :] - humans[:, None, :, :]
-    dist = np.linalg.norm(diff, axis=-1)
-    upper = np.triu_indices(humans.shape[1], k=1)
-    return float(dist[:, upper[0], upper[1]].min())
+            action = action * min(1.0, p.v_pref / speed) if speed > 0 else action
+        return action
