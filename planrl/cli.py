@@ -12,6 +12,7 @@ Bad input ends in one line, ``planrl: error: ...``, and exit status 2; add ``--d
 
 Examples:
     planrl fit $(planrl configs pretrain crowdnav)
+    planrl fit $(planrl configs pretrain crowdnav) --seed_everything 1   # -> runs/pretrain/crowdnav/seed1
     planrl test $(planrl configs pretrain crowdnav) --ckpt_path runs/pretrain/crowdnav/seed0/.../best.ckpt
     planrl data crowdnav --episodes 10000 --seed 2000 --out data_cache/crowdnav
     planrl data stats --dataset eth_ucy --split eth
@@ -23,62 +24,12 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from pathlib import Path
-from typing import Any
 
-from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 
 from planrl.data.datamodule import PlanningDataModule
-from planrl.errors import MissingFileError, find_planrl_error
-
-
-class PlanRLCLI(LightningCLI):
-    """LightningCLI with planrl's defaults: modules chosen by ``class_path`` in ``conf/`` YAML."""
-
-    @staticmethod
-    def subcommands() -> dict[str, set[str]]:  # noqa: D102
-        # No module has a predict_step: offering `predict` would only fail later.
-        return {k: v for k, v in LightningCLI.subcommands().items() if k != "predict"}
-
-    def before_instantiate_classes(self) -> None:
-        """Check the paths a run reads before any data loads: a typo fails in a second, not after setup."""
-        options = self.config[self.subcommand] if self.subcommand else self.config  # run=False: no subcommand
-        ckpt = options.get("ckpt_path")
-        local = ckpt and ckpt not in ("last", "best", "hpc") and ":" not in ckpt  # not a URL or registry
-        if local and not Path(ckpt).exists():
-            raise MissingFileError(f"--ckpt_path {ckpt} does not exist")
-
-    def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
-        parser.add_argument(
-            "--results_path",
-            type=str,
-            default=None,
-            help="test: where to write results.json (default: the logger's folder). A CLI argument rather "
-            "than a model option, because `--ckpt_path` restores the model's options from the checkpoint.",
-        )
-
-        parser.add_argument(
-            "--eval_sampler",
-            type=dict[str, Any] | None,
-            default=None,
-            help="validate/test: plan with this sampler, e.g. '{kind: ddim, steps: 20, eta: 1.0}' (default: "
-            "the model's own). A CLI argument for the same reason as --results_path: a model option would "
-            "be overwritten by the checkpoint's.",
-        )
-
-    def _apply_eval_options(self) -> None:
-        options = self.config[self.subcommand]
-        if options.get("results_path") and hasattr(self.model, "results_path_override"):
-            self.model.results_path_override = options["results_path"]
-        if options.get("eval_sampler") and hasattr(self.model, "set_eval_sampler"):
-            self.model.set_eval_sampler(dict(options["eval_sampler"]))
-
-    def before_test(self) -> None:  # noqa: D102
-        self._apply_eval_options()
-
-    def before_validate(self) -> None:  # noqa: D102
-        self._apply_eval_options()
+from planrl.errors import find_planrl_error
+from planrl.lightning_cli import PlanRLCLI
 
 
 def main(argv: list[str] | None = None) -> None:

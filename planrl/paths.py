@@ -1,11 +1,11 @@
-"""Where data lives: CLI flag, then ``PLANRL_DATA_DIR``, then ``../shared/data``."""
+"""Where data lives (CLI flag, then ``PLANRL_DATA_DIR``, then ``../shared/data``), and where runs do."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-from planrl.errors import MissingFileError
+from planrl.errors import ConfigError, MissingFileError
 
 ENV_VAR = "PLANRL_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -53,3 +53,47 @@ def cache_root(data_root: Path | None = None) -> Path:
     root = Path(os.environ.get(CACHE_ENV_VAR) or REPO_ROOT / "data_cache").expanduser().resolve()
     root.mkdir(parents=True, exist_ok=True)
     return root
+
+
+#: The options that name a run (``--run.<key>``); its folder is derived from them (planrl/lightning_cli.py).
+RUN_DEFAULTS = {"root": "runs", "profile": "", "stage": "", "variant": "", "backbone": ""}
+#: ``out``, a run's folder, unless given. Read relative to the config's root (``.`` is its top level),
+#: since the CLI's parser nests a config under its subcommand.
+OUT_DEFAULT = (
+    "${run_dir:${.run.root},${.run.profile},${.run.stage},${.data.dataset},${.run.variant},${.seed_everything}}"
+)
+
+
+def run_dir(*parts: object) -> str:
+    """``a/b/.../seed<k>`` from the parts that are not empty, the last one the seed: the configs'
+    ``${run_dir:root,profile,stage,dataset,variant,seed}``, e.g. ``runs/finetune/crowdnav/abl_paper/seed1``.
+
+    >>> run_dir("runs", "", "pretrain", "crowdnav", "", 1)
+    'runs/pretrain/crowdnav/seed1'
+    """
+    *names, seed = parts
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError(
+            f"seed_everything: {seed!r} names no run folder (runs/.../seed<k>): give an integer seed, "
+            "or --out DIR"
+        )
+    return "/".join([*(str(p).strip("/") for p in names if p not in ("", None)), f"seed{seed}"])
+
+
+def register_run_dir() -> None:
+    """Make ``${run_dir:...}`` known to OmegaConf (once per process)."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("run_dir"):
+        OmegaConf.register_resolver("run_dir", run_dir)
+
+
+def resolve_run_paths(config: dict) -> dict:
+    """A config merged from its files (``compose.composed``), its interpolations resolved as the CLI
+    resolves them, with the run options' defaults and seed 0 where the files set none."""
+    from omegaconf import OmegaConf
+
+    register_run_dir()
+    full = {"seed_everything": 0, "out": OUT_DEFAULT, **config}
+    full["run"] = {**RUN_DEFAULTS, **(config.get("run") or {})}
+    return OmegaConf.to_container(OmegaConf.create(full), resolve=True)

@@ -1,5 +1,6 @@
-"""Layers only import downward: metrics ← rewards ← models ← data, planners ← lit ← experiments ←
-reports, sweeps.
+"""Layers only import downward: errors ← paths ← provenance ← metrics ← rewards ← models ← planners ← data
+← callbacks ← lit ← lightning_cli ← experiments ← cli ← reports, sweeps. Every part has a rank of its own,
+so no two can import each other.
 
 Read from the source (every ``import``, function-level ones included), so a violation fails here before it
 becomes a cycle or drags Lightning into a reusable layer.
@@ -12,17 +13,22 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: Rank of each top-level part of planrl; a module may import its own rank and below.
+#: Rank of each top-level part of planrl; a module may import its own part and lower ranks.
 RANK = {
-    "errors": 0, "paths": 0, "provenance": 0,
-    "metrics": 1,
-    "rewards": 2,
-    "models": 3,
-    "data": 4,  # nothing above models: F̂ is cached without the Lightning layer
-    "planners": 4,
-    "callbacks": 5, "lit": 5,
-    "experiments": 6, "cli": 6,
-}  # fmt: skip
+    "errors": 0,
+    "paths": 1,
+    "provenance": 2,
+    "metrics": 3,
+    "rewards": 4,
+    "models": 5,
+    "planners": 6,
+    "data": 7,  # nothing above models and planners: F̂ is cached without the Lightning layer
+    "callbacks": 8,
+    "lit": 9,
+    "lightning_cli": 10,  # PlanRLCLI, which experiments/ builds runs with
+    "experiments": 11,
+    "cli": 12,  # the entry point: every command
+}
 
 
 def _part(module: str) -> str:
@@ -50,7 +56,7 @@ def _violations(repo: Path = REPO) -> list[str]:
             where = f"planrl/{rel.as_posix()}:{line} imports {module}"
             if not module.startswith("planrl."):
                 bad.append(f"{where}: planrl never imports reports/ or sweeps/")
-            elif RANK.get(_part(module), 99) > RANK[own]:
+            elif _part(module) != own and RANK.get(_part(module), 99) >= RANK[own]:
                 bad.append(f"{where}: {own} (rank {RANK[own]}) may not import {_part(module)}")
     for top, other in (("reports", "sweeps"), ("sweeps", "reports")):
         for path in sorted((repo / top).rglob("*.py")):
@@ -61,10 +67,11 @@ def _violations(repo: Path = REPO) -> list[str]:
     return bad
 
 
-def test_every_planrl_part_has_a_rank() -> None:
+def test_every_planrl_part_has_a_rank_of_its_own() -> None:
     parts = {p.name.removesuffix(".py") for p in (REPO / "planrl").iterdir()}
     parts -= {"__init__", "__pycache__"}
     assert parts <= set(RANK), sorted(parts - set(RANK))
+    assert len(set(RANK.values())) == len(RANK), "two parts share a rank: either may import the other"
 
 
 def test_layers_only_import_downward() -> None:
@@ -78,7 +85,7 @@ def test_the_check_catches_an_upward_import(tmp_path: Path) -> None:
     (tmp_path / "reports" / "x.py").write_text("def f():\n    from sweeps import y\n")
     (tmp_path / "sweeps").mkdir()
     found = _violations(tmp_path)
-    assert any("metrics (rank 1) may not import lit" in v for v in found)
+    assert any("metrics (rank 3) may not import lit" in v for v in found)
     assert any("reports/x.py:2 imports sweeps" in v for v in found)
 
 

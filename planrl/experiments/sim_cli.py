@@ -1,4 +1,4 @@
-"""``planrl sim``: closed-loop CrowdNav episodes for one planner, written to ``results_closed_loop.json``.
+"""``planrl sim``: closed-loop CrowdNav episodes for one planner, written under its run folder.
 
     planrl sim $(planrl configs pretrain crowdnav) \
         --ckpt_path runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt
@@ -6,9 +6,11 @@
     planrl sim $(planrl configs planners/constant_velocity crowdnav) --episodes 100
     planrl sim --planner orca_expert              # the ORCA expert that made the data (no config)
 
-The sim's own options (``--episodes``, ``--seed``, ``--humans``, ``--replan_every``, ``--results_path``,
-``--eval_sampler``, ``--ckpt_path``, ``--keep_trajectories``) come first or anywhere; every other argument
-is the planner's LightningCLI config, as for ``planrl test``. Episode seeds must not overlap the seeds the
+The sim's own options (``--episodes``, ``--seed``, ``--humans``, ``--replan_every``, ``--out``,
+``--results_path``, ``--eval_sampler``, ``--ckpt_path``, ``--keep_trajectories``) come first or anywhere;
+every other argument is the planner's LightningCLI config, as for ``planrl test``. The results go to
+``<out>/results_closed_loop_<humans>.json``, ``out`` by default the config's run folder plus ``sim/``
+(``runs/sim/orca_expert`` for the expert). Episode seeds must not overlap the seeds the
 data was generated from (``conf/data/crowdnav.yaml``: 2000..11999), so the default starts at 100000.
 """
 
@@ -48,7 +50,8 @@ def parser() -> argparse.ArgumentParser:
                    help="humans ignore the robot (as in the data) or react to it with ORCA")  # fmt: skip
     p.add_argument("--replan_every", type=int, default=1, help="plan steps executed before replanning")
     p.add_argument("--eval_sampler", default=None, help='e.g. \'{"kind": "ddim", "steps": 20, "eta": 1.0}\'')
-    p.add_argument("--results_path", default="results_closed_loop.json", help="where to write the results")
+    p.add_argument("--out", default=None, help="the results' folder (default: <the config's run folder>/sim)")
+    p.add_argument("--results_path", default=None, help="the results' file (default: in --out, by --humans)")
     p.add_argument("--keep_trajectories", type=int, default=3, help="episodes whose trajectories are kept")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
@@ -73,9 +76,10 @@ def check_seeds(first: int, episodes: int, data: dict) -> None:
 
 
 def build_planner_from_config(args: list[str], ckpt_path: str | None):
-    """The planner module and datamodule that ``planrl test <args>`` would evaluate, weights loaded."""
-    from planrl.cli import PlanRLCLI
+    """The planner module, datamodule and run folder that ``planrl test <args>`` would evaluate, weights
+    loaded."""
     from planrl.data.datamodule import PlanningDataModule
+    from planrl.lightning_cli import PlanRLCLI
     from planrl.lit.evaluation import EvaluationModule
     from planrl.lit.guidance import GuidedPlannerModule
 
@@ -103,7 +107,7 @@ def build_planner_from_config(args: list[str], ckpt_path: str | None):
     sampler = cli.config.get("eval_sampler")  # a test overlay's (conf/eval/ddim20.yaml), as in planrl test
     if sampler and hasattr(model, "set_eval_sampler"):
         model.set_eval_sampler(dict(sampler))
-    return model.eval(), cli.datamodule
+    return model.eval(), cli.datamodule, cli.config.get("out")
 
 
 def sim_main(argv: list[str]) -> int:
@@ -117,11 +121,13 @@ def sim_main(argv: list[str]) -> int:
         data = yaml.safe_load(DATA_CONFIG.read_text())["data"]
         check_seeds(opts.seed, opts.episodes, data)
         plan, forecaster, t_obs, t_fut, dt = EXPERT, None, 8, 8, float(data.get("dt", 0.4))
+        folder = Path("runs") / "sim" / EXPERT
         record["planner"] = EXPERT
     else:
         if not rest:
             raise ConfigError("planrl sim needs a planner config (-c ...) or --planner orca_expert")
-        model, dm = build_planner_from_config(rest, opts.ckpt_path)
+        model, dm, run_folder = build_planner_from_config(rest, opts.ckpt_path)
+        folder = Path(run_folder or "runs/sim") / "sim"
         data = dict(dm.hparams)
         if data.get("dataset") != "crowdnav":
             raise ConfigError(
@@ -158,7 +164,7 @@ def sim_main(argv: list[str]) -> int:
          "humans": np.round(np.stack(ep.humans), 4).tolist()}
         for ep in env.episodes[: opts.keep_trajectories]
     ]  # fmt: skip
-    out = Path(opts.results_path)
+    out = Path(opts.results_path or Path(opts.out or folder) / f"results_closed_loop_{opts.humans}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(record, indent=1, default=str) + "\n")
     m = result["metrics"]

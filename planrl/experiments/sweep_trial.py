@@ -8,9 +8,9 @@ import optuna
 from lightning.pytorch.callbacks import ModelCheckpoint
 from optuna_integration import PyTorchLightningPruningCallback
 
-from planrl.cli import PlanRLCLI
 from planrl.data.datamodule import PlanningDataModule
 from planrl.errors import ConfigError
+from planrl.lightning_cli import PlanRLCLI
 from planrl.lit.evaluation import write_results
 
 #: What a trial is pruned and scored on: the DDPO module's declared validation objective.

@@ -1,0 +1,176 @@
+"""``PlanRLCLI``: LightningCLI with planrl's defaults, and run folders derived from the config's own values.
+
+A run writes into ``out``, by default
+``<run.root>[/<run.profile>]/<run.stage>/<data.dataset>[/<run.variant>]/seed<seed_everything>``. The configs
+name it by interpolation, resolved after every ``-c`` file and command-line override (jsonargparse's
+``omegaconf+`` mode), so nothing is written twice or patched:
+
+    run: {stage: finetune}                   # the stage file; an overlay declares run.variant
+    trainer:
+      default_root_dir: ${out}
+      callbacks: [{..., init_args: {dirpath: "${trainer.default_root_dir}/checkpoints"}}]
+    model:
+      init_args:                             # the backbone of the same seed (and profile)
+        init_ckpt: "${run_dir:${run.root},${run.profile},pretrain,${data.dataset},${run.backbone},\
+                    ${seed_everything}}/checkpoints/best.ckpt"    (one line in the file)
+
+``--seed_everything 1`` moves the run and the backbone it reads to seed 1; ``--out DIR`` puts one run
+elsewhere. A fit refuses a folder that already holds a run unless given ``--overwrite`` (or
+``--ckpt_path`` to resume it).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import torch
+from jsonargparse import ActionYesNo, set_parsing_settings
+from lightning.pytorch.cli import LightningCLI
+from lightning.pytorch.utilities.rank_zero import rank_zero_only
+
+from planrl.errors import ConfigError, MissingFileError
+from planrl.lit.planner_base import planner_hparams
+from planrl.paths import OUT_DEFAULT, RUN_DEFAULTS, register_run_dir
+
+# Interpolations in a config file are read from the file's root, wherever the parser nests it.
+set_parsing_settings(omegaconf_absolute_to_relative_paths=True)
+register_run_dir()
+
+
+RUN_HELP = {
+    "root": "the folder every run lies under",
+    "profile": "the profile of conf/profiles/ its files come from (runs/<profile>/...)",
+    "stage": "the stage, declared by its stage file",
+    "variant": "the variant, declared by an overlay: its own folder beside the default run's",
+    "backbone": "the pretraining variant that a stage on top of a backbone reads ('': the default)",
+}
+
+
+class PlanRLCLI(LightningCLI):
+    """LightningCLI with planrl's defaults: modules chosen by ``class_path`` in ``conf/`` YAML."""
+
+    @staticmethod
+    def subcommands() -> dict[str, set[str]]:  # noqa: D102
+        # No module has a predict_step: offering `predict` would only fail later.
+        return {k: v for k, v in LightningCLI.subcommands().items() if k != "predict"}
+
+    def init_parser(self, **kwargs: Any):  # noqa: D102
+        kwargs.setdefault("parser_mode", "omegaconf+")
+        return super().init_parser(**kwargs)
+
+    def before_instantiate_classes(self) -> None:
+        """Check the paths a run reads and writes before any data loads: a typo fails in a second."""
+        options = self.config[self.subcommand] if self.subcommand else self.config  # run=False: no subcommand
+        ckpt = options.get("ckpt_path")
+        local = ckpt and ckpt not in ("last", "best", "hpc") and ":" not in ckpt  # not a URL or registry
+        if local and not Path(ckpt).exists():
+            raise MissingFileError(f"--ckpt_path {ckpt} does not exist")
+        if self.subcommand == "fit":
+            claim_run_folder(options)
+
+    def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
+        for key, help in RUN_HELP.items():
+            parser.add_argument(f"--run.{key}", type=str, default=RUN_DEFAULTS[key], help=help)
+        parser.add_argument(
+            "--out", type=str | None, default=OUT_DEFAULT,
+            help="the run's folder (default: runs/<stage>/<dataset>[/<variant>]/seed<k>)",
+        )  # fmt: skip
+        parser.add_argument(
+            "--overwrite", action=ActionYesNo, default=False,
+            help="fit: replace the run already in its folder (that run's checkpoints and logs)",
+        )  # fmt: skip
+        parser.add_argument(
+            "--results_path",
+            type=str,
+            default=None,
+            help="test: where to write results.json (default: the logger's folder). A CLI argument rather "
+            "than a model option, because `--ckpt_path` restores the model's options from the checkpoint.",
+        )
+        parser.add_argument(
+            "--eval_sampler",
+            type=dict[str, Any] | None,
+            default=None,
+            help="validate/test: plan with this sampler, e.g. '{kind: ddim, steps: 20, eta: 1.0}' (default: "
+            "the model's own). A CLI argument for the same reason as --results_path: a model option would "
+            "be overwritten by the checkpoint's.",
+        )
+
+    def _parse_ckpt_path(self) -> None:
+        """Lightning's: ``--ckpt_path`` restores the module's options from the checkpoint, a planner
+        checkpoint's from before modules were given their network read with that network under ``net``."""
+        if not self.config.get("subcommand"):
+            return
+        ckpt_path = self.config[self.config.subcommand].get("ckpt_path")
+        if not (ckpt_path and Path(ckpt_path).is_file()):
+            return
+        ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu")
+        hparams = planner_hparams(ckpt.get("hyper_parameters") or {})
+        hparams.pop("_instantiator", None)
+        if not hparams:
+            return
+        if "_class_path" in hparams:
+            hparams = {"class_path": hparams.pop("_class_path"), "dict_kwargs": hparams}
+        try:
+            self.config = self.parser.parse_object({self.config.subcommand: {"model": hparams}}, self.config)
+        except SystemExit:
+            sys.stderr.write("Parsing of ckpt_path hyperparameters failed!\n")
+            raise
+
+    def _apply_eval_options(self) -> None:
+        options = self.config[self.subcommand]
+        if options.get("results_path") and hasattr(self.model, "results_path_override"):
+            self.model.results_path_override = options["results_path"]
+        if options.get("eval_sampler") and hasattr(self.model, "set_eval_sampler"):
+            self.model.set_eval_sampler(dict(options["eval_sampler"]))
+
+    def before_test(self) -> None:  # noqa: D102
+        self._apply_eval_options()
+
+    def before_validate(self) -> None:  # noqa: D102
+        self._apply_eval_options()
+
+
+def held_run(folder: Path) -> list[str]:
+    """What a fit left in ``folder``: its checkpoints and the config LightningCLI saved as it started."""
+    if not folder.is_dir():
+        return []
+    found = [p for pattern in ("*.ckpt", "config.yaml") for p in folder.rglob(pattern)]
+    return sorted(p.relative_to(folder).as_posix() for p in found)
+
+
+def _outputs(options) -> list[Path]:
+    """The folders a fit writes into: its checkpoint callbacks' and its loggers'."""
+    trainer = options["trainer"]
+    out = [Path(cb.init_args.dirpath) for cb in trainer.get("callbacks") or []
+           if "ModelCheckpoint" in str(cb.get("class_path")) and cb.init_args.get("dirpath")]  # fmt: skip
+    logger = trainer.get("logger")
+    for lg in logger if isinstance(logger, list) else [logger]:
+        args = getattr(lg, "init_args", None)
+        if args is not None and args.get("save_dir"):
+            out.append(Path(args.save_dir) / (args.get("name") or "lightning_logs"))
+    return out
+
+
+def claim_run_folder(options) -> None:
+    """Refuse to fit into a folder that holds another run, unless ``--overwrite`` (which removes that
+    run's checkpoints and logs first) or ``--ckpt_path`` (which resumes it)."""
+    root = options["trainer"].get("default_root_dir")
+    if not root or rank_zero_only.rank != 0:  # DDP's other ranks start after rank 0 claimed it
+        return
+    folder = Path(root)
+    held = held_run(folder)
+    if not held or options.get("ckpt_path"):
+        return
+    if not options.get("overwrite"):
+        shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
+        raise ConfigError(
+            f"{folder} already holds a run ({shown}): give --overwrite to replace it, --ckpt_path to resume "
+            "it, or another folder (--seed_everything, --run.variant or --out)"
+        )
+    for path in [*_outputs(options), folder / "config.yaml"]:
+        inside = path.resolve().is_relative_to(folder.resolve()) and path.resolve() != folder.resolve()
+        if inside:  # never the folder itself (the runner keeps its records there), nor what lies outside
+            shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
