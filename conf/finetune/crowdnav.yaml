@@ -1,5 +1,5 @@
 # DDPO fine-tuning of the CrowdNav backbone on non-differentiable rewards (the paper's "Backbone + Ours"),
-# with the settings chosen on validation by the DDPO ablation (reports/out/ddpo_diagnosis.md, issue #9).
+# with the settings chosen on validation by the DDPO ablation (reports/out/studies/ddpo_diagnosis.md, issue #9).
 # One training "epoch" is one DDPO iteration: a rollout of 128 plans (G = 8 plans of 16 scenes), then the
 # PPO update. Algorithm 1 and DDPO exactly as the paper writes them: add -c conf/finetune/ablation/crowdnav/paper.yaml.
 seed_everything: 0
@@ -39,7 +39,7 @@ model:
     timestep_fraction: 0.5   # half of the denoising steps per update, a fresh random half each iteration
     timestep_chunk: 25
     # DDIM-20 (η = 1) rollouts and evaluation: ~5x cheaper than DDPM-100 per iteration, and no worse on
-    # validation (reports/out/sampler_quality_pretrain_crowdnav_seed0.md).
+    # validation (reports/out/studies/sampler_quality_pretrain_crowdnav_seed0.md).
     rollout_sampler: {kind: ddim, steps: 20, eta: 1.0}
     sampler: {kind: ddim, steps: 20, eta: 1.0}
     lr: 0.00003

@@ -1,5 +1,5 @@
 # DDPO fine-tuning of the ETH-UCY backbone (ETH held out): R = 3 r_collision + 7 r_success (the paper's λ),
-# with the settings chosen on validation by the DDPO ablation (reports/out/ddpo_diagnosis_eth_ucy.md): the
+# with the settings chosen on validation by the DDPO ablation (reports/out/studies/ddpo_diagnosis_eth_ucy.md): the
 # CrowdNav-chosen options with ETH-UCY's thresholds, G = 8 plans of 16 scenes per iteration. Algorithm 1
 # and DDPO exactly as the paper writes them (B = 8, 400 iterations): add
 # -c conf/finetune/ablation/eth_ucy/paper.yaml.
@@ -29,7 +29,7 @@ model:
     timestep_fraction: 0.5
     timestep_chunk: 50
     # DDIM-20 (η = 1) rollouts and evaluation: no worse than DDPM-100 on validation
-    # (reports/out/sampler_quality_pretrain_eth_ucy_seed0.md) at a fifth of the cost.
+    # (reports/out/studies/sampler_quality_pretrain_eth_ucy_seed0.md) at a fifth of the cost.
     rollout_sampler: {kind: ddim, steps: 20, eta: 1.0}
     sampler: {kind: ddim, steps: 20, eta: 1.0}
     lr: 0.00003

@@ -1,6 +1,6 @@
 # The diffusion planner's network on CrowdNav, shared by pretraining, DDPO and guidance (a fine-tune must
 # have its backbone's network). MID: d_model 512 / 4 heads / ff 1024 / 3 layers; CPU-sized here (418k
-# parameters; reports/out/backbone_probe_crowdnav.md compares a wider one).
+# parameters; reports/out/studies/backbone_probe_crowdnav.md compares a wider one).
 model:
   init_args:
     t_obs: 8

@@ -8,7 +8,7 @@ model:
     dropout: 0.1
     lr: 0.001
     # Validate with DDIM-20 (η = 1), the sampler every Table 1 row is evaluated with; 5x cheaper than
-    # DDPM-100 per check (reports/out/sampler_quality_pretrain_crowdnav_seed0.md).
+    # DDPM-100 per check (reports/out/studies/sampler_quality_pretrain_crowdnav_seed0.md).
     sampler: {kind: ddim, steps: 20, eta: 1.0}
 data:
   batch_size: 256
@@ -16,7 +16,7 @@ data:
 trainer:
   accelerator: cpu
   # 32 epochs, not 16: on val (8,192 windows, 3 seeds) collision / success / ADE go from 0.144 / 0.154 /
-  # 0.430 to 0.108 / 0.194 / 0.389, and Ours on it improves on all three (reports/out/backbone_probe_*.md).
+  # 0.430 to 0.108 / 0.194 / 0.389, and Ours on it improves on all three (reports/out/studies/backbone_probe_*.md).
   max_epochs: 32
   limit_train_batches: 200    # 51k windows per epoch, a fresh random third of train each epoch
   limit_val_batches: 2        # 2048 fixed val windows per check; `planrl test` uses the whole test split
