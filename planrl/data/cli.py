@@ -100,6 +100,7 @@ def _print_jerk(windows) -> None:
     ).numpy()
     qs = {q: float(np.percentile(jerk, q)) for q in (50, 75, 90, 95)}
     print(
-        "ground-truth mean jerk (m/s^3) percentiles on train: "
+        f"ground-truth mean jerk (m/s^3 at dt={windows.dt:g} s) percentiles on train: "
         + ", ".join(f"p{q}={v:.3f}" for q, v in qs.items())
+        + "; a backbone's: python -m planrl.experiments.discomfort_threshold --help"
     )

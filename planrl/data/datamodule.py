@@ -20,6 +20,8 @@ from planrl.paths import cache_root, resolve_data_root
 log = logging.getLogger(__name__)
 
 PHASES = ("train", "val", "test")
+#: Where the evaluation thresholds apply on a scaled test split (results.json holds both readings).
+THRESHOLD_FRAMES = ("metres", "scaled_frame")
 
 
 class PlanningDataModule(L.LightningDataModule):
@@ -41,6 +43,12 @@ class PlanningDataModule(L.LightningDataModule):
         gen_workers: processes used to generate CrowdNav.
         forecast_ckpt: frozen forecaster checkpoint; when set, every item carries ``forecast`` (F̂).
         limit_windows: keep only the first N windows of each split (tests and quick looks).
+        test_position_scale: every position of the test split is multiplied by it before any model (F̂
+            included) sees it, and the evaluation divides distances by it again (MID's ETH protocol: 0.6,
+            on split ``eth`` only); None or 1 leaves the test split raw. Train and val are never scaled.
+        threshold_frame: where the collision, success and discomfort thresholds apply on a scaled test
+            split: ``metres`` (after un-scaling; the default) or ``scaled_frame`` (in the frame the model
+            sees). It picks the plain ``test/collision_rate`` etc.; both readings are written beside it.
     """
 
     def __init__(
@@ -60,6 +68,8 @@ class PlanningDataModule(L.LightningDataModule):
         gen_workers: int = 2,
         forecast_ckpt: str | None = None,
         limit_windows: int | None = None,
+        test_position_scale: float | None = None,
+        threshold_frame: str | None = None,
     ) -> None:
         super().__init__()
         if dataset not in ("crowdnav", "eth_ucy"):
@@ -73,7 +83,18 @@ class PlanningDataModule(L.LightningDataModule):
                 f"data.forecast_ckpt {forecast_ckpt} does not exist; train the forecaster first: "
                 f"planrl fit $(planrl configs forecaster {dataset})"
             )
+        scale = 1.0 if test_position_scale is None else float(test_position_scale)
+        if not np.isfinite(scale) or scale <= 0:
+            raise ConfigError(f"data.test_position_scale={test_position_scale}: must be a positive number")
+        if dataset == "eth_ucy" and split != "eth" and scale != 1.0:
+            raise ConfigError(
+                f"data.test_position_scale={scale:g} is MID's correction of the ETH scene (split 'eth'); "
+                f"split {split!r} is tested raw: add --data.test_position_scale null"
+            )
+        if threshold_frame not in (None, *THRESHOLD_FRAMES):
+            raise ConfigError(f"data.threshold_frame={threshold_frame!r}: choose one of {THRESHOLD_FRAMES}")
         self.save_hyperparameters()
+        self.test_position_scale = scale
         self.seed = int(os.environ.get("PL_GLOBAL_SEED", 0)) if seed is None else int(seed)
         self.windows: dict[str, TrajectoryWindows] = {}
         self.datasets: dict[str, WindowDataset] = {}
@@ -134,7 +155,8 @@ class PlanningDataModule(L.LightningDataModule):
         return windows
 
     def setup(self, stage: str | None = None) -> None:
-        """Build the three splits (once) and attach cached forecasts when a forecaster is configured."""
+        """Build the three splits (once; the test split scaled by ``test_position_scale``) and attach cached
+        forecasts, computed on the scaled windows, when a forecaster is configured."""
         if self.datasets:
             return
         limit = self.hparams.limit_windows
@@ -142,6 +164,9 @@ class PlanningDataModule(L.LightningDataModule):
             windows = self.load_phase(phase)
             if limit is not None and len(windows) > limit:
                 windows = windows.subset(np.arange(limit))
+            scale = self.test_position_scale if phase == "test" else 1.0
+            if scale != 1.0:
+                windows = windows.scaled(scale)
             if len(windows) == 0:
                 where = self.crowdnav_dir() if self.hparams.dataset == "crowdnav" else self.hparams.split
                 raise DataError(f"the {phase} split of {self.hparams.dataset} ({where}) has no windows")
@@ -154,6 +179,8 @@ class PlanningDataModule(L.LightningDataModule):
                 extra["forecast"] = cached_forecasts(
                     self.hparams.forecast_ckpt, windows, cache_root(), seed=0
                 )
+            if scale != 1.0:  # the evaluation divides distances by it (planrl.lit.evaluation.metric_inputs)
+                extra["position_scale"] = np.full(len(windows), scale, dtype=np.float32)
             self.datasets[phase] = WindowDataset(
                 windows, rotate=self.hparams.rotate and phase == "train", seed=self.seed, extra=extra
             )

@@ -64,13 +64,22 @@ def _write_atomically(path: Path, array: np.ndarray) -> None:
     Path(tmp).replace(path)
 
 
+def cache_key(ckpt_path: str | Path, windows: TrajectoryWindows, seed: int = 0) -> str:
+    """The cache file's name: the checkpoint's digest, the windows' content, the seed and, for windows
+    scaled by :meth:`TrajectoryWindows.scaled`, their ``position_scale``."""
+    # Bump the version whenever compute_forecasts changes, so stale caches are never read.
+    key = f"{file_digest(ckpt_path)}_{windows.content_hash()[:12]}_s{seed}_{CACHE_VERSION}"
+    scale = float(windows.meta.get("position_scale", 1.0))
+    if scale != 1.0:  # F̂ of scaled windows (MID's ETH test); raw windows keep their existing keys
+        key += f"_x{scale:g}"
+    return key
+
+
 def cached_forecasts(
     ckpt_path: str | Path, windows: TrajectoryWindows, cache_dir: Path, seed: int = 0
 ) -> np.ndarray:
     """Forecasts for ``windows`` from the checkpoint, read from ``cache_dir`` when already computed."""
-    # Bump the version whenever compute_forecasts changes, so stale caches are never read.
-    key = f"{file_digest(ckpt_path)}_{windows.content_hash()[:12]}_s{seed}_{CACHE_VERSION}"
-    path = Path(cache_dir) / "forecasts" / f"{key}.npy"
+    path = Path(cache_dir) / "forecasts" / f"{cache_key(ckpt_path, windows, seed)}.npy"
     if path.exists():
         return np.load(path)
     log.info("computing forecasts for %d windows with %s", len(windows), ckpt_path)

@@ -34,6 +34,8 @@ ARRAY_FIELDS: dict[str, str] = {
 
 #: Position-valued keys that a rotation augmentation must rotate (``forecast`` is the cached F̂).
 ROTATED_KEYS = ("ego_hist", "ego_fut", "nbr_hist", "nbr_fut", "goal", "nav_goal", "forecast")
+#: Position-valued arrays of a window (ego frame and world origin), which a change of length unit scales.
+POSITION_KEYS = ("ego_hist", "ego_fut", "nbr_hist", "nbr_fut", "goal", "nav_goal", "origin")
 
 
 @dataclass
@@ -89,6 +91,17 @@ class TrajectoryWindows:
             raise ValueError(f"cannot concatenate windows with different dt: {sorted(dts)}")
         arrays = {k: np.concatenate([p.arrays[k] for p in parts]) for k in ARRAY_FIELDS}
         return TrajectoryWindows(arrays, parts[0].dt, dict(parts[0].meta))
+
+    def scaled(self, factor: float) -> TrajectoryWindows:
+        """These windows with every position multiplied by ``factor`` (MID's ETH test protocol, 0.6).
+
+        Masks, frames and ``dt`` are unchanged, so velocities scale by ``factor`` too; ``meta`` records
+        the product of all scales applied as ``position_scale``.
+        """
+        arrays = {k: (v * np.float32(factor) if k in POSITION_KEYS else v) for k, v in self.arrays.items()}
+        meta = dict(self.meta)
+        meta["position_scale"] = float(meta.get("position_scale", 1.0)) * float(factor)
+        return TrajectoryWindows(arrays, self.dt, meta)
 
     def content_hash(self) -> str:
         """SHA-256 over dt and every array's dtype, shape and bytes (stable across runs)."""

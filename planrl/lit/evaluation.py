@@ -18,6 +18,7 @@ import lightning as L
 import torch
 from torchmetrics import MetricCollection
 
+from planrl.data.datamodule import THRESHOLD_FRAMES
 from planrl.errors import ConfigError
 from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
 from planrl.models.context import forecast_presence
@@ -50,19 +51,55 @@ def planning_metrics(
     )
 
 
-def metric_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """Keyword inputs of the metrics: collisions are judged against the others' *ground-truth* futures."""
+#: The metrics with a threshold, which a scaled test split reads in either frame (``_metres``,
+#: ``_scaled_frame``); ADE, FDE and jerk are always in metres.
+THRESHOLD_METRICS = ("collision_rate", "success_rate", "discomfort_rate")
+
+
+def threshold_metrics(
+    prefix: str,
+    postfix: str,
+    *,
+    dt: float,
+    collision_threshold: float,
+    success_threshold: float,
+    discomfort_threshold: float,
+) -> MetricCollection:
+    """The :data:`THRESHOLD_METRICS` of :func:`planning_metrics`, logged as ``<prefix><name><postfix>``."""
+    return MetricCollection(
+        {
+            "collision_rate": CollisionRate(threshold=collision_threshold),
+            "success_rate": SuccessRate(threshold=success_threshold),
+            "discomfort_rate": DiscomfortRate(threshold=discomfort_threshold, dt=dt),
+        },
+        prefix=prefix,
+        postfix=postfix,
+        compute_groups=False,
+    )
+
+
+def metric_inputs(
+    plan: torch.Tensor, batch: dict[str, torch.Tensor], *, in_metres: bool = True
+) -> dict[str, torch.Tensor]:
+    """Keyword inputs of the metrics: collisions are judged against the others' *ground-truth* futures.
+
+    A batch of a scaled test split (``position_scale``, MID's ETH protocol) is divided by its scale, so
+    every distance is in metres; ``in_metres=False`` keeps the frame the model sees.
+    """
     t_obs = batch["ego_hist"].shape[1]
-    return {
+    inputs = {
         "plan": plan,
         "target": batch["ego_fut"],
         "others": batch["nbr_fut"],
         "others_mask": batch["nbr_mask"][..., t_obs:],
         "origin": batch["ego_hist"][:, -3:],
     }
+    return _in_metres(inputs, batch) if in_metres else inputs
 
 
-def forecast_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+def forecast_inputs(
+    plan: torch.Tensor, batch: dict[str, torch.Tensor], *, in_metres: bool = True
+) -> dict[str, torch.Tensor]:
     """:func:`metric_inputs` as the planner may see them: the others are the forecasts F̂ (``forecast``).
 
     A forecast exists for every neighbour present now, so presence is the current step's, held over the
@@ -70,10 +107,19 @@ def forecast_inputs(plan: torch.Tensor, batch: dict[str, torch.Tensor]) -> dict[
     """
     if "forecast" not in batch:
         raise KeyError("forecast_inputs: the batch has no 'forecast' (set data.forecast_ckpt)")
-    inputs = metric_inputs(plan, batch)
+    inputs = metric_inputs(plan, batch, in_metres=False)
     inputs["others"] = batch["forecast"]
     inputs["others_mask"] = forecast_presence(batch["nbr_mask"], batch["ego_hist"].shape[1])
-    return inputs
+    return _in_metres(inputs, batch) if in_metres else inputs
+
+
+def _in_metres(inputs: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """``inputs`` with every position divided by the batch's ``position_scale`` (unchanged without one)."""
+    if "position_scale" not in batch:
+        return inputs
+    scale = batch["position_scale"].to(inputs["plan"].dtype).view(-1, 1, 1)
+    out = {key: inputs[key] / scale for key in ("plan", "target", "origin")}
+    return {**inputs, **out, "others": inputs["others"] / scale.unsqueeze(1)}
 
 
 def write_results(path: Path, metrics: dict[str, float], **info) -> Path:
@@ -97,6 +143,10 @@ class EvaluationLoop:
         """``val_metrics`` and ``test_metrics`` at the evaluation's ``dt`` and thresholds."""
         self.val_metrics = planning_metrics("val/", **thresholds)
         self.test_metrics = planning_metrics("test/", **thresholds)
+        # Both readings of a scaled test split's thresholds (written only for one: a raw split has one).
+        self.test_readings = torch.nn.ModuleDict(
+            {frame: threshold_metrics("test/", f"_{frame}", **thresholds) for frame in THRESHOLD_FRAMES}
+        )
 
     def init_evaluation(self) -> None:
         """The whole evaluation state of a module whose hparams hold ``dt`` and the three thresholds (a
@@ -124,14 +174,25 @@ class EvaluationLoop:
 
     def on_test_epoch_start(self) -> None:
         self._test_scenes = 0
+        self._test_scaled = False
 
     def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         plan = self.plan(batch, self._eval_generator(batch_idx))
         self.test_metrics.update(**metric_inputs(plan, batch))
+        if "position_scale" in batch:  # a scaled test split: its thresholds have two readings
+            self._test_scaled = True
+            for frame, metrics in self.test_readings.items():
+                metrics.update(**metric_inputs(plan, batch, in_metres=frame == "metres"))
         self._test_scenes += len(plan)
 
     def on_test_epoch_end(self) -> None:
         values = {k: float(v) for k, v in self.test_metrics.compute().items()}
+        if int(self.all_gather(torch.tensor(int(self._test_scaled), device=self.device)).max()):
+            for metrics in self.test_readings.values():
+                values.update({k: float(v) for k, v in metrics.compute().items()})
+                metrics.reset()
+            frame = self._threshold_frame()
+            values.update({f"test/{name}": values[f"test/{name}_{frame}"] for name in THRESHOLD_METRICS})
         self.log_dict(values)
         self.test_metrics.reset()
         scenes = int(self.all_gather(torch.tensor(self._test_scenes, device=self.device)).sum())
@@ -149,6 +210,11 @@ class EvaluationLoop:
                 eval_sampler=self.eval_sampler_spec,
             )
             log.info("wrote %s", path)
+
+    def _threshold_frame(self) -> str:
+        """The reading of the plain threshold keys: the datamodule's ``threshold_frame``, else metres."""
+        hparams = getattr(getattr(self.trainer, "datamodule", None), "hparams", None)
+        return getattr(hparams, "threshold_frame", None) or "metres"
 
     def _results_path(self) -> Path:
         if self.results_path_override:
