@@ -10,8 +10,11 @@ from pathlib import Path
 
 import lightning as L
 import pytest
+import torch
+import yaml
 
 from planrl.experiments.compose import config_args
+from planrl.models.planner import DiffusionPlanner
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -173,3 +176,80 @@ def ddpo_args(
         "--model.init_args.init_ckpt", str(backbone["backbone"]),
         "--trainer.limit_train_batches", "1", "--trainer.check_val_every_n_epoch", "1",
     ]  # fmt: skip
+
+
+#: The geometry of :func:`make_batch` and :func:`small_planner`: neither dataset's, so that the model tests
+#: depend on no dataset's horizon.
+SMALL_T_OBS, SMALL_T_FUT, SMALL_N_NBR = 5, 8, 3
+SMALL_NET = dict(hidden=16, d_model=32, nhead=2, dim_feedforward=64, num_layers=1, dropout=0.0)
+
+
+def make_batch(b: int = 4, n: int = SMALL_N_NBR, seed: int = 0) -> dict[str, torch.Tensor]:
+    """Random ego-frame windows following the TrajectoryWindows conventions (masked slots are 0)."""
+    t_obs, t_fut = SMALL_T_OBS, SMALL_T_FUT
+    g = torch.Generator().manual_seed(seed)
+    vel = 0.3 * torch.randn(b, 1, 2, generator=g) + 0.05 * torch.randn(b, t_obs + t_fut, 2, generator=g)
+    ego = torch.cumsum(vel, dim=1)
+    ego = ego - ego[:, t_obs - 1 : t_obs]  # origin at the current position
+    nbr = 2.0 * torch.randn(b, n, 1, 2, generator=g) + torch.cumsum(
+        0.2 * torch.randn(b, n, t_obs + t_fut, 2, generator=g), dim=2
+    )
+    mask = torch.ones(b, n, t_obs + t_fut, dtype=torch.bool)
+    mask[0, 0] = False  # absent throughout
+    mask[1, 1, :2] = False  # appears late
+    mask[1, 2, t_obs + 3 :] = False  # leaves early
+    if b > 2:
+        mask[2] = False  # nobody around
+    nbr = nbr * mask.unsqueeze(-1)
+    return {
+        "ego_hist": ego[:, :t_obs],
+        "ego_fut": ego[:, t_obs:],
+        "nbr_hist": nbr[:, :, :t_obs],
+        "nbr_fut": nbr[:, :, t_obs:],
+        "nbr_mask": mask,
+        "nav_goal": ego[:, -1] + 0.1,
+    }
+
+
+def small_planner(**kw) -> DiffusionPlanner:
+    """A :data:`SMALL_NET` planner with K = 20 on :func:`make_batch`'s geometry, seeded, ``kw`` over it."""
+    torch.manual_seed(0)
+    return DiffusionPlanner(SMALL_T_OBS, SMALL_T_FUT, 0.4, **{**SMALL_NET, "num_steps": 20, **kw})
+
+
+def tiny_spec(tmp_path: Path, backbone: dict[str, Path], space: dict, name: str = "tiny", **extra) -> Path:
+    """A sweep definition over the shipped CrowdNav fine-tune config, shrunk to seconds per trial."""
+    args = [*TINY_CROWDNAV, *TINY_MODEL, *TINY_DDIM, "--data.forecast_ckpt", str(backbone["forecaster"])]
+    args += ["--model.init_args.init_ckpt", str(backbone["backbone"])]
+    spec = {
+        "study": name,
+        "configs": config_args("finetune", "crowdnav")[1::2],
+        "args": args,
+        "fixed": {
+            "trainer.max_epochs": 2,
+            "trainer.check_val_every_n_epoch": 1,
+            "trainer.limit_train_batches": 1,
+            "trainer.limit_val_batches": 1,
+            "trainer.enable_progress_bar": False,
+        },
+        "space": space,
+        "objective": {"weights": {"success": 1.0, "collision": -1.0}, "ade_guard": 0.02},
+        "trials": 3,
+        "enqueue": [],
+        "sampler": {"kind": "tpe", "seed": 0},
+        "pruner": {"kind": "median", "n_startup_trials": 1, "n_warmup_steps": 0},
+        **extra,
+    }
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+#: A sweep parameter: DDPO's collision reward weight λ, on a log scale.
+LAMBDA = {
+    "type": "float",
+    "low": 0.5,
+    "high": 10.0,
+    "log": True,
+    "key": "model.init_args.reward_weights.collision",
+}

@@ -7,7 +7,7 @@ import torch
 
 from planrl.data.datamodule import PlanningDataModule
 from planrl.data.forecast_cache import compute_forecasts
-from tests.test_models import make_batch, small_planner
+from tests._support import make_batch, small_planner
 
 
 class _ConstantForecaster:

@@ -14,8 +14,7 @@ from planrl.experiments.guidance_scale import choose
 from planrl.lit.guidance import GuidedPlannerModule
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.guidance import collision_guidance
-from tests._support import TINY_CROWDNAV, TINY_MODEL, stage
-from tests.test_models import make_batch, small_planner
+from tests._support import TINY_CROWDNAV, TINY_MODEL, make_batch, small_planner, stage
 
 
 def _plans(scale: float, others: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

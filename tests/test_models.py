@@ -12,7 +12,6 @@ from planrl.models import (
     ConcatSquashLinear,
     DDPMScheduler,
     DiffusionForecaster,
-    DiffusionPlanner,
     GameTheoreticForecaster,
     PlanningContextEncoder,
     SampleOutput,
@@ -21,40 +20,9 @@ from planrl.models import (
     fit_displacement_stats,
 )
 from planrl.models.planner import _displacements
+from tests._support import SMALL_N_NBR, SMALL_NET, SMALL_T_FUT, SMALL_T_OBS, make_batch, small_planner
 
-T_OBS, T_FUT, N_NBR = 5, 8, 3
-SMALL = dict(hidden=16, d_model=32, nhead=2, dim_feedforward=64, num_layers=1, dropout=0.0)
-
-
-def make_batch(b: int = 4, n: int = N_NBR, seed: int = 0) -> dict[str, torch.Tensor]:
-    """Random ego-frame windows following the TrajectoryWindows conventions (masked slots are 0)."""
-    g = torch.Generator().manual_seed(seed)
-    vel = 0.3 * torch.randn(b, 1, 2, generator=g) + 0.05 * torch.randn(b, T_OBS + T_FUT, 2, generator=g)
-    ego = torch.cumsum(vel, dim=1)
-    ego = ego - ego[:, T_OBS - 1 : T_OBS]  # origin at the current position
-    nbr = 2.0 * torch.randn(b, n, 1, 2, generator=g) + torch.cumsum(
-        0.2 * torch.randn(b, n, T_OBS + T_FUT, 2, generator=g), dim=2
-    )
-    mask = torch.ones(b, n, T_OBS + T_FUT, dtype=torch.bool)
-    mask[0, 0] = False  # absent throughout
-    mask[1, 1, :2] = False  # appears late
-    mask[1, 2, T_OBS + 3 :] = False  # leaves early
-    if b > 2:
-        mask[2] = False  # nobody around
-    nbr = nbr * mask.unsqueeze(-1)
-    return {
-        "ego_hist": ego[:, :T_OBS],
-        "ego_fut": ego[:, T_OBS:],
-        "nbr_hist": nbr[:, :, :T_OBS],
-        "nbr_fut": nbr[:, :, T_OBS:],
-        "nbr_mask": mask,
-        "nav_goal": ego[:, -1] + 0.1,
-    }
-
-
-def small_planner(**kw) -> DiffusionPlanner:
-    torch.manual_seed(0)
-    return DiffusionPlanner(T_OBS, T_FUT, 0.4, **{**SMALL, "num_steps": 20, **kw})
+T_OBS, T_FUT, N_NBR, SMALL = SMALL_T_OBS, SMALL_T_FUT, SMALL_N_NBR, SMALL_NET
 
 
 # ------------------------------------------------------------------------------------------------ layers
@@ -339,7 +307,8 @@ def test_diffusion_forecaster_forecast_translation(monkeypatch: pytest.MonkeyPat
     # Replace the sampler by a known plan in each subject's frame: the forecast must be that plan
     # translated to the subject's current position in the ego frame.
     def fake_plan(context: torch.Tensor, generator=None, scheduler=None):
-        return torch.arange(T_FUT, dtype=torch.float32).reshape(1, T_FUT, 1).expand(context.shape[0], T_FUT, 2)
+        steps = torch.arange(T_FUT, dtype=torch.float32).reshape(1, T_FUT, 1)
+        return steps.expand(context.shape[0], T_FUT, 2)
 
     monkeypatch.setattr(model.planner, "plan", fake_plan)
     model.max_subjects = 2  # exercise the chunking

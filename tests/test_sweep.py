@@ -11,47 +11,9 @@ import yaml
 from optuna.trial import TrialState
 
 from planrl.errors import ConfigError
-from planrl.experiments.compose import config_args
 from planrl.experiments.sweep import make_storage, run_worker, sweep_main
 from planrl.experiments.sweep_spec import load_spec
-from tests._support import REPO, TINY_CROWDNAV, TINY_DDIM, TINY_MODEL
-
-
-def tiny_spec(tmp_path: Path, backbone: dict[str, Path], space: dict, name: str = "tiny", **extra) -> Path:
-    """A sweep definition over the shipped CrowdNav fine-tune config, shrunk to seconds per trial."""
-    args = [*TINY_CROWDNAV, *TINY_MODEL, *TINY_DDIM, "--data.forecast_ckpt", str(backbone["forecaster"])]
-    args += ["--model.init_args.init_ckpt", str(backbone["backbone"])]
-    spec = {
-        "study": name,
-        "configs": config_args("finetune", "crowdnav")[1::2],
-        "args": args,
-        "fixed": {
-            "trainer.max_epochs": 2,
-            "trainer.check_val_every_n_epoch": 1,
-            "trainer.limit_train_batches": 1,
-            "trainer.limit_val_batches": 1,
-            "trainer.enable_progress_bar": False,
-        },
-        "space": space,
-        "objective": {"weights": {"success": 1.0, "collision": -1.0}, "ade_guard": 0.02},
-        "trials": 3,
-        "enqueue": [],
-        "sampler": {"kind": "tpe", "seed": 0},
-        "pruner": {"kind": "median", "n_startup_trials": 1, "n_warmup_steps": 0},
-        **extra,
-    }
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(yaml.safe_dump(spec, sort_keys=False))
-    return path
-
-
-LAMBDA = {
-    "type": "float",
-    "low": 0.5,
-    "high": 10.0,
-    "log": True,
-    "key": "model.init_args.reward_weights.collision",
-}
+from tests._support import LAMBDA, REPO, tiny_spec
 
 
 def test_three_trial_sqlite_sweep(crowdnav_backbone: dict[str, Path], tmp_path: Path) -> None:

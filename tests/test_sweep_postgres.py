@@ -23,8 +23,7 @@ import pytest
 import yaml
 from optuna.trial import TrialState
 
-from tests._support import REPO
-from tests.test_sweep import LAMBDA, tiny_spec
+from tests._support import LAMBDA, REPO, tiny_spec
 
 
 def _pg_bin(name: str) -> str | None:

@@ -14,7 +14,7 @@ from planrl.errors import ConfigError
 from planrl.models import traced
 from planrl.models.ddim import make_scheduler
 from planrl.models.traced import TracedPlanner
-from tests.test_models import make_batch, small_planner
+from tests._support import make_batch, small_planner
 
 
 def _eager_plan(planner, batch, steps: int, seed: int) -> torch.Tensor:
