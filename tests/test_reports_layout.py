@@ -14,8 +14,8 @@ REPO = Path(__file__).resolve().parents[1]
 FOLDERS = ("paper", "studies", "bench")
 SHARED = "common"
 
-#: Every script, by folder and group; a new script joins a group here (or makes one). ``"*"``: the whole
-#: folder is one group.
+#: The groups of more than one script, by folder (``"*"``: the whole folder is one group); a script in
+#: none is a group of its own.
 GROUPS: dict[str, dict[str, set[str]]] = {
     "paper": {
         "table1": {"table1", "table1_runs", "table1_notes", "table1_budget", "vs_paper", "walls",
@@ -24,10 +24,7 @@ GROUPS: dict[str, dict[str, set[str]]] = {
         "figures": {"figures", "figures_render"},
     },
     "studies": {
-        "backbone_probe": {"backbone_probe"},
         "ddpo_diagnosis": {"ddpo_ablation", "ddpo_diagnosis", "ddpo_curves"},
-        "sampler_quality": {"sampler_quality"},
-        "sampling_diagnostic": {"sampling_diagnostic"},
         "closed_loop": {"closed_loop", "closed_loop_render"},
     },
     "bench": {"bench": {"*"}},
@@ -55,8 +52,9 @@ def _reports_imports(path: Path) -> list[tuple[int, list[str]]]:
     return found
 
 
-def _group(folder: str, module: str) -> str | None:
-    return next((g for g, members in GROUPS[folder].items() if module in members or "*" in members), None)
+def _group(folder: str, module: str) -> str:
+    found = (g for g, members in GROUPS[folder].items() if module in members or "*" in members)
+    return next(found, module)
 
 
 def _violations(repo: Path = REPO) -> list[str]:
@@ -67,9 +65,6 @@ def _violations(repo: Path = REPO) -> list[str]:
                 continue
             rel = path.relative_to(repo).as_posix()
             group = _group(folder, path.stem)
-            if group is None:
-                bad.append(f"{rel}: in no group of tests/test_reports_layout.py GROUPS")
-                continue
             for line, parts in _reports_imports(path):
                 where = f"{rel}:{line} imports reports.{'.'.join(parts)}"
                 if parts[0] == SHARED:
@@ -104,13 +99,13 @@ def test_the_check_catches_a_cross_import(tmp_path: Path) -> None:
     (studies / "closed_loop.py").write_text("from reports.studies import closed_loop_render\n")  # same group
     (paper / "ablation_runs.py").write_text("def f():\n    from reports.paper import table1_runs\n")
     (paper / "figures.py").write_text("from reports.common.table1_rows import OURS\n")  # shared: fine
-    (paper / "stray.py").write_text("")
+    (studies / "probe.py").write_text("from reports.studies import sampler_quality\n")  # a group of its own
     (tmp_path / "reports" / SHARED / "x.py").write_text("import reports.studies.ddpo_ablation\n")
     found = _violations(tmp_path)
     assert len(found) == 4, found
     assert any("sampling_diagnostic.py:1" in v and "another folder's script" in v for v in found)
     assert any("ablation_runs.py:2" in v and "another group's script" in v for v in found)
-    assert any("stray.py: in no group" in v for v in found)
+    assert any("probe.py:1" in v and "another group's script" in v for v in found)
     assert any("x.py:1: the shared helpers import no script" in v for v in found)
 
 
