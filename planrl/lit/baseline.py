@@ -41,3 +41,12 @@ class BaselineModule(EvaluationLoop, L.LightningModule):
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+
+    def log_train(self, metrics: dict[str, Tensor], batch_size: int, prog_bar: bool = True) -> None:
+        """``log_dict`` of training-step values, only on the steps the logger writes (every
+        ``trainer.log_every_n_steps``, as Lightning decides it): a value logged on any other step is
+        replaced unread, and each ``self.log`` costs Python work per value."""
+        trainer = self._trainer
+        if trainer is not None and not (trainer._logger_connector.should_update_logs or trainer.fast_dev_run):
+            return
+        self.log_dict(metrics, prog_bar=prog_bar, batch_size=batch_size)

@@ -53,8 +53,7 @@ class DIPPModule(BaselineModule):
         collision = collision_cost_per_sample(plan, fhat, mask, hp.cost_threshold, hp.cost_eps).mean()
         loss = fit + hp.collision_weight * collision
         size = len(gt)
-        self.log_dict({"train/loss": loss, "train/fit": fit, "train/collision_cost": collision},
-                      prog_bar=True, batch_size=size)  # fmt: skip
-        for name, w in zip(TERMS, self.planner.weights.detach(), strict=True):
-            self.log(f"train/weight_{name}", w, batch_size=size)
+        self.log_train({"train/loss": loss, "train/fit": fit, "train/collision_cost": collision}, size)
+        weights = dict(zip(TERMS, self.planner.weights.detach(), strict=True))
+        self.log_train({f"train/weight_{name}": w for name, w in weights.items()}, size, prog_bar=False)
         return loss

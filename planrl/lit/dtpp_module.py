@@ -57,11 +57,11 @@ class DTPPModule(BaselineModule):
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         planner, gt = self.planner, batch["ego_fut"]
         scene = planner.encode(batch)
-        first, _ = planner.candidates(batch)
-        first, label1, perm = shuffled_with_label(first, gt[:, : planner.split])
+        lattice = planner.first_stage(batch)
+        first, label1, perm = shuffled_with_label(lattice, gt[:, : planner.split])
         score1, _ = planner.score(batch, first, scene)
         node = perm.gather(1, label1[:, None])  # the labelled first-stage node, in the lattice's order
-        _, children = planner.candidates(batch, node)
+        children = planner.second_stage(batch, lattice, node)
         children, label2, _ = shuffled_with_label(children[:, 0], gt)
         score2, predicted = planner.score(batch, children, scene)
         picked = predicted[torch.arange(len(gt)), label2]  # (B, N, T, 2), conditioned on the labelled leaf
@@ -69,6 +69,6 @@ class DTPPModule(BaselineModule):
         l2 = (((picked - batch["nbr_fut"]) ** 2) * future).sum() / future.sum().clamp_min(1.0)
         ce1, ce2 = F.cross_entropy(score1, label1), F.cross_entropy(score2, label2)
         loss = ce1 + ce2 + self.hparams.prediction_weight * l2
-        self.log_dict({"train/loss": loss, "train/ce_stage1": ce1, "train/ce_stage2": ce2,
-                       "train/conditional_l2": l2}, prog_bar=True, batch_size=len(gt))  # fmt: skip
+        self.log_train({"train/loss": loss, "train/ce_stage1": ce1, "train/ce_stage2": ce2,
+                        "train/conditional_l2": l2}, len(gt))  # fmt: skip
         return loss

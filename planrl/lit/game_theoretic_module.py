@@ -15,6 +15,9 @@ At validation and test the planner reads the frozen MLE forecaster's F̂, like e
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import torch
 from torch import Tensor, nn
 
@@ -23,6 +26,18 @@ from planrl.metrics import collision_cost_per_sample
 from planrl.models.adversary import AdversarialForecaster
 from planrl.models.context import forecast_presence
 from planrl.planners.game_theoretic import GameTheoreticPlanner
+
+
+@contextlib.contextmanager
+def _frozen(module: nn.Module) -> Iterator[None]:
+    """``module``'s parameters out of autograd's graph for the forward passes inside."""
+    wanted = [p.requires_grad for p in module.parameters()]
+    module.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(module.parameters(), wanted, strict=True):
+            p.requires_grad_(flag)
 
 
 class GameTheoreticModule(BaselineModule):
@@ -73,21 +88,25 @@ class GameTheoreticModule(BaselineModule):
         if self.current_epoch < hp.mle_epochs:
             loss = nn.functional.mse_loss(self.planner(batch, fhat), batch["ego_fut"])
             self._step(opt_planner, loss)
-            self.log("train/mse", loss, prog_bar=True, batch_size=size)
+            self.log_train({"train/mse": loss}, size)
             return loss
-        # the adversary's move: raise the current planner's regret, within the trust region around F̂
+        # the neighbours' histories do not depend on the forecast: encoded once for both moves
+        history = self.planner.history(batch)
+        # the adversary's move: raise the current planner's regret, within the trust region around F̂;
+        # only the adversary learns from it, so the planner's weights stay out of its backward
         forecast = self.adversary(batch["nbr_hist"], fhat)
-        regret = self.regret(batch, self.planner(batch, forecast), forecast)
+        with _frozen(self.planner):
+            plan = self.planner(batch, forecast, None if history is None else history.detach())
+        regret = self.regret(batch, plan, forecast)
         loss_adv = hp.trust_weight * nn.functional.mse_loss(forecast, fhat) - hp.game_weight * regret
         self._step(opt_adversary, loss_adv)
         # the planner's move against that forecast
         forecast = self.adversary(batch["nbr_hist"], fhat).detach()
-        plan = self.planner(batch, forecast)
+        plan = self.planner(batch, forecast, history)
         mse, regret = nn.functional.mse_loss(plan, batch["ego_fut"]), self.regret(batch, plan, forecast)
         loss = mse + hp.game_weight * regret
         self._step(opt_planner, loss)
-        self.log_dict({"train/mse": mse, "train/regret": regret, "train/adversary_loss": loss_adv},
-                      prog_bar=True, batch_size=size)  # fmt: skip
+        self.log_train({"train/mse": mse, "train/regret": regret, "train/adversary_loss": loss_adv}, size)
         return loss
 
     def _step(self, opt: torch.optim.Optimizer, loss: Tensor) -> None:

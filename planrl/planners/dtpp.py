@@ -92,9 +92,19 @@ class DTPPPlanner(Planner):
     def candidates(self, batch: dict[str, Tensor], start: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """Stage-1 paths (B, C, split, 2) and, for ``start`` nodes (B, K) (default: all), their children
         as full-horizon paths (B, K, C, t_fut, 2)."""
+        first = self.first_stage(batch)
+        return first, self.second_stage(batch, first, start)
+
+    def first_stage(self, batch: dict[str, Tensor]) -> Tensor:
+        """Stage-1 paths (B, C, split, 2)."""
         ego = batch["ego_hist"]
         velocity = (ego[:, -1] - ego[:, -2]) / self.dt
-        first = ego[:, -1, None, None] + lattice(velocity, self.split, self.dt, self.speeds, self.headings)
+        return ego[:, -1, None, None] + lattice(velocity, self.split, self.dt, self.speeds, self.headings)
+
+    def second_stage(self, batch: dict[str, Tensor], first: Tensor, start: Tensor | None = None) -> Tensor:
+        """The children (B, K, C, t_fut, 2) of the stage-1 paths ``first`` at ``start`` (B, K) (default: all),
+        as full-horizon paths."""
+        ego = batch["ego_hist"]
         nodes = (
             first if start is None else first.gather(1, start[..., None, None].expand(-1, -1, self.split, 2))
         )
@@ -102,8 +112,7 @@ class DTPPPlanner(Planner):
         v_node = (nodes[:, :, -1] - (nodes[:, :, -2] if self.split > 1 else ego[:, -1, None])) / self.dt
         rest = lattice(v_node.reshape(b * k, 2), self.t_fut - self.split, self.dt, self.speeds, self.headings)
         rest = nodes[:, :, -1, None, None] + rest.reshape(b, k, -1, self.t_fut - self.split, 2)
-        full = torch.cat([nodes[:, :, None].expand(-1, -1, rest.shape[2], -1, -1), rest], dim=3)
-        return first, full
+        return torch.cat([nodes[:, :, None].expand(-1, -1, rest.shape[2], -1, -1), rest], dim=3)
 
     def encode(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         """Scene tokens (B, 1 + N [+ 1], H) and their padding mask (True: ignore)."""
@@ -132,10 +141,13 @@ class DTPPPlanner(Planner):
         padded = F.pad(paths - batch["ego_hist"][:, -1, None, None], (0, 0, 0, self.t_fut - length))
         query = self.candidate(padded.flatten(2))  # (B, M, H)
         feat, _ = self.query(query, tokens, tokens, key_padding_mask=ignore, need_weights=False)
-        n = batch["forecast"].shape[1]
+        n, h = batch["forecast"].shape[1], feat.shape[-1]
         nbr = tokens[:, 1 : 1 + n]  # the neighbour tokens
-        pair = torch.cat([feat[:, :, None].expand(-1, -1, n, -1), nbr[:, None].expand(-1, m, -1, -1)], dim=-1)
-        offset = self.conditional(pair).reshape(b, m, n, self.t_fut, 2)
+        # the conditional head on every (candidate, neighbour) pair [feat, nbr]: its linear layer splits
+        # into a candidate part and a neighbour part, summed, so the (B, M, N, 2H) pairs are never built
+        weight, bias = self.conditional.weight, self.conditional.bias
+        pair = F.linear(feat, weight[:, :h], bias)[:, :, None] + F.linear(nbr, weight[:, h:])[:, None]
+        offset = pair.reshape(b, m, n, self.t_fut, 2)
         predicted = batch["forecast"][:, None] + offset
         fixed = self.fixed_features(batch, paths, predicted[..., :length, :])
         return self.learned(feat).squeeze(-1) - (F.softplus(self.raw_weights) * fixed).sum(-1), predicted
@@ -154,17 +166,19 @@ class DTPPPlanner(Planner):
         acc = vel.diff(dim=2) / self.dt
         jerk = acc.diff(dim=2) / self.dt
         present = forecast_presence(batch["nbr_mask"].bool(), self.t_obs)[:, None, :, : paths.shape[2]]
-        gap2 = ((paths[:, :, None] - predicted) ** 2).sum(-1)
-        proximity = (torch.exp(-gap2 / self.sigma**2) * present).sum(dim=(2, 3))
-        return torch.stack([progress, acc.pow(2).sum((2, 3)), jerk.pow(2).sum((2, 3)), proximity], dim=-1)
+        gap2 = (paths[:, :, None] - predicted).square().sum(-1)
+        # exp takes a slow path where its result would leave float32's normal range (arguments below
+        # -87.3), common for far neighbours at a small sigma; clamped there, a term moves by under 2e-38
+        proximity = (torch.exp((gap2 * (-1 / self.sigma**2)).clamp(min=-87.0)) * present).sum(dim=(2, 3))
+        return torch.stack([progress, acc.square().sum((2, 3)), jerk.square().sum((2, 3)), proximity], dim=-1)
 
     def plan(self, batch: dict[str, Tensor], *, generator: torch.Generator | None = None) -> Tensor:
         self.require_forecast(batch)
         scene = self.encode(batch)
-        first, _ = self.candidates(batch)
+        first = self.first_stage(batch)
         first_score, _ = self.score(batch, first, scene)
         top = first_score.topk(min(self.top_k, first.shape[1]), dim=1)
-        _, leaves = self.candidates(batch, top.indices)  # (B, K, C, T, 2)
+        leaves = self.second_stage(batch, first, top.indices)  # (B, K, C, T, 2)
         b, k, c = leaves.shape[:3]
         leaf_score, _ = self.score(batch, leaves.flatten(1, 2), scene)
         value = top.values[:, :, None] + leaf_score.reshape(b, k, c)

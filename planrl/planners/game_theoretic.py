@@ -10,12 +10,27 @@ Training (MLE, then the game stage against an adversarial forecaster) is
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import torch
 from torch import Tensor, nn
 
 from planrl.errors import ConfigError
 from planrl.models.context import forecast_presence
 from planrl.planners.base import Planner, register_planner
+
+
+@contextlib.contextmanager
+def _native_lstm() -> Iterator[None]:
+    """PyTorch's own LSTM kernels rather than oneDNN's, which are slower on the CPU at these sizes (a few
+    thousand short sequences, 64 units); the same maths."""
+    enabled = torch.backends.mkldnn.enabled
+    torch.backends.mkldnn.enabled = False
+    try:
+        yield
+    finally:
+        torch.backends.mkldnn.enabled = enabled
 
 
 def _mlp(dim_in: int, hidden: int) -> nn.Sequential:
@@ -57,8 +72,19 @@ class GameTheoreticPlanner(Planner):
         self.task_encoder = _mlp(4, hidden) if use_goal else None
         self.robot_plan = nn.Linear(2 * hidden, t_fut * 2)
 
-    def forward(self, batch: dict[str, Tensor], forecast: Tensor) -> Tensor:
-        """(B, T_fut, 2) plan from the scene and the neighbours' forecasts ``forecast`` (B, N, T_fut, 2)."""
+    def history(self, batch: dict[str, Tensor]) -> Tensor | None:
+        """(B·N, H) the neighbours' history encodings (None without neighbours): they do not depend on the
+        forecast, so a caller that plans against several forecasts of one batch can encode them once."""
+        b, n = batch["nbr_hist"].shape[:2]
+        if not n:
+            return None
+        with _native_lstm():
+            _, (h_hist, _) = self.history_encoder(batch["nbr_hist"].reshape(b * n, self.t_obs, 2))
+        return h_hist[-1]
+
+    def forward(self, batch: dict[str, Tensor], forecast: Tensor, history: Tensor | None = None) -> Tensor:
+        """(B, T_fut, 2) plan from the scene and the neighbours' forecasts ``forecast`` (B, N, T_fut, 2);
+        ``history``: :meth:`history` of this batch, if already encoded."""
         ego = batch["ego_hist"]
         b, n = batch["nbr_hist"].shape[:2]
         if forecast.shape != (b, n, self.t_fut, 2):
@@ -70,9 +96,10 @@ class GameTheoreticPlanner(Planner):
         robot = self.robot_encoder(torch.cat([position, velocity], dim=-1))
         query = self.robot_query(robot).unsqueeze(1)  # (B, 1, H)
         if n:
-            _, (h_hist, _) = self.history_encoder(batch["nbr_hist"].reshape(b * n, self.t_obs, 2))
-            _, (h_fut, _) = self.forecast_encoder(forecast.reshape(b * n, self.t_fut, 2))
-            humans = self.human_encoder(torch.cat([h_hist[-1], h_fut[-1]], dim=-1)).reshape(b, n, -1)
+            h_hist = self.history(batch) if history is None else history
+            with _native_lstm():
+                _, (h_fut, _) = self.forecast_encoder(forecast.reshape(b * n, self.t_fut, 2))
+            humans = self.human_encoder(torch.cat([h_hist, h_fut[-1]], dim=-1)).reshape(b, n, -1)
             present = forecast_presence(batch["nbr_mask"].bool(), self.t_obs)[..., 0]  # (B, N), present now
             logits = (query @ self.human_key(humans).transpose(1, 2)).masked_fill(~present[:, None], -1e9)
             anyone = present.any(dim=1).to(logits.dtype)[:, None, None]  # nobody around: attend to nothing
