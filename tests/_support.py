@@ -7,6 +7,7 @@ import os
 import signal
 import time
 from pathlib import Path
+from typing import Any
 
 import lightning as L
 import pytest
@@ -43,18 +44,31 @@ def stage(name: str) -> list[str]:
     return [a if a == "-c" else str(REPO / a) for a in args]
 
 
+#: The diffusion planner's tiny network, on the command line (``model.init_args.net``) ...
 TINY_MODEL = [
-    "--model.init_args.hidden",
+    "--model.init_args.net.init_args.hidden",
     "16",
-    "--model.init_args.d_model",
+    "--model.init_args.net.init_args.d_model",
     "16",
-    "--model.init_args.dim_feedforward",
+    "--model.init_args.net.init_args.dim_feedforward",
     "32",
-    "--model.init_args.num_layers",
+    "--model.init_args.net.init_args.num_layers",
     "1",
-    "--model.init_args.num_steps",
+    "--model.init_args.net.init_args.num_steps",
     "8",
 ]
+#: ... and for modules built in Python (:func:`tiny_net`), on CrowdNav's geometry.
+TINY_NET = dict(t_obs=8, t_fut=8, dt=0.4, hidden=16, d_model=16, dim_feedforward=32, num_layers=1)
+TINY_NET.update(num_steps=8, dropout=0.0)
+#: CrowdNav's evaluation thresholds (conf/eval/crowdnav.yaml), for modules built in Python.
+CROWDNAV_EVAL = dict(collision_threshold=0.6, success_threshold=0.2, discomfort_threshold=3.1)
+
+
+def tiny_net(**options: Any) -> DiffusionPlanner:
+    """A :data:`TINY_NET` planner, with ``options`` over it."""
+    return DiffusionPlanner(**{**TINY_NET, **options})
+
+
 #: CrowdNav's pretraining validates with DDIM-20; a tiny K = 8 chain holds at most 8 steps.
 TINY_PRETRAIN_SAMPLER = ["--model.init_args.sampler", '{"kind": "ddim", "steps": 4, "eta": 1.0}']
 TINY_CROWDNAV = [

@@ -84,7 +84,7 @@ def test_a_planner_that_stands_still_never_succeeds() -> None:
 
 
 def test_driving_straight_through_a_human_collides_and_a_clear_drive_succeeds() -> None:
-    config = EnvConfig(CrowdNavParams(n_humans=1, noise_explore=0.0))
+    config = EnvConfig(CrowdNavParams(dt=0.4, n_humans=1, noise_explore=0.0))
     head_on = np.array([[[0.0, 4.0]]])  # walks from the robot's goal to its start
     env = CrowdNavEnv(config)
     obs = env.reset([0], human_starts=head_on)
@@ -112,7 +112,7 @@ def test_humans_that_react_give_way_to_the_robot() -> None:
     head_on = np.array([[[0.0, 4.0]]])
     results = {}
     for react in (False, True):
-        config = EnvConfig(CrowdNavParams(n_humans=1, noise_explore=0.0), humans_react=react)
+        config = EnvConfig(CrowdNavParams(dt=0.4, n_humans=1, noise_explore=0.0), humans_react=react)
         env = CrowdNavEnv(config)
         obs = env.reset([0], human_starts=head_on)
         while not env.done:
@@ -156,6 +156,6 @@ def test_planrl_sim_refuses_seeds_the_data_was_made_from() -> None:
 def test_planrl_sim_refuses_a_trained_planner_without_its_weights() -> None:
     files = ("pretrain/crowdnav.yaml", "model/crowdnav.yaml", "data/crowdnav.yaml", "eval/crowdnav.yaml")
     config = [a for f in files for a in ("-c", str(REPO / "conf" / f))]
-    no_forecaster = ["--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]
+    no_forecaster = ["--data.forecast_ckpt", "null", "--model.init_args.net.init_args.use_forecast", "false"]
     with pytest.raises(ConfigError, match="give its weights with --ckpt_path"):
         sim_main([*config, *no_forecaster, "--episodes", "1", "--quiet"])

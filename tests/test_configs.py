@@ -16,9 +16,15 @@ STAGES = ["forecaster", "pretrain", "finetune", "guidance"] + sorted(
 
 
 def _keys(config: dict) -> set[tuple[str, str]]:
-    """(section, key) pairs a config file sets under ``model.init_args`` and ``data``."""
-    model = (config.get("model") or {}).get("init_args") or {}
-    return {("model", k) for k in model} | {("data", k) for k in config.get("data") or {}}
+    """(section, key) pairs a config file sets under ``model.init_args`` (its network's under ``net``)
+    and ``data``."""
+    model = dict((config.get("model") or {}).get("init_args") or {})
+    net = (model.pop("net", None) or {}).get("init_args") or {}
+    return (
+        {("model", k) for k in model}
+        | {("net", k) for k in net}
+        | {("data", k) for k in config.get("data") or {}}
+    )
 
 
 @pytest.mark.parametrize("dataset", DATASETS)
@@ -43,11 +49,35 @@ def test_every_planner_stage_reads_the_datasets_evaluation_and_data(dataset: str
         assert config["data"]["forecast_ckpt"] == f"runs/forecaster/{dataset}/checkpoints/best.ckpt"
 
 
+def _net(config: dict) -> dict:
+    return config["model"]["init_args"]["net"]
+
+
 def test_the_goal_overlay_comes_last_and_wins() -> None:
     assert config_args("pretrain", "eth_ucy", goal=True)[-1] == "conf/variants/goal.yaml"
-    assert composed("pretrain", "eth_ucy")["model"]["init_args"]["use_goal"] is False
-    assert composed("pretrain", "eth_ucy", goal=True)["model"]["init_args"]["use_goal"] is True
+    assert config_args("baselines/dipp", "eth_ucy", goal=True)[-1] == "conf/variants/goal_baselines.yaml"
+    assert _net(composed("pretrain", "eth_ucy"))["init_args"]["use_goal"] is False
+    assert _net(composed("pretrain", "eth_ucy", goal=True))["init_args"]["use_goal"] is True
     assert composed("baselines/dipp", "eth_ucy", goal=True)["model"]["init_args"]["use_goal"] is True
+
+
+@pytest.mark.parametrize("dataset", DATASETS)
+@pytest.mark.parametrize("stage", ["pretrain", "finetune", "guidance"])
+def test_the_diffusion_stages_are_given_the_datasets_network(stage: str, dataset: str) -> None:
+    net = _net(composed(stage, dataset))
+    shared = _net(yaml.safe_load((REPO / f"conf/model/{dataset}.yaml").read_text()))
+    assert net["class_path"] == "planrl.models.planner.DiffusionPlanner"
+    assert net["init_args"].items() >= shared["init_args"].items()
+    # the network plans the evaluated horizon at the evaluation's clock (the module checks it too)
+    evaluation = yaml.safe_load((REPO / f"conf/eval/{dataset}.yaml").read_text())["model"]["init_args"]
+    assert {k: net["init_args"][k] for k in ("t_fut", "dt")} == {k: evaluation[k] for k in ("t_fut", "dt")}
+
+
+def test_merge_is_key_by_key_inside_a_given_class() -> None:
+    stage_file = {"model": {"init_args": {"net": {"init_args": {"dropout": 0.0}}}}}
+    shared = {"model": {"init_args": {"net": {"class_path": "x.Net", "init_args": {"d_model": 8}}}}}
+    out = merge(stage_file, shared)["model"]["init_args"]["net"]
+    assert out == {"class_path": "x.Net", "init_args": {"dropout": 0.0, "d_model": 8}}
 
 
 def test_merge_is_key_by_key_for_sections_and_whole_for_option_values() -> None:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 import torch
 
-from planrl.lit.ddpo import DDPOModule
 from planrl.errors import ConfigError
+from planrl.lit.ddpo import DDPOModule
 from planrl.models.ddim import DDIMScheduler, make_scheduler
 from planrl.models.scheduler import DDPMScheduler
-from tests.test_ddpo import TINY_NET
+from tests._support import CROWDNAV_EVAL, tiny_net
 from tests.test_ddpo_options import _fit, _module, tiny_dm  # noqa: F401  (fixture)
 
 
@@ -70,7 +70,7 @@ def test_ddim_eta0_is_deterministic_and_validates() -> None:
 
 def test_ddpo_refuses_eta0() -> None:
     with pytest.raises(ValueError, match="eta = 0 is deterministic"):
-        DDPOModule(rollout_sampler={"kind": "ddim", "steps": 4, "eta": 0.0}, **TINY_NET)
+        DDPOModule(tiny_net(), rollout_sampler={"kind": "ddim", "steps": 4, "eta": 0.0}, **CROWDNAV_EVAL)
 
 
 def test_first_ppo_ratio_is_exactly_one_under_ddim(tiny_dm, tmp_path) -> None:  # noqa: F811

@@ -11,21 +11,7 @@ from planrl.data.datamodule import PlanningDataModule
 from planrl.lit.ddpo import DDPOModule
 from planrl.lit.ddpo_update import advantages, ppo_clip_loss
 from planrl.rewards import REWARDS, dynamic_threshold, get_reward, make_schedule, register_reward
-
-TINY_NET = dict(
-    t_obs=8,
-    t_fut=8,
-    dt=0.4,
-    hidden=16,
-    d_model=16,
-    dim_feedforward=32,
-    num_layers=1,
-    num_steps=8,
-    dropout=0.0,
-    collision_threshold=0.6,
-    success_threshold=0.2,
-    discomfort_threshold=3.1,
-)
+from tests._support import CROWDNAV_EVAL, tiny_net
 
 
 def test_advantages_standardise_clip_and_handle_zero_std() -> None:
@@ -81,10 +67,10 @@ def _fraction_right(module: DDPOModule, dm: PlanningDataModule) -> float:
 def test_ddpo_moves_policy_toward_reward(tiny_crowdnav: PlanningDataModule, tmp_path) -> None:
     # World-oriented latents: in the heading frame "right of x = 0" is a different latent direction for
     # every scene, which a 16-wide toy network learns far more slowly.
-    net = dict(TINY_NET, heading_frame=False, residual=False, use_forecast=False)
+    net = dict(heading_frame=False, residual=False, use_forecast=False, logprob_reduction="sum")
     torch.manual_seed(0)
     module = DDPOModule(
-        reward_weights={"ends_right": 1.0}, lr=3e-3, clip_range=0.2, logprob_reduction="sum", **net
+        tiny_net(**net), reward_weights={"ends_right": 1.0}, lr=3e-3, clip_range=0.2, **CROWDNAV_EVAL
     )
     trainer = L.Trainer(
         max_epochs=15,
@@ -98,7 +84,7 @@ def test_ddpo_moves_policy_toward_reward(tiny_crowdnav: PlanningDataModule, tmp_
     trainer.fit(module, datamodule=tiny_crowdnav)  # fits the normaliser on_fit_start, then trains
     after = _fraction_right(module, tiny_crowdnav)
     torch.manual_seed(0)
-    fresh = DDPOModule(reward_weights={"ends_right": 1.0}, **net)
+    fresh = DDPOModule(tiny_net(**net), reward_weights={"ends_right": 1.0}, **CROWDNAV_EVAL)
     fresh.net.set_normalizer(module.net.disp_mean, module.net.disp_std)
     before = _fraction_right(fresh, tiny_crowdnav)
     print(f"fraction of plans ending right of x=0: {before:.3f} -> {after:.3f}")
@@ -113,10 +99,10 @@ def test_callback_thresholds_match_algorithm_on_recorded_batch(
         eps_init=eps_init, max_iter=6, delta=2.0, schedule="inverse", schedule_kwargs={"alpha0": 0.5}
     )
     module = DDPOModule(
+        tiny_net(use_forecast=False),
         reward_weights={"collision": 4.0, "success": 5.0},
         collision_target="ground_truth",
-        use_forecast=False,
-        **TINY_NET,
+        **CROWDNAV_EVAL,
     )
     trainer = L.Trainer(
         max_epochs=2,

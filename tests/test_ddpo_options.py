@@ -10,7 +10,7 @@ import torch
 from planrl.data.datamodule import PlanningDataModule
 from planrl.lit.ddpo import DDPOModule
 from planrl.lit.ddpo_update import advantages, step_weights, trained_steps
-from tests.test_ddpo import TINY_NET
+from tests._support import CROWDNAV_EVAL, tiny_net
 
 
 def test_group_advantages_on_a_hand_made_batch() -> None:
@@ -76,15 +76,15 @@ def _fit(module: DDPOModule, dm: PlanningDataModule, tmp_path, epochs: int = 1, 
 
 def _module(**kw) -> DDPOModule:
     torch.manual_seed(0)
-    net = dict(TINY_NET, use_forecast=False)
+    net = tiny_net(use_forecast=False, logprob_reduction="sum")
     base = dict(
         reward_weights={"collision": 4.0, "success": 5.0},
         collision_target="ground_truth",
-        logprob_reduction="sum",
         lr=1e-2,
         reference_validation=False,
+        **CROWDNAV_EVAL,
     )
-    return DDPOModule(**{**net, **base, **kw})
+    return DDPOModule(net, **{**base, **kw})
 
 
 @pytest.mark.parametrize("per_sample", [False, True])

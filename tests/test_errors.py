@@ -163,6 +163,6 @@ def test_a_fine_tune_with_another_network_than_its_backbone_names_the_options(
     argv = ["fit", *stage("finetune/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *TINY_DDIM,
             "--data.forecast_ckpt", "null",
             "--model.init_args.init_ckpt", str(crowdnav_backbone["backbone"]),
-            "--model.init_args.d_model", "24"]  # fmt: skip
+            "--model.init_args.net.init_args.d_model", "24"]  # fmt: skip
     line = _one_line_error(capsys, argv)
     assert "d_model: 24 here, 16 in the checkpoint" in line and "conf/model/<dataset>.yaml" in line

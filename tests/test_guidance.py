@@ -14,6 +14,7 @@ from planrl.experiments.guidance_scale import choose
 from planrl.lit.guidance import GuidedPlannerModule
 from planrl.metrics import collision_cost_per_sample
 from planrl.models.guidance import collision_guidance
+from planrl.models.planner import DiffusionPlanner
 from tests._support import TINY_CROWDNAV, TINY_MODEL, make_batch, small_planner, stage
 
 
@@ -51,8 +52,10 @@ def test_bad_scale_and_missing_forecast_are_clear_errors() -> None:
     with pytest.raises(ValueError, match="scale must be >= 0"):
         collision_guidance(small_planner(), torch.zeros(1, 1), torch.zeros(1, 1, 8, 2), None, scale=-1.0)
     with pytest.raises(ValueError, match="guidance_scale"):
-        GuidedPlannerModule(guidance_scale=-1.0)
-    module = GuidedPlannerModule(t_obs=5, t_fut=8, hidden=16, d_model=32, dim_feedforward=64, num_layers=1)
+        GuidedPlannerModule(small_planner(), guidance_scale=-1.0)
+    module = GuidedPlannerModule(
+        DiffusionPlanner(5, 8, 0.4, hidden=16, d_model=32, dim_feedforward=64, num_layers=1)
+    )
     with pytest.raises(ConfigError, match="forecast_ckpt"):  # never the others' ground truth instead
         module.plan(make_batch(2))
 

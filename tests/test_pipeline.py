@@ -25,7 +25,7 @@ from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, TINY_PRETRAIN_SA
     ],
 )
 def test_fast_dev_run_of_each_config(config: str, data: list[str], tmp_path: Path) -> None:
-    no_forecaster = ["--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]
+    no_forecaster = ["--data.forecast_ckpt", "null", "--model.init_args.net.init_args.use_forecast", "false"]
     extra = [] if config.startswith("forecaster") else [*TINY_MODEL, *no_forecaster]
     if config == "forecaster/eth_ucy.yaml":
         extra = [
@@ -84,7 +84,7 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     dm = PlanningDataModule(dataset="crowdnav", episodes=8, gen_workers=1, limit_windows=96)
     dm.setup()
     assert payload["n_test_scenes"] == len(dm.windows["test"]) > 0 and payload["seed"] == 0
-    assert payload["git_commit"] and payload["model_config"]["num_steps"] == 8
+    assert payload["git_commit"] and payload["model_config"]["net"]["init_args"]["num_steps"] == 8
     assert payload["eval_sampler"] == {"kind": "ddim", "steps": 4, "eta": 1.0}  # the checkpoint's own
     # The evaluation overlay's sampler wins over the checkpoint's own (which --ckpt_path restores).
     ddim = pt_dir / "results_ddim.json"

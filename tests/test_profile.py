@@ -39,12 +39,12 @@ def test_paper_profile_composes_and_moves_runs(monkeypatch) -> None:
 def test_paper_profile_resolves_to_mid_size(monkeypatch) -> None:
     monkeypatch.setenv("PLANRL_PROFILE", "paper")
     pretrain = resolve("fit", config_args("pretrain", "crowdnav"))
-    net = pretrain["model"]["init_args"]
+    net = pretrain["model"]["init_args"]["net"]["init_args"]
     assert (net["d_model"], net["num_layers"], net["dim_feedforward"], net["hidden"]) == (512, 3, 1024, 128)
     assert pretrain["trainer"]["max_epochs"] == 90 and pretrain["trainer"]["accelerator"] == "auto"
     finetune = resolve("fit", config_args("finetune", "crowdnav"))
     assert finetune["model"]["init_args"]["rollout_sampler"] == {"kind": "ddpm"}
-    assert finetune["model"]["init_args"]["d_model"] == 512  # the backbone's network, so it loads
+    assert finetune["model"]["init_args"]["net"]["init_args"]["d_model"] == 512  # the backbone's, so it loads
 
 
 def test_unknown_profile_is_one_clear_error(monkeypatch) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from planrl.experiments.compose import GOAL
+from planrl.experiments.compose import GOAL, GOAL_BASELINES
 from planrl.experiments.runner import Run
 from reports.common.render import collect_rows, paper_rows, write_table
 from reports.paper.table1 import runs_of
@@ -194,7 +194,8 @@ def test_baseline_rows_read_their_own_configs_and_goal_variants() -> None:
         plain, goal = runs[label].render_config(), runs[f"{label} (goal)"].render_config()
         assert f"runs/baselines/{stage}/eth_ucy/seed1" in plain and "use_goal: false" in plain
         assert f"runs/baselines/{stage}/eth_ucy_goal/seed1" in goal
-        assert GOAL in runs[f"{label} (goal)"].shared_args and GOAL not in runs[label].shared_args
+        goal_file = GOAL_BASELINES  # a baseline's module takes use_goal itself
+        assert goal_file in runs[f"{label} (goal)"].shared_args and goal_file not in runs[label].shared_args
         assert "seed_everything: 1" in plain
     crowdnav = dict(runs_of("crowdnav", 0))
     assert {"DTPP", "DIPP", "GameTheoretic"} <= set(crowdnav) and "DTPP (goal)" not in crowdnav

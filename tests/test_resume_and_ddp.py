@@ -140,7 +140,7 @@ def test_ddp_pretraining_smoke(tmp_path: Path) -> None:
             *tiny_trainer(tmp_path, 1),
             "--data.forecast_ckpt",
             "null",
-            "--model.init_args.use_forecast",
+            "--model.init_args.net.init_args.use_forecast",
             "false",
             "--trainer.callbacks.init_args.dirpath",
             str(tmp_path / "ckpt"),
@@ -199,8 +199,8 @@ def test_sigterm_fails_the_fit_with_143_and_its_last_checkpoint_resumes_it(tmp_p
         "    - class_path: tests._support.TermAfter\n      init_args: {epoch: 1}\n"
     )
     base = ["fit", *stage("pretrain/crowdnav.yaml"), *TINY_CROWDNAV, *TINY_MODEL, *TINY_PRETRAIN_SAMPLER,
-            *tiny_trainer(tmp_path, 3),
-            "--data.forecast_ckpt", "null", "--model.init_args.use_forecast", "false"]  # fmt: skip
+            *tiny_trainer(tmp_path, 3), "--data.forecast_ckpt", "null",
+            "--model.init_args.net.init_args.use_forecast", "false"]  # fmt: skip
     stopped = run_cli([*base, "-c", str(cb)])
     assert stopped.returncode == 143, stopped.stderr[-2000:]
     assert "stopped by SIGTERM" in stopped.stderr and "Traceback" not in stopped.stderr

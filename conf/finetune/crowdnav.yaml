@@ -8,7 +8,10 @@ model:
   init_args:
     init_ckpt: runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt
     # network: conf/model/crowdnav.yaml (its backbone's); evaluation: conf/eval/crowdnav.yaml
-    dropout: 0.0           # rollouts and updates both run without dropout, so old and new log-probs agree
+    net:
+      init_args:
+        dropout: 0.0           # rollouts and updates both run without dropout, so old and new log-probs agree
+        logprob_reduction: sum # the action's log-density: see "DDPO" below
     # --- evaluation (fixed; identical to the backbone's so rows are comparable) ---
     # --- rewards: R = 4 r_collision + 5 r_success + 1 r_comfort (the paper's λ) ---
     reward_weights: {collision: 4.0, success: 5.0, comfort: 1.0}
@@ -16,10 +19,9 @@ model:
     collision_target: forecast    # the paper's R(ŷ, F̂): collisions against the frozen forecaster
     # --- DDPO ---
     # The action of one denoising step is the 8x2 = 16-dim displacement latent. We score it with the SUM
-    # of per-coordinate log-densities: that is the true density ratio of the action, so PPO's clip keeps
+    # of per-coordinate log-densities (net, above): that is the true density ratio of the action, so PPO's clip keeps
     # its usual meaning. ddpo-pytorch's mean reduction with clip 1e-4 was sized for 16k-dim image latents,
     # where the mean shrinks the log-ratio by 1/16384; at 16 dims that choice would hardly ever clip.
-    logprob_reduction: sum
     clip_range: 0.2
     adv_clip: 5.0
     # --- chosen on validation (conf/finetune/ablation/: groups, updates, timesteps) ---

@@ -8,12 +8,13 @@ model:
   class_path: planrl.lit.ddpo.DDPOModule
   init_args:
     init_ckpt: runs/pretrain/eth_ucy/seed0/checkpoints/best.ckpt
-    dropout: 0.0
+    net:                       # conf/model/eth_ucy.yaml's (its backbone's), trained as in finetune/crowdnav.yaml
+      init_args: {dropout: 0.0, logprob_reduction: sum}
     reward_weights: {collision: 3.0, success: 7.0}
     reward_thresholds: {collision: 0.2, success: 0.5}
     collision_target: forecast
-    # 12x2 = 24-dim action; the sum reduction and PPO's 0.2 clip for the reason given in finetune/crowdnav.yaml.
-    logprob_reduction: sum
+    # 12x2 = 24-dim action; the sum reduction (net, above) and PPO's 0.2 clip for the reason given in
+    # finetune/crowdnav.yaml.
     clip_range: 0.2
     adv_clip: 5.0
     # --- chosen on validation (conf/finetune/ablation/eth_ucy/groups.yaml, ../updates.yaml, ../timesteps.yaml) ---

@@ -8,8 +8,7 @@ model:
     init_ckpt: runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt
     guidance_scale: 1.0     # make table1 substitutes the scale chosen on validation (planrl/experiments/guidance_scale.py)
     guidance_eps: 0.2       # the cost's band (Kedia et al.); its distance is collision_threshold
-    # network: conf/model/crowdnav.yaml, the backbone's
-    dropout: 0.1
+    # network: conf/model/crowdnav.yaml, the backbone's (sampled in eval mode: no dropout)
 data:
   batch_size: 256
   eval_batch_size: 1024

@@ -5,7 +5,7 @@ seed_everything: 0
 model:
   class_path: planrl.lit.pretrain.PretrainModule
   init_args:
-    dropout: 0.1
+    net: {init_args: {dropout: 0.1}}   # the network is conf/model/<dataset>.yaml's; this is how it trains
     lr: 0.001
     # Validate with DDIM-20 (η = 1), the sampler every Table 1 row is evaluated with; 5x cheaper than
     # DDPM-100 per check (reports/out/studies/sampler_quality_pretrain_crowdnav_seed0.md).

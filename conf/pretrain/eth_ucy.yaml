@@ -5,7 +5,7 @@ seed_everything: 0
 model:
   class_path: planrl.lit.pretrain.PretrainModule
   init_args:
-    dropout: 0.1
+    net: {init_args: {dropout: 0.1}}   # the network is conf/model/<dataset>.yaml's; this is how it trains
     lr: 0.001
 data:
   batch_size: 256

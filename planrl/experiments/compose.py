@@ -36,8 +36,10 @@ CONCERNS: dict[str, tuple[str, ...]] = {
     "baselines": ("data", "forecasts", "eval"),
     "planners": ("data", "eval"),
 }
-#: The goal-conditioned variant, an overlay on any planner stage (ETH-UCY's "(goal)" rows).
+#: The goal-conditioned variant, an overlay on any planner stage (ETH-UCY's "(goal)" rows): the diffusion
+#: planner's network plans toward the goal; a baseline's module takes ``use_goal`` itself.
 GOAL = "conf/variants/goal.yaml"
+GOAL_BASELINES = "conf/variants/goal_baselines.yaml"
 #: ``PLANRL_PROFILE`` (``make table1 PROFILE=paper``) names a folder of ``conf/profiles/`` whose files are
 #: composed after the shared ones of the diffusion planner's stages: ``model.yaml`` for each of them (a
 #: fine-tune keeps its backbone's network), then ``<stage>.yaml``. "cpu", the default, adds nothing. The
@@ -96,9 +98,14 @@ def shared_files(stage: str, dataset: str) -> list[str]:
     return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]] + profile_files(stage)
 
 
+def goal_file(stage: str) -> str:
+    """The goal-conditioned overlay of ``stage``: :data:`GOAL_BASELINES` for a baseline, else :data:`GOAL`."""
+    return GOAL_BASELINES if kind(stage) == "baselines" else GOAL
+
+
 def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:
     """``-c`` arguments for the whole stage: its file, the shared files and, optionally, the goal overlay."""
-    files = [stage_file(stage, dataset), *shared_files(stage, dataset), *([GOAL] if goal else [])]
+    files = [stage_file(stage, dataset), *shared_files(stage, dataset), *([goal_file(stage)] if goal else [])]
     missing = [f for f in files if not (REPO / f).exists()]
     if missing:
         raise FileNotFoundError(f"{stage} on {dataset}: no {', '.join(missing)}")
@@ -107,11 +114,13 @@ def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:
 
 def merge(base: dict, overlay: dict, depth: int = 0) -> dict:
     """``overlay`` over ``base`` as repeated ``-c`` files combine in LightningCLI: the sections (``model``,
-    ``data``, ``trainer``) and a module's ``init_args`` merge key by key, while an option's value (a dict
-    of reward weights, a list of callbacks) is replaced whole."""
+    ``data``, ``trainer``), a module's ``init_args`` and a class given in one (``net: {class_path,
+    init_args}``) merge key by key, while an option's value (a dict of reward weights, a list of
+    callbacks) is replaced whole."""
     out = dict(base)
     for key, value in overlay.items():
-        section = depth == 0 or key == "init_args"
+        nested_class = isinstance(value, dict) and bool({"class_path", "init_args"} & set(value))
+        section = depth == 0 or key == "init_args" or nested_class
         both = isinstance(value, dict) and isinstance(out.get(key), dict)
         out[key] = merge(out[key], value, depth + 1) if both and section else value
     return out

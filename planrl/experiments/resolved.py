@@ -9,11 +9,15 @@ reuses its runs and a changed one does not.
 
 from __future__ import annotations
 
+import importlib
 import subprocess
 import sys
 from pathlib import Path
 
 import yaml
+
+from planrl.lit.backbone import upgrade_hparams
+from planrl.lit.planner_base import PlannerModule
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -42,6 +46,22 @@ def normalise(config: object) -> object:
     return config
 
 
+def nest_network(config: dict) -> dict:
+    """``config`` with a planner module's network under ``model.init_args.net``: a config saved before
+    modules were given their network lists its options flat, and reads the same once nested."""
+    model = config.get("model") or {}
+    module, _, name = str(model.get("class_path", "")).rpartition(".")
+    if not module.startswith("planrl.lit."):
+        return config
+    try:
+        cls = getattr(importlib.import_module(module), name, None)
+    except ImportError:  # a module that no longer exists: the config differs anyway
+        return config
+    if not (isinstance(cls, type) and issubclass(cls, PlannerModule)):
+        return config
+    return {**config, "model": {**model, "init_args": upgrade_hparams(model.get("init_args") or {})}}
+
+
 def saved_fit_config(folder: Path) -> Path | None:
     """The resolved config LightningCLI saved at the run's last fit (``logs/version_<n>/config.yaml``)."""
     versions = sorted(
@@ -54,7 +74,7 @@ def same_as_saved(subcommand: str, args: list[str], saved: Path | None) -> bool:
     """Whether ``planrl <subcommand> <args>`` resolves to the config saved at ``saved``."""
     if saved is None or not saved.exists():
         return False
-    new, old = resolve(subcommand, args), normalise(yaml.safe_load(saved.read_text()))
+    new, old = resolve(subcommand, args), normalise(nest_network(yaml.safe_load(saved.read_text())))
     if subcommand == "fit":  # a fit resumed from its own last.ckpt is the same run
         new.pop("ckpt_path", None), old.pop("ckpt_path", None)
     return new == old

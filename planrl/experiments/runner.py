@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from planrl.experiments.compose import DEFAULT_PROFILE, GOAL, PROFILED, kind, profile, shared_files
+from planrl.experiments.compose import DEFAULT_PROFILE, PROFILED, goal_file, kind, profile, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
@@ -106,7 +106,7 @@ class Run:
     @property
     def shared_args(self) -> tuple[str, ...]:
         """``-c`` arguments for the dataset's shared files (and the goal overlay) after the stage file."""
-        files = [*shared_files(self.stage, self.dataset), *([GOAL] if self.goal else [])]
+        files = [*shared_files(self.stage, self.dataset), *([goal_file(self.stage)] if self.goal else [])]
         return tuple(a for f in files for a in ("-c", f))
 
     def cli_args(self, config: Path | None = None) -> list[str]:

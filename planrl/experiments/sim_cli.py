@@ -137,7 +137,8 @@ def sim_main(argv: list[str]) -> int:
         if opts.eval_sampler and hasattr(model, "set_eval_sampler"):  # the command line's wins
             model.set_eval_sampler(json.loads(opts.eval_sampler))
         forecaster = load_forecaster(data["forecast_ckpt"]) if data.get("forecast_ckpt") else None
-        t_obs, t_fut = int(model.hparams.get("t_obs", 8)), int(model.hparams.get("t_fut", 8))
+        geometry = model.hparams.get("net", {}).get("init_args", model.hparams)  # a given network's, or flat
+        t_obs, t_fut = int(geometry.get("t_obs", 8)), int(geometry.get("t_fut", 8))
         dt = float(data.get("dt", 0.4))
         plan = model.plan
         record |= {"planner": type(model).__name__, "config_args": rest, "ckpt_path": opts.ckpt_path,

@@ -14,7 +14,7 @@ from planrl.lit.ddpo_validation import ValidationObjectiveMixin
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.lit.planner_base import PlannerModule
 from planrl.models.ddim import make_scheduler
-from planrl.models.planner import SampleOutput
+from planrl.models.planner import DiffusionPlanner, SampleOutput
 from planrl.rewards import MultiReward, get_reward
 
 log = logging.getLogger(__name__)
@@ -24,6 +24,8 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
     """Rollout (K-step MDP per scene), reward, advantage, PPO-clip update; one iteration per epoch.
 
     Args:
+        net: the policy's network, the backbone's (conf/model/<dataset>.yaml; DDPO sets its dropout and
+            log-prob reduction).
         init_ckpt: the pretrained backbone checkpoint (a PretrainModule's); its weights seed the policy.
         reward_weights: λ per reward name, e.g. ``{collision: 4, success: 5, comfort: 1}`` (CrowdNav).
         reward_thresholds: fixed ε per thresholded reward; dynamic thresholding moves them when the
@@ -57,11 +59,12 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         weight_decay: AdamW weight decay.
         max_grad_norm: gradient-norm clip.
         train_seed: seed of the rollout noise; the noise of iteration i is a function of (seed, i, rank).
-        **kwargs: network and evaluation options of :class:`PlannerModule` (must match the backbone's).
+        **kwargs: the evaluation options of :class:`PlannerModule`.
     """
 
     def __init__(
         self,
+        net: DiffusionPlanner,
         init_ckpt: str | None = None,
         reward_weights: dict[str, float] | None = None,
         reward_thresholds: dict[str, float] | None = None,
@@ -90,7 +93,7 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         rollout_sampler: dict[str, Any] | None = None,
         **kwargs,
     ) -> None:
-        super().__init__(**kwargs)
+        super().__init__(net, **kwargs)
         self.automatic_optimization = False
         if collision_target not in ("forecast", "ground_truth"):
             raise ConfigError(
@@ -105,8 +108,8 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
                 f"group_std must be 'batch' or 'group' (got {group_std!r}); step_weighting 'uniform' or "
                 f"'std' (got {step_weighting!r})"
             )
-        if not 0 <= t_min < self.hparams.num_steps:
-            raise ConfigError(f"t_min must lie in [0, {self.hparams.num_steps - 1}], got {t_min}")
+        if not 0 <= t_min < self.net.scheduler.num_steps:
+            raise ConfigError(f"t_min must lie in [0, {self.net.scheduler.num_steps - 1}], got {t_min}")
         self.init_objective(objective_weights)
         from planrl.callbacks import DynamicThresholding
 
@@ -130,8 +133,7 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         }
         defaults.update(reward_thresholds or {})
         self.fixed_thresholds = {k: float(v) for k, v in defaults.items() if k in self.reward_weights}
-        dt = float(self.hparams.dt)
-        self.rewards = MultiReward(self.reward_weights, thresholds=self.fixed_thresholds, dt=dt)
+        self.rewards = MultiReward(self.reward_weights, thresholds=self.fixed_thresholds, dt=self.dt)
         self.first_ratio_error = float("nan")
         if init_ckpt:
             self.load_backbone(init_ckpt)

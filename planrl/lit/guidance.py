@@ -12,28 +12,31 @@ from planrl.errors import ConfigError
 from planrl.lit.planner_base import PlannerModule
 from planrl.models.context import forecast_presence
 from planrl.models.guidance import Guidance, collision_guidance
+from planrl.models.planner import DiffusionPlanner
 
 
 class GuidedPlannerModule(PlannerModule):
     """A backbone whose sampling is steered away from the forecasts F̂ by the collision cost.
 
     Args:
-        init_ckpt: the pretrained backbone checkpoint (a PretrainModule's).
+        net: the backbone's network (conf/model/<dataset>.yaml).
+        init_ckpt: the pretrained backbone checkpoint (a PretrainModule's), loaded into ``net``.
         guidance_scale: s in ``eps' = eps + s sqrt(1 - abar_t) grad C`` (0: the plain backbone).
         guidance_threshold: the cost's collision distance in m; defaults to ``collision_threshold``.
         guidance_eps: width of the cost's quadratic band in m (Kedia et al.'s epsilon).
-        **kwargs: the network and evaluation options of :class:`PlannerModule` (as the backbone's).
+        **kwargs: the evaluation options of :class:`PlannerModule`.
     """
 
     def __init__(
         self,
+        net: DiffusionPlanner,
         init_ckpt: str | None = None,
         guidance_scale: float = 1.0,
         guidance_threshold: float | None = None,
         guidance_eps: float = 0.2,
         **kwargs,
     ) -> None:
-        super().__init__(**kwargs)
+        super().__init__(net, **kwargs)
         if guidance_scale < 0:
             raise ConfigError(f"guidance_scale must be >= 0, got {guidance_scale}")
         if init_ckpt:

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import io
 import logging
-from pathlib import Path
+import sys
 from typing import Any
 
 import lightning as L
 import torch
 
-from planrl.errors import ConfigError, MissingFileError
+from planrl.errors import ConfigError
+from planrl.lit.backbone import build_net, check_module_options, load_backbone, net_config, upgrade_hparams
 from planrl.lit.evaluation import EvaluationLoop
 from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
@@ -18,32 +20,23 @@ from planrl.models.planner import DiffusionPlanner
 log = logging.getLogger(__name__)
 
 
-#: The options that shape the network: a fine-tune or a guided planner must have its backbone's.
-NETWORK_OPTIONS = ("t_obs", "t_fut", "hidden", "d_model", "nhead", "dim_feedforward", "num_layers",
-                   "num_steps", "beta_start", "beta_end", "use_goal", "use_forecast")  # fmt: skip
+def planner_hparams(hparams: dict[str, Any]) -> dict[str, Any]:
+    """A module checkpoint's hyperparameters, a :class:`PlannerModule`'s (its class already imported) with its
+    network under ``net`` (:func:`~planrl.lit.backbone.upgrade_hparams`); any other module's unchanged."""
+    module, _, name = str(hparams.get("_class_path", "")).rpartition(".")
+    cls = getattr(sys.modules.get(module), name, None)
+    planner = isinstance(cls, type) and issubclass(cls, PlannerModule)
+    return upgrade_hparams(hparams) if planner else dict(hparams)
 
 
 class PlannerModule(EvaluationLoop, L.LightningModule):
-    """Holds a :class:`DiffusionPlanner` and evaluates one committed plan per scene.
+    """Holds the :class:`DiffusionPlanner` it is given and evaluates one committed plan per scene.
 
     Args:
-        t_obs: observed steps (current included).
-        t_fut: planned steps.
-        dt: seconds per step.
-        hidden: encoder width.
-        d_model: denoiser transformer width (MID: 512).
-        nhead: attention heads (MID: 4).
-        dim_feedforward: transformer feed-forward width (MID: 1024).
-        num_layers: transformer layers (MID: 3).
-        dropout: dropout in the denoiser (off while sampling: the module samples in eval mode).
-        num_steps: diffusion steps K.
-        beta_start: first β of the linear schedule.
-        beta_end: last β of the linear schedule.
-        logprob_reduction: ``mean`` or ``sum`` over the action's dimensions.
-        use_goal: condition on the navigation goal (CrowdNav: fixed (0, 4); ETH-UCY: the GT endpoint).
-        use_forecast: encode the neighbours' forecasts F̂ (``forecast`` batch key, else their GT futures).
-        heading_frame: encode and diffuse in the ego's heading frame (planrl/models/frame.py).
-        residual: diffuse deviations from the constant-velocity step.
+        net: the network (``model.init_args.net``: ``class_path`` and ``init_args``, conf/model/).
+        t_fut: the evaluated horizon in steps (conf/eval/); the network must plan it. None: the network's.
+        dt: seconds per step of the evaluation's jerk metrics and the rewards (conf/eval/); the network's
+            must agree. None: the network's.
         collision_threshold: evaluation collision threshold in m (CrowdNav 0.6, ETH-UCY 0.2).
         success_threshold: evaluation success threshold in m (CrowdNav 0.2, ETH-UCY 0.5).
         discomfort_threshold: evaluation mean-jerk threshold in m/s³ (90th pct of GT jerk on train).
@@ -55,23 +48,9 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
 
     def __init__(
         self,
-        t_obs: int = 8,
-        t_fut: int = 8,
-        dt: float = 0.4,
-        hidden: int = 64,
-        d_model: int = 128,
-        nhead: int = 4,
-        dim_feedforward: int = 256,
-        num_layers: int = 2,
-        dropout: float = 0.1,
-        num_steps: int = 100,
-        beta_start: float = 1e-4,
-        beta_end: float = 0.05,
-        logprob_reduction: str = "mean",
-        use_goal: bool = True,
-        use_forecast: bool = True,
-        heading_frame: bool = True,
-        residual: bool = True,
+        net: DiffusionPlanner,
+        t_fut: int | None = None,
+        dt: float | None = None,
         collision_threshold: float = 0.6,
         success_threshold: float = 0.2,
         discomfort_threshold: float = 1.0,
@@ -80,37 +59,40 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
         sampler: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
+        check_module_options(net, t_fut=t_fut, dt=dt)
         # Called here, not in the subclasses: Lightning then collects the arguments of every __init__ on
-        # the stack, defaults included, so hparams are complete however the module is constructed.
-        self.save_hyperparameters()
+        # the stack, defaults included, so hparams are complete however the module is constructed. The
+        # net is recorded by its config, so that a checkpoint holds no pickled module; the horizon and
+        # clock not given are the network's.
+        self.save_hyperparameters(ignore=["net"])
+        self.save_hyperparameters({**self.hparams, "t_fut": net.t_fut, "dt": net.dt, "net": net_config(net)})
+        self.dt = float(net.dt)
         self.results_path_override: str | None = None
-        self.net = DiffusionPlanner(
-            t_obs=t_obs,
-            t_fut=t_fut,
-            dt=dt,
-            hidden=hidden,
-            d_model=d_model,
-            nhead=nhead,
-            dim_feedforward=dim_feedforward,
-            num_layers=num_layers,
-            dropout=dropout,
-            num_steps=num_steps,
-            beta_start=beta_start,
-            beta_end=beta_end,
-            logprob_reduction=logprob_reduction,
-            use_goal=use_goal,
-            use_forecast=use_forecast,
-            heading_frame=heading_frame,
-            residual=residual,
-        )
+        self.net = net
         self.set_eval_sampler(sampler or {"kind": "ddpm"})
         self.register_buffer("normalizer_fitted", torch.tensor(False))
         self.init_eval_metrics(
-            dt=dt,
+            dt=self.dt,
             collision_threshold=collision_threshold,
             success_threshold=success_threshold,
             discomfort_threshold=discomfort_threshold,
         )
+
+    @classmethod
+    def load_from_checkpoint(
+        cls, checkpoint_path, map_location=None, hparams_file=None, strict=None, **kwargs
+    ) -> PlannerModule:
+        """Lightning's, also for a checkpoint from before modules were given their network (its network
+        options flat: :func:`~planrl.lit.backbone.upgrade_hparams`) or saved outside LightningCLI (its
+        network built from the recorded ``net``)."""
+        ckpt = torch.load(checkpoint_path, map_location="cpu", weights_only=True)
+        hparams = ckpt["hyper_parameters"] = upgrade_hparams(ckpt.get("hyper_parameters") or {})
+        if "_instantiator" not in hparams and "net" not in kwargs:
+            kwargs["net"] = build_net(hparams["net"])
+        buffer = io.BytesIO()
+        torch.save(ckpt, buffer)
+        buffer.seek(0)
+        return super().load_from_checkpoint(buffer, map_location, hparams_file, strict, **kwargs)
 
     # ------------------------------------------------------------------ helpers
     def set_eval_sampler(self, spec: dict[str, Any]) -> None:
@@ -135,34 +117,9 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
         log.info("displacement normaliser: mean=%s std=%s", mean.tolist(), std.tolist())
 
     def load_backbone(self, path: str) -> None:
-        """Copy a pretrained backbone's network weights and normaliser (not its optimiser or metrics)."""
-        if not Path(path).exists():
-            raise MissingFileError(
-                f"model.init_args.init_ckpt {path} does not exist: pretrain the backbone first "
-                "(planrl fit $(planrl configs pretrain <dataset>)) or point model.init_args.init_ckpt at its "
-                "checkpoint"
-            )
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-        theirs = ckpt.get("hyper_parameters", {})
-        differ = [
-            f"{k}: {self.hparams[k]!r} here, {theirs[k]!r} in the checkpoint"
-            for k in NETWORK_OPTIONS
-            if k in theirs and k in self.hparams and theirs[k] != self.hparams[k]
-        ]
-        if differ:
-            raise ConfigError(
-                f"backbone checkpoint {path} has another network ({'; '.join(differ)}): compose the "
-                "backbone's network file (planrl configs <stage> <dataset> lists conf/model/<dataset>.yaml)"
-            )
-        state = ckpt["state_dict"]
-        keep = {k: v for k, v in state.items() if k.startswith("net.") or k == "normalizer_fitted"}
-        missing, unexpected = self.load_state_dict(keep, strict=False)
-        missing = [k for k in missing if k.startswith("net.")]
-        if missing or unexpected:
-            raise ConfigError(
-                f"backbone checkpoint {path} does not match this planner (missing {missing[:5]}, unexpected "
-                f"{unexpected[:5]}): use the same network options as its pretraining config"
-            )
+        """Take a pretrained backbone's network weights and normaliser (:func:`.backbone.load_backbone`)."""
+        state = load_backbone(self.net, path)
+        self.normalizer_fitted.fill_(bool(state.get("normalizer_fitted", True)))
         log.info("initialised the planner from %s", path)
 
     def on_fit_start(self) -> None:
@@ -175,13 +132,13 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
             ConfigError: the planner reads forecasts but the batch has none. Falling back to the others'
                 ground-truth futures would make it an oracle without a word.
         """
-        if "forecast" in batch or not self.hparams.use_forecast:
+        if "forecast" in batch or not self.net.encoder.use_forecast:
             return batch.get("forecast")
         raise ConfigError(
             "the planner reads forecasts F̂ (use_forecast: true) but the data has none: set "
             "data.forecast_ckpt to the frozen forecaster "
             "(planrl fit $(planrl configs forecaster <dataset>)), "
-            "or plan without them (model.init_args.use_forecast: false)"
+            "or plan without them (model.init_args.net.init_args.use_forecast: false)"
         )
 
     def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:

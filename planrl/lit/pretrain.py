@@ -5,22 +5,29 @@ from __future__ import annotations
 import torch
 
 from planrl.lit.planner_base import PlannerModule
+from planrl.models.planner import DiffusionPlanner
 
 
 class PretrainModule(PlannerModule):
     """ε-prediction MSE (the paper's L_DDPM) with Adam and a cosine schedule that steps per epoch.
 
     Args:
+        net: the network to train (conf/model/<dataset>.yaml).
         lr: Adam learning rate (MID: 1e-3).
         weight_decay: Adam weight decay.
         lr_min_ratio: the cosine schedule decays to ``lr * lr_min_ratio`` at ``max_epochs``.
-        **kwargs: the network and evaluation options of :class:`PlannerModule`.
+        **kwargs: the evaluation options of :class:`PlannerModule`.
     """
 
     def __init__(
-        self, lr: float = 1e-3, weight_decay: float = 0.0, lr_min_ratio: float = 0.05, **kwargs
+        self,
+        net: DiffusionPlanner,
+        lr: float = 1e-3,
+        weight_decay: float = 0.0,
+        lr_min_ratio: float = 0.05,
+        **kwargs,
     ) -> None:
-        super().__init__(**kwargs)
+        super().__init__(net, **kwargs)
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         loss = self.net.ddpm_loss(batch, self.forecast_of(batch))

@@ -21,6 +21,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from planrl.experiments.compose import composed
+from planrl.lit.backbone import build_net
 from planrl.lit.ddpo import DDPOModule
 
 REPO = Path(__file__).resolve().parents[2]
@@ -28,10 +29,13 @@ _NOT_MODULE = ("init_ckpt", "reference_validation")
 
 
 def shipped_ddpo_options(**net) -> dict:
-    """The shipped fine-tune config's model options (no backbone checkpoint), with ``net`` overrides."""
+    """The shipped fine-tune config's model options (no backbone checkpoint), its network built with
+    ``net`` overrides."""
     config = composed("finetune", "crowdnav")
     options = {k: v for k, v in config["model"]["init_args"].items() if k not in _NOT_MODULE}
-    return {**options, **net, "reference_validation": False}
+    given = options["net"]
+    options["net"] = build_net({**given, "init_args": {**given["init_args"], **net}})
+    return {**options, "reference_validation": False}
 
 
 class _Timers:

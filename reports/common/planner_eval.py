@@ -10,6 +10,7 @@ import yaml
 
 from planrl.data.datamodule import PlanningDataModule
 from planrl.experiments.resolved import saved_fit_config
+from planrl.lit.backbone import build_net, upgrade_hparams
 from planrl.lit.evaluation import metric_inputs, planning_metrics
 from planrl.lit.planner_base import PlannerModule
 
@@ -25,9 +26,9 @@ def load_planner(ckpt: Path) -> PlannerModule:
     """The network and normaliser of any planner checkpoint (backbone or DDPO), as a PlannerModule."""
     if not Path(ckpt).exists():
         raise FileNotFoundError(f"{ckpt} does not exist: train it first (make table1 or planrl fit)")
-    hp = torch.load(ckpt, map_location="cpu", weights_only=False)["hyper_parameters"]
-    names = set(inspect.signature(PlannerModule.__init__).parameters) - {"self", "sampler"}
-    module = PlannerModule(**{k: v for k, v in hp.items() if k in names})
+    hp = upgrade_hparams(torch.load(ckpt, map_location="cpu", weights_only=False)["hyper_parameters"])
+    names = set(inspect.signature(PlannerModule.__init__).parameters) - {"self", "sampler", "net"}
+    module = PlannerModule(build_net(hp["net"]), **{k: v for k, v in hp.items() if k in names})
     module.load_backbone(str(ckpt))
     return module.eval()
 
@@ -71,7 +72,7 @@ def score(module: PlannerModule, data: list[dict], plans: list[torch.Tensor]) ->
     hp = module.hparams
     metrics = planning_metrics(
         "",
-        dt=hp.dt,
+        dt=module.dt,
         collision_threshold=hp.collision_threshold,
         success_threshold=hp.success_threshold,
         discomfort_threshold=hp.discomfort_threshold,

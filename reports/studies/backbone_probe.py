@@ -53,7 +53,7 @@ def epochs(dataset: str, length: str) -> int:
     return round(config["trainer"]["max_epochs"] * EPOCHS[length])
 
 
-def network_args(size: str, prefix: str = "--model.init_args.") -> tuple[str, ...]:
+def network_args(size: str, prefix: str = "--model.init_args.net.init_args.") -> tuple[str, ...]:
     """The command-line overrides that give a config the network of ``size``."""
     return tuple(a for k, v in SIZES[size].items() for a in (prefix + k, str(v)))
 

@@ -58,7 +58,7 @@ def measure(windows: int) -> dict:
 
     backbone = Run("pretrain", "crowdnav", 0)
     data = batches(datamodule_of(backbone.folder), "val", windows)
-    dt = float(load_planner(backbone.checkpoint()).hparams.dt)
+    dt = load_planner(backbone.checkpoint()).dt
     rows = {"expert (ground truth)": behaviour([b["ego_fut"] for b in data], data, dt)}
     planners = [("backbone", backbone)] + [(f"ours: {v}", ablation_run(v, 0)) for v, _ in LADDER]
     for name, run in planners:

@@ -4,8 +4,10 @@
 # fine-tune keeps its backbone's network.
 model:
   init_args:
-    hidden: 128
-    d_model: 512
-    nhead: 4
-    dim_feedforward: 1024
-    num_layers: 3
+    net:
+      init_args:
+        hidden: 128
+        d_model: 512
+        nhead: 4
+        dim_feedforward: 1024
+        num_layers: 3
