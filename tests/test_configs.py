@@ -46,7 +46,7 @@ def test_every_planner_stage_reads_the_datasets_evaluation_and_data(dataset: str
         config = composed(stage, dataset)
         assert config["model"]["init_args"].items() >= evaluation.items(), stage
         assert config["data"].items() >= data.items(), stage
-        assert config["data"]["forecast_ckpt"] == f"runs/forecaster/{dataset}/checkpoints/best.ckpt"
+        assert config["data"]["forecast_ckpt"] == f"runs/forecaster/{dataset}/seed0/checkpoints/best.ckpt"
 
 
 def _net(config: dict) -> dict:

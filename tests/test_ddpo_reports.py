@@ -15,9 +15,12 @@ from reports.studies import ddpo_diagnosis
 
 
 def _resolved(capsys: pytest.CaptureFixture, *configs: str) -> dict:
+    """The resolved config of ``configs``, without what names the run (each rung has its own folder)."""
     with pytest.raises(SystemExit):
-        cli_main(["fit", *[x for c in configs for x in ("-c", str(REPO / c))], "--print_config"])
-    return yaml.safe_load(capsys.readouterr().out)
+        cli_main(["fit", *[x for c in configs for x in ("-c", str(REPO / c))], "--out=x", "--print_config"])
+    config = yaml.safe_load(capsys.readouterr().out)
+    config.pop("run")
+    return config
 
 
 def _overlays(run) -> list[str]:
@@ -27,7 +30,7 @@ def _overlays(run) -> list[str]:
 def test_ladder_rungs_compose_and_the_top_rung_is_the_shipped_config(capsys: pytest.CaptureFixture) -> None:
     base = "conf/finetune/crowdnav.yaml"
     run = ddpo_ladder.ablation_run("timesteps", 1)
-    assert run.folder.name == "seed1" and run.folder.parent.name == "crowdnav_abl_timesteps"
+    assert run.folder.parts[-3:] == ("crowdnav", "abl_timesteps", "seed1")
     # conf/finetune/crowdnav.yaml holds the settings chosen on validation: the ladder's top rung.
     shipped, top = _resolved(capsys, base), _resolved(capsys, base, *_overlays(run))
     assert top == shipped
@@ -47,12 +50,12 @@ def test_ladder_rungs_compose_and_the_top_rung_is_the_shipped_config(capsys: pyt
         assert len(b) == len(a) + 1 and b[: len(a)] == a
     # A run's key follows its overlays' contents, not only their names.
     first = ddpo_ladder.ablation_run("paper", 0)
-    assert config_digest(first, "x") != config_digest(run, "x")
+    assert config_digest(first) != config_digest(run)
 
 
 def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -> None:
     run = ddpo_ladder.ablation_run("timesteps", 0, "eth_ucy_goal")
-    assert run.folder.parent.name == "eth_ucy_goal_abl_timesteps"
+    assert run.folder.parts[-3:] == ("eth_ucy", "goal_abl_timesteps", "seed0")
     assert "conf/finetune/ablation/eth_ucy/dt_bounded.yaml" in run.extra_args
     base = "conf/finetune/eth_ucy.yaml"
     config = _resolved(capsys, base, *_overlays(run))
@@ -88,12 +91,12 @@ def _fake_run(folder: Path, seed: int, drift: float) -> None:
 def test_diagnosis_renders_curves_and_tables(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     runs = tmp_path / "runs"
     for seed in (0, 1):
-        _fake_run(runs / "finetune" / "crowdnav_abl_paper" / f"seed{seed}", seed, 0.001)
+        _fake_run(runs / "finetune" / "crowdnav" / "abl_paper" / f"seed{seed}", seed, 0.001)
     monkeypatch.setattr("planrl.experiments.runner.RUNS", runs)
     monkeypatch.setattr(ddpo_diagnosis, "OUT", tmp_path / "out")
     (tmp_path / "out").mkdir()
-    _fake_run(runs / "finetune" / "crowdnav_abl_dt_bounded" / "seed0", 0, 0.002)
-    (runs / "finetune" / "crowdnav_abl_dt_bounded" / "seed0" / "fit_done.json").unlink()  # killed mid-fit
+    _fake_run(runs / "finetune" / "crowdnav" / "abl_dt_bounded" / "seed0", 0, 0.002)
+    (runs / "finetune" / "crowdnav" / "abl_dt_bounded" / "seed0" / "fit_done.json").unlink()  # killed mid-fit
     ddpo_diagnosis.main(["--seeds", "0 1"])
     md = (tmp_path / "out" / "ddpo_diagnosis.md").read_text()
     assert "dt_bounded" not in md.split("## Ablation")[1].split("![curves]")[0]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from planrl.errors import ConfigError
-from planrl.experiments.compose import config_args, out_dir, shared_files
+from planrl.experiments.compose import composed, config_args, out_dir, shared_files
 from planrl.experiments.resolved import resolve
 from planrl.experiments.runner import REPO, RUNS, Run
 
@@ -15,7 +15,9 @@ def test_default_profile_adds_nothing(monkeypatch) -> None:
     assert not any("profiles" in f for f in shared_files("finetune", "crowdnav"))
     run = Run("finetune", "crowdnav", 1)
     assert run.folder == RUNS / "finetune" / "crowdnav" / "seed1"
-    assert "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt" in run.render_config()
+    assert run.overrides == ("--seed_everything", "1", "--run.variant=")  # the configs derive the rest
+    init = composed("finetune", "crowdnav")["model"]["init_args"]["init_ckpt"]
+    assert init == "runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt"
     assert out_dir() == REPO / "reports" / "out"
 
 
@@ -25,13 +27,16 @@ def test_paper_profile_composes_and_moves_runs(monkeypatch) -> None:
     assert files[-2:] == ["conf/profiles/paper/model.yaml", "conf/profiles/paper/finetune.yaml"]
     run = Run("finetune", "eth_ucy", 2, goal=True)
     assert run.folder == RUNS / "paper" / "finetune" / "eth_ucy" / "seed2"
-    text = run.render_config()
-    assert "runs/paper/pretrain/eth_ucy/seed2/checkpoints/best.ckpt" in text
-    assert "runs/paper/finetune/eth_ucy/seed2" in text and "runs/finetune/" not in text
+    assert run.overrides[-1] == "--run.profile=paper"
+    config = composed("finetune", "eth_ucy", goal=True)
+    backbone = config["model"]["init_args"]["init_ckpt"]
+    assert backbone == "runs/paper/pretrain/eth_ucy/goal/seed0/checkpoints/best.ckpt"
+    assert config["out"] == config["trainer"]["default_root_dir"] == "runs/paper/finetune/eth_ucy/goal/seed0"
     # the goal overlay still comes last, after the profile
     assert run.shared_args[-1] == "conf/variants/goal.yaml"
     # the forecaster and the baselines are not profiled: every profile reads the same F̂
-    assert Run("forecaster", "crowdnav").folder == RUNS / "forecaster" / "crowdnav"
+    assert Run("forecaster", "crowdnav").folder == RUNS / "forecaster" / "crowdnav" / "seed0"
+    assert composed("pretrain", "crowdnav")["data"]["forecast_ckpt"].startswith("runs/forecaster/crowdnav/")
     assert not any("profiles" in f for f in shared_files("baselines/dipp", "crowdnav"))
     assert out_dir() == REPO / "reports" / "out" / "profiles" / "paper"
 

@@ -70,15 +70,9 @@ def test_a_probe_cell_made_the_default_is_reused_with_its_fine_tune(
 ) -> None:
     _set_epochs(repo_copy, 16)
     probe = Run("pretrain", "crowdnav", 1, extra_args=PROBE_ARGS, variant="probe")
-    probe_tune = Run(
-        "finetune",
-        "crowdnav",
-        1,
-        variant="probe",
-        substitutions=(("runs/pretrain/crowdnav/seed1/", "runs/pretrain/crowdnav_probe/seed1/"),),
-    )
+    probe_tune = Run("finetune", "crowdnav", 1, variant="probe", backbone="probe")
     runner.train(probe), runner.train(probe_tune)
-    assert fake_fits == ["runs/pretrain/crowdnav_probe/seed1", "runs/finetune/crowdnav_probe/seed1"]
+    assert fake_fits == ["runs/pretrain/crowdnav/probe/seed1", "runs/finetune/crowdnav/probe/seed1"]
     weights = _load(probe.folder)["state_dict"]["w"]
 
     _set_epochs(repo_copy, 32)  # the probe's cell becomes the default
@@ -104,9 +98,9 @@ def test_a_probe_cell_made_the_default_is_reused_with_its_fine_tune(
     assert moved_init == "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt"
     saved = yaml.safe_load((tune.folder / "logs" / "version_0" / "config.yaml").read_text())
     assert saved["model"]["init_args"]["init_ckpt"] == "runs/pretrain/crowdnav/seed1/checkpoints/best.ckpt"
-    assert "crowdnav_probe" not in (tune.folder / "fit_done.json").read_text().split("relocated_from")[0]
+    assert "crowdnav/probe/" not in (tune.folder / "fit_done.json").read_text().split("relocated_from")[0]
     info = json.loads((default.folder / "fit_done.json").read_text())
-    assert info["relocated_from"] == ["runs/pretrain/crowdnav_probe/seed1"]
+    assert info["relocated_from"] == ["runs/pretrain/crowdnav/probe/seed1"]
 
     calls = len(fake_fits)
     runner.train(default), runner.train(tune)  # the fine-tune's record has its backbone's new hash

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from planrl.experiments.compose import GOAL, GOAL_BASELINES
-from planrl.experiments.runner import Run
+from planrl.experiments.compose import GOAL, GOAL_BASELINES, composed
+from planrl.experiments.runner import RUNS, Run
 from reports.common.render import collect_rows, paper_rows, write_table
 from reports.paper.table1 import runs_of
 
@@ -51,15 +51,16 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
         "Backbone + Ours (goal)",
         "Backbone + guidance (goal)",
     }
-    assert (
-        "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/" in runs["Backbone + guidance (goal)"].render_config()
-    )
-    goal = runs["Backbone + Ours (goal)"].render_config()
+    # the goal overlay reads the goal backbone; the runner names it too, with the seed and the variant
+    backbone = composed("guidance", "eth_ucy", goal=True)["model"]["init_args"]["init_ckpt"]
+    assert backbone == "runs/pretrain/eth_ucy/goal/seed0/checkpoints/best.ckpt"
+    assert "--run.backbone=goal" in runs["Backbone + guidance (goal)"].overrides
+    goal = runs["Backbone + Ours (goal)"]
     with_goal = {label for label, run in runs.items() if GOAL in run.shared_args}
     assert with_goal == {label for label in runs if label.endswith("(goal)")}
-    assert "init_ckpt: runs/pretrain/eth_ucy_goal/seed2/checkpoints/best.ckpt" in goal
-    assert "default_root_dir: runs/finetune/eth_ucy_goal_abl_precision/seed2" in goal  # its own chosen rung
-    assert "runs/pretrain/eth_ucy_goal/seed2" in runs["Backbone (goal)"].render_config()
+    assert {"--run.backbone=goal", "--run.variant=goal_abl_precision"} <= set(goal.overrides)
+    assert goal.folder == RUNS / "finetune" / "eth_ucy" / "goal_abl_precision" / "seed2"  # its own rung
+    assert runs["Backbone (goal)"].folder == RUNS / "pretrain" / "eth_ucy" / "goal" / "seed2"
     crowdnav = dict(runs_of("crowdnav", 0, baselines=False))
     assert set(crowdnav) == {
         "Backbone",
@@ -73,12 +74,6 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert crowdnav["Backbone"].extra_args == ()
     as_written = crowdnav["Backbone + Ours (Algorithm 1 as written)"]
     assert "conf/finetune/ablation/protocol.yaml" in as_written.extra_args
-
-
-def test_a_substitution_that_matches_nothing_is_an_error() -> None:
-    run = Run("pretrain", "crowdnav", 0, variant="x", substitutions=(("no such text", "y"),))
-    with pytest.raises(ValueError, match="matches nothing"):
-        run.render_config()
 
 
 def test_untrained_runs_are_retested_when_their_config_changes(
@@ -139,19 +134,20 @@ def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
         runner.train(forecaster)
         runner.train(backbone)
         runner.test(backbone)
-    assert calls == ["fit runs/forecaster/crowdnav", "fit runs/pretrain/crowdnav/seed0",
+    assert calls == ["fit runs/forecaster/crowdnav/seed0", "fit runs/pretrain/crowdnav/seed0",
                      "test runs/pretrain/crowdnav/seed0"]  # fmt: skip
     assert "reusing trained run" in capsys.readouterr().out
     runner.train(forecaster, force=True)  # new forecaster weights: the backbone trained on old F̂
     runner.train(backbone)
     runner.test(backbone)
-    assert calls[3:] == ["fit runs/forecaster/crowdnav", "fit runs/pretrain/crowdnav/seed0",
+    assert calls[3:] == ["fit runs/forecaster/crowdnav/seed0", "fit runs/pretrain/crowdnav/seed0",
                          "test runs/pretrain/crowdnav/seed0"]  # fmt: skip
     out = capsys.readouterr().out
-    assert "runs/forecaster/crowdnav/checkpoints/best.ckpt changed since it was trained; retraining" in out
+    forecaster = "runs/forecaster/crowdnav/seed0/checkpoints/best.ckpt"
+    assert f"{forecaster} changed since it was trained; retraining" in out
     recorded = json.loads((backbone.folder / "fit_done.json").read_text())["inputs"]
-    assert recorded == {"runs/forecaster/crowdnav/checkpoints/best.ckpt": inputs.file_sha256(
-        tmp_path / "runs/forecaster/crowdnav/checkpoints/best.ckpt")}  # fmt: skip
+    assert recorded == {"runs/forecaster/crowdnav/seed0/checkpoints/best.ckpt": inputs.file_sha256(
+        tmp_path / "runs/forecaster/crowdnav/seed0/checkpoints/best.ckpt")}  # fmt: skip
 
 
 def test_table1_jobs_run_chains_in_parallel_and_gather_them_in_order(
@@ -191,12 +187,13 @@ def test_table1_jobs_run_chains_in_parallel_and_gather_them_in_order(
 def test_baseline_rows_read_their_own_configs_and_goal_variants() -> None:
     runs = dict(runs_of("eth_ucy", 1))
     for label, stage in (("DTPP", "dtpp"), ("DIPP", "dipp"), ("GameTheoretic", "game_theoretic")):
-        plain, goal = runs[label].render_config(), runs[f"{label} (goal)"].render_config()
-        assert f"runs/baselines/{stage}/eth_ucy/seed1" in plain and "use_goal: false" in plain
-        assert f"runs/baselines/{stage}/eth_ucy_goal/seed1" in goal
+        plain, goal = runs[label], runs[f"{label} (goal)"]
+        assert plain.folder == RUNS / "baselines" / stage / "eth_ucy" / "seed1"
+        assert goal.folder == RUNS / "baselines" / stage / "eth_ucy" / "goal" / "seed1"
+        assert composed(f"baselines/{stage}", "eth_ucy")["model"]["init_args"]["use_goal"] is False
         goal_file = GOAL_BASELINES  # a baseline's module takes use_goal itself
         assert goal_file in runs[f"{label} (goal)"].shared_args and goal_file not in runs[label].shared_args
-        assert "seed_everything: 1" in plain
+        assert plain.overrides[:2] == ("--seed_everything", "1")
     crowdnav = dict(runs_of("crowdnav", 0))
     assert {"DTPP", "DIPP", "GameTheoretic"} <= set(crowdnav) and "DTPP (goal)" not in crowdnav
 
@@ -269,7 +266,7 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
     monkeypatch.setattr(resume, "same_as_saved", lambda *a: same["value"])
     run = Run("pretrain", "crowdnav", 0)
     last = run.folder / "checkpoints" / "last.ckpt"
-    current = inputs.input_checkpoints(run.config_texts(run.render_config()))
+    current = run.inputs()
 
     def interrupted(after_epoch: int, started_inputs: dict | None, stale: bool = False) -> None:
         """A fit that started from ``started_inputs`` and was stopped after ``after_epoch`` epochs
@@ -292,7 +289,7 @@ def test_an_interrupted_fit_resumes_from_its_last_checkpoint_only_while_nothing_
     assert done["resumed_after_epoch"] == 3 and not (run.folder / "fit_started.json").exists()
     assert "resuming after epoch 3" in capsys.readouterr().out
 
-    interrupted(3, {**current, "runs/forecaster/crowdnav/checkpoints/best.ckpt": "another forecaster"})
+    interrupted(3, {**current, "runs/forecaster/crowdnav/seed0/checkpoints/best.ckpt": "another forecaster"})
     runner.train(run)  # its F̂ changed since it started: from scratch, and the old checkpoint is gone
     assert "--ckpt_path" not in calls[-1] and not last.exists()
     assert "resumed_after_epoch" not in json.loads((run.folder / "fit_done.json").read_text())

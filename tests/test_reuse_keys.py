@@ -11,6 +11,7 @@ import yaml
 
 import planrl.experiments.compose as compose
 import planrl.experiments.inputs as inputs
+import planrl.experiments.resolved as resolved
 import planrl.experiments.runner as runner
 import reports.common.table1_rows as table1_rows
 from planrl.experiments.runner import Run
@@ -22,7 +23,7 @@ from tests._support import REPO
 def repo_copy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """A copy of ``conf/`` that the runner and the composition read, with runs under it."""
     shutil.copytree(REPO / "conf", tmp_path / "conf")
-    for module in (compose, runner):
+    for module in (compose, runner, resolved):
         monkeypatch.setattr(module, "REPO", tmp_path)
     monkeypatch.setattr(runner, "RUNS", tmp_path / "runs")
     monkeypatch.setattr(inputs, "REPO", tmp_path)
@@ -68,7 +69,7 @@ def test_a_changed_data_config_retrains_the_forecaster_and_the_fits_and_moves_th
     assert calls[3:] == [
         "runs/baselines/dipp/crowdnav/seed0",
         "runs/pretrain/crowdnav/seed0",
-        "runs/forecaster/crowdnav",
+        "runs/forecaster/crowdnav/seed0",
     ]
     out = capsys.readouterr().out
     assert "reusing" not in out and out.count("config changed since it was trained; retraining") == 3

@@ -2,11 +2,12 @@
 # with the settings chosen on validation by the DDPO ablation (reports/out/studies/ddpo_diagnosis.md, issue #9).
 # One training "epoch" is one DDPO iteration: a rollout of 128 plans (G = 8 plans of 16 scenes), then the
 # PPO update. Algorithm 1 and DDPO exactly as the paper writes them: add -c conf/finetune/ablation/crowdnav/paper.yaml.
+run: {stage: finetune}   # -> runs/finetune/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.ddpo.DDPOModule
   init_args:
-    init_ckpt: runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt
+    init_ckpt: "${run_dir:${run.root},${run.profile},pretrain,${data.dataset},${run.backbone},${seed_everything}}/checkpoints/best.ckpt"   # this seed's backbone
     # network: conf/model/crowdnav.yaml (its backbone's); evaluation: conf/eval/crowdnav.yaml
     net:
       init_args:
@@ -47,7 +48,7 @@ model:
     lr: 0.00003
     weight_decay: 0.0001
     max_grad_norm: 1.0
-    train_seed: 0
+    train_seed: "${seed_everything}"
     # --- dynamic thresholding (Algorithm 1's update), held by the module and saved in its checkpoints ---
     # Only where a reward is sparse, and never far from what evaluation counts: ε moves only while the
     # batch's minority class is under a quarter; collision ε ∈ [0.6, 0.8] m (Algorithm 1 as written climbs
@@ -78,16 +79,16 @@ trainer:
   limit_val_batches: 8     # 8 x 1024 = 8,192 fixed val windows per check
   num_sanity_val_steps: 0
   log_every_n_steps: 1
-  default_root_dir: runs/finetune/crowdnav/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/finetune/crowdnav/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:   # best first: a CLI `--trainer.callbacks.init_args.dirpath` sets the last one's
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
     # every 25 iterations, kept: the plan's evolution over fine-tuning (make figures, Fig. 4). An overlay
     # that replaces these callbacks lists all three in this order (jsonargparse merges lists by position).
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: "snapshot-{epoch:03d}", every_n_epochs: 25, save_top_k: -1, auto_insert_metric_name: false, save_weights_only: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: "snapshot-{epoch:03d}", every_n_epochs: 25, save_top_k: -1, auto_insert_metric_name: false, save_weights_only: true, enable_version_counter: false}
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/finetune/crowdnav/seed0/checkpoints, filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}

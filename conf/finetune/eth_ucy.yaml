@@ -3,11 +3,12 @@
 # CrowdNav-chosen options with ETH-UCY's thresholds, G = 8 plans of 16 scenes per iteration. Algorithm 1
 # and DDPO exactly as the paper writes them (B = 8, 400 iterations): add
 # -c conf/finetune/ablation/eth_ucy/paper.yaml.
+run: {stage: finetune}   # -> runs/finetune/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.ddpo.DDPOModule
   init_args:
-    init_ckpt: runs/pretrain/eth_ucy/seed0/checkpoints/best.ckpt
+    init_ckpt: "${run_dir:${run.root},${run.profile},pretrain,${data.dataset},${run.backbone},${seed_everything}}/checkpoints/best.ckpt"   # this seed's backbone
     net:                       # conf/model/eth_ucy.yaml's (its backbone's), trained as in finetune/crowdnav.yaml
       init_args: {dropout: 0.0, logprob_reduction: sum}
     reward_weights: {collision: 3.0, success: 7.0}
@@ -36,7 +37,7 @@ model:
     lr: 0.00003
     weight_decay: 0.0001
     max_grad_norm: 1.0
-    train_seed: 0
+    train_seed: "${seed_everything}"
     # --- dynamic thresholding (Algorithm 1's update), held by the module and saved in its checkpoints ---
     # Only while a reward's minority class is under a quarter, with ε near what evaluation counts.
     thresholding:
@@ -63,12 +64,12 @@ trainer:
   limit_val_batches: 1.0  # the whole val split (5,422 windows)
   num_sanity_val_steps: 0
   log_every_n_steps: 1
-  default_root_dir: runs/finetune/eth_ucy/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/finetune/eth_ucy/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:   # best first: a CLI `--trainer.callbacks.init_args.dirpath` sets the last one's
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/finetune/eth_ucy/seed0/checkpoints, filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: best, monitor: val/objective, mode: max, enable_version_counter: false}
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/finetune/eth_ucy/seed0/checkpoints, filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: last-iter, every_n_epochs: 1, save_last: true, enable_version_counter: false}

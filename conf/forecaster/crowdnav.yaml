@@ -1,5 +1,6 @@
 # GameTheoretic-style forecaster Φ of the 5 humans (LSTM + cross-agent attention, masked MSE).
-# planrl fit $(planrl configs forecaster crowdnav)   -> runs/forecaster/crowdnav/checkpoints/best.ckpt
+# planrl fit $(planrl configs forecaster crowdnav)   -> runs/forecaster/crowdnav/seed0/checkpoints/best.ckpt
+run: {stage: forecaster}   # -> runs/forecaster/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.forecaster.ForecasterModule
@@ -18,10 +19,10 @@ trainer:
   max_epochs: 6
   limit_train_batches: 200
   limit_val_batches: 4
-  default_root_dir: runs/forecaster/crowdnav
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/forecaster/crowdnav, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/forecaster/crowdnav/checkpoints, filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}

@@ -1,6 +1,7 @@
 # MID-style diffusion forecaster Φ of the surrounding pedestrians, trained with every pedestrian as the
 # subject; it forecasts with 10-step deterministic DDIM because its predictions are computed for every
 # neighbour of every window once and cached (planrl/data/forecast_cache.py).
+run: {stage: forecaster}   # -> runs/forecaster/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.forecaster.ForecasterModule
@@ -22,10 +23,10 @@ trainer:
   accelerator: cpu
   max_epochs: 12
   limit_val_batches: 2
-  default_root_dir: runs/forecaster/eth_ucy
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/forecaster/eth_ucy, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/forecaster/eth_ucy/checkpoints, filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}

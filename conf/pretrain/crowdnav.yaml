@@ -1,6 +1,7 @@
 # DDPM pretraining of the planner on CrowdNav (the paper's "Backbone" row).
 # planrl fit $(planrl configs pretrain crowdnav); needs the forecaster: planrl fit $(planrl configs forecaster crowdnav)
 # The network is conf/model/crowdnav.yaml, the thresholds conf/eval/crowdnav.yaml.
+run: {stage: pretrain}   # -> runs/pretrain/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.pretrain.PretrainModule
@@ -20,10 +21,10 @@ trainer:
   max_epochs: 32
   limit_train_batches: 200    # 51k windows per epoch, a fresh random third of train each epoch
   limit_val_batches: 2        # 2048 fixed val windows per check; `planrl test` uses the whole test split
-  default_root_dir: runs/pretrain/crowdnav/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/pretrain/crowdnav/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/pretrain/crowdnav/seed0/checkpoints, filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}

@@ -1,6 +1,7 @@
 # DDPM pretraining of the planner on ETH-UCY (ETH held out) — the paper's "Backbone" row.
 # planrl fit $(planrl configs pretrain eth_ucy); needs the forecaster: planrl fit $(planrl configs forecaster eth_ucy)
 # The network is conf/model/eth_ucy.yaml, the thresholds conf/eval/eth_ucy.yaml.
+run: {stage: pretrain}   # -> runs/pretrain/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.pretrain.PretrainModule
@@ -14,10 +15,10 @@ trainer:
   accelerator: cpu
   max_epochs: 16
   limit_val_batches: 2
-  default_root_dir: runs/pretrain/eth_ucy/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/pretrain/eth_ucy/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/pretrain/eth_ucy/seed0/checkpoints, filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: best, monitor: val/ade, mode: min, save_last: true, enable_version_counter: false}

@@ -24,6 +24,7 @@ from pathlib import Path
 import yaml
 
 from planrl.errors import ConfigError
+from planrl.paths import resolve_run_paths
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -127,12 +128,13 @@ def merge(base: dict, overlay: dict, depth: int = 0) -> dict:
 
 
 def composed(stage: str, dataset: str, goal: bool = False) -> dict:
-    """The options a stage's files set, merged in order (without the modules' defaults: for those, ask
-    ``planrl fit ... --print_config``). Scripts that read a stage's data or thresholds use this."""
+    """The options a stage's files set, merged in order, its run paths resolved for seed 0 (without the
+    modules' defaults: for those, ask ``planrl fit ... --print_config``). Scripts that read a stage's data
+    or thresholds use this."""
     config: dict = {}
     for path in config_args(stage, dataset, goal)[1::2]:
         config = merge(config, yaml.safe_load((REPO / path).read_text()) or {})
-    return config
+    return resolve_run_paths(config)
 
 
 def configs_main(argv: list[str] | None = None) -> int:

@@ -70,10 +70,11 @@ def backbone_data(dataset: str) -> dict:
 
 def recorded_data(record: dict, dataset: str) -> dict:
     """The data a sweep record of ``dataset`` was made on. Records from before the key held it were made
-    on the module's defaults for their dataset and its forecaster (the code of that time)."""
+    on the module's defaults for their dataset and its forecaster (the code of that time; that forecaster
+    is seed 0's, which its runs/forecaster/<dataset>/seed0/ now holds)."""
     if "data" in record:
         return record["data"]
-    forecaster = f"runs/forecaster/{dataset}/checkpoints/best.ckpt"
+    forecaster = backbone_data(dataset)["forecast_ckpt"]
     return data_identity({"dataset": dataset, "forecast_ckpt": forecaster})
 
 

@@ -28,11 +28,11 @@ def _named(config: object) -> list[str]:
     return []
 
 
-def input_checkpoints(config_texts: str | Sequence[str], *extra: Path) -> dict[str, str]:
-    """``{path: content hash or "missing"}`` of every checkpoint the config files name (the rendered stage
-    file and every file composed with it), plus ``extra`` (e.g. the checkpoint a test restores)."""
-    texts = [config_texts] if isinstance(config_texts, str) else list(config_texts)
-    named = [p for text in texts for p in _named(yaml.safe_load(text))]
+def input_checkpoints(configs: dict | str | Sequence[str], *extra: Path) -> dict[str, str]:
+    """``{path: content hash or "missing"}`` of every checkpoint the configs name (a resolved config, or
+    config files' texts), plus ``extra`` (e.g. the checkpoint a test restores)."""
+    texts = [configs] if isinstance(configs, str | dict) else list(configs)
+    named = [p for text in texts for p in _named(yaml.safe_load(text) if isinstance(text, str) else text)]
     paths = sorted({*named, *(str(p) for p in extra)})
     out = {}
     for name in paths:

@@ -4,10 +4,10 @@
 
 A run's records name its own folder (the checkpoint callback's ``dirpath``, the logger's ``save_dir``,
 ``run_config.yaml``) and the folders of the runs it reads (a fine-tune's ``init_ckpt``). A probe cell
-that becomes the default (``runs/pretrain/crowdnav_probe_default_long`` → ``runs/pretrain/crowdnav``), or
+that becomes the default (``runs/pretrain/crowdnav/probe_default_long`` → ``runs/pretrain/crowdnav``), or
 a variant that is renamed, would otherwise be retrained to the same weights just to live elsewhere.
 
-Every move of one call is applied to the text records (``*.yaml``, ``*.json``) of every moved run, so a
+Every move of one call is applied to the records (``*.yaml``, ``*.json``) of every moved run, so a
 fine-tune moved together with its backbone keeps pointing at it. A checkpoint's weights are never
 touched, but the paths in its saved options are renamed too (``planrl test --ckpt_path`` restores a
 module's options, its backbone's ``init_ckpt`` among them, from the checkpoint); runs are keyed by their
@@ -28,6 +28,7 @@ import shutil
 from pathlib import Path
 
 import torch
+import yaml
 
 from planrl.experiments import runner
 from planrl.experiments.inputs import file_sha256
@@ -78,23 +79,28 @@ def rewrite_records(
     folder: Path, renames: list[tuple[str, str]], hashes: dict[str, str] | None = None
 ) -> int:
     """Apply every ``(old, new)`` folder rename, and each checkpoint's ``{old: new}`` content hash, to the
-    text records under ``folder``; returns the number of files changed.
+    records under ``folder``, read and written as YAML or JSON (their keys and string values, never their
+    text); returns the number of files changed.
 
     A name is renamed only where it ends (``.../seed1`` is not ``.../seed10``), and all renames are
-    applied at once, so a swap (A -> B, B -> A) does not rename twice."""
+    applied at once, so a swap (A -> B, B -> A) does not rename twice; a hash is a whole value, mapped
+    once (a new hash that equals another file's old one is not mapped again)."""
     table = dict(renames)
     pattern = _pattern(table)
+
+    def rename(text: str) -> str:
+        new = pattern.sub(lambda m: table[m[0]], text)
+        return (hashes or {}).get(new, new)
+
     changed = 0
-    for glob in RECORDS:
-        for path in folder.rglob(glob):
-            text = path.read_text()
-            new = pattern.sub(lambda m: table[m.group(0)], text)
-            if hashes:  # one pass: a new hash that equals another file's old one is not mapped again
-                quoted = re.compile("|".join(f'"{re.escape(h)}"' for h in hashes))
-                new = quoted.sub(lambda m: f'"{hashes[m[0][1:-1]]}"', new)
-            if new != text:
-                path.write_text(new)
-                changed += 1
+    for path in sorted(p for glob in RECORDS for p in folder.rglob(glob)):
+        as_json = path.suffix == ".json"
+        # FullLoader: Lightning's hparams.yaml may hold tuples (!!python/tuple), which yaml.dump keeps
+        record = json.loads(path.read_text()) if as_json else yaml.load(path.read_text(), yaml.FullLoader)
+        new = _renamed(record, rename)
+        if new != record:
+            path.write_text(json.dumps(new, indent=2) + "\n" if as_json else yaml.dump(new, sort_keys=False))
+            changed += 1
     return changed
 
 

@@ -75,6 +75,8 @@ def same_as_saved(subcommand: str, args: list[str], saved: Path | None) -> bool:
     if saved is None or not saved.exists():
         return False
     new, old = resolve(subcommand, args), normalise(nest_network(yaml.safe_load(saved.read_text())))
-    if subcommand == "fit":  # a fit resumed from its own last.ckpt is the same run
-        new.pop("ckpt_path", None), old.pop("ckpt_path", None)
+    # The run's name is its folder, which the paths compared below hold; --overwrite only let it in.
+    # A fit resumed from its own last.ckpt is the same run.
+    for key in ("run", "overwrite", *(("ckpt_path",) if subcommand == "fit" else ())):
+        new.pop(key, None), old.pop(key, None)
     return new == old

@@ -1,13 +1,13 @@
 """Run planrl stages (forecaster, pretrain, finetune, test) as reproducible, resumable subprocesses.
 
-Each run gets its own folder ``runs/<stage>/<dataset>/seed<k>/`` holding the exact config it ran with,
-its logs, checkpoints and ``results_test.json``. A finished run is reused unless ``force`` is set.
+Each run gets its own folder ``runs[/<profile>]/<stage>/<dataset>[/<variant>]/seed<k>/`` holding the
+resolved config it runs with (``run_config.yaml``), its logs, checkpoints and ``results_test.json``. A
+finished run is reused unless ``force`` is set.
 
-A run's command is its stage file, rendered into the folder as ``run_config.yaml``, then the dataset's
-shared files (:mod:`planrl.experiments.compose`), the goal overlay where asked, and its own overlays and
-overrides. Rendering only points the stage file's paths at the run's folder and sets its seed: LightningCLI
-has no interpolation to derive a checkpoint callback's ``dirpath`` from the seed, and a folder written into
-the file keeps ``run_config.yaml`` a config that runs as it stands.
+A run's command is its stage file, the dataset's shared files (:mod:`planrl.experiments.compose`), the goal
+overlay where asked, its own overlays and overrides, then what names it: ``--seed_everything``,
+``--run.variant`` (and ``--run.backbone``, ``--run.profile``). The configs derive the run's folder and the
+checkpoints it reads from those (:mod:`planrl.lightning_cli`); nothing is rendered or patched.
 """
 
 from __future__ import annotations
@@ -22,10 +22,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from planrl.experiments.compose import DEFAULT_PROFILE, PROFILED, goal_file, kind, profile, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
-from planrl.experiments.resolved import same_as_saved, saved_fit_config
+from planrl.experiments.resolved import resolve, same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
+from planrl.paths import run_dir
 from planrl.provenance import ChildClock
 
 REPO = Path(__file__).resolve().parents[2]
@@ -51,15 +54,15 @@ def log(msg: str) -> None:
 class Run:
     """One training run of a config under a seed."""
 
-    stage: str  # forecaster | pretrain | finetune
+    stage: str  # forecaster | pretrain | finetune | guidance | baselines/<name>
     dataset: str  # crowdnav | eth_ucy
     seed: int = 0
     extra_args: tuple[str, ...] = ()
-    variant: str = ""  # a name for config variants (ablations), "" for the default
+    variant: str = ""  # a name for config variants (ablations), "" for the default (--run.variant)
     goal: bool = False  # compose conf/variants/goal.yaml (plan toward the goal; ETH-UCY's "(goal)" rows)
-    # (old, new) text replacements applied to the rendered config, so that run_config.yaml records the
-    # variant in full (and test() re-renders the same file).
-    substitutions: tuple[tuple[str, str], ...] = ()
+    # The pretraining variant that a stage on top of a backbone reads (--run.backbone); "" leaves it to
+    # the configs (the goal overlay reads the goal backbone).
+    backbone: str = ""
     # Arguments for `planrl test` only (e.g. an evaluation overlay `-c conf/eval/...`): they change what
     # is measured, not what is trained, so they key the test result but not the fit.
     test_args: tuple[str, ...] = ()
@@ -85,14 +88,9 @@ class Run:
 
     @property
     def folder(self) -> Path:
-        if self.stage == "forecaster":
-            return RUNS / "forecaster" / self.dataset
-        return (
-            (RUNS / self.profile if self.profiled else RUNS)
-            / self.stage
-            / (self.dataset + (f"_{self.variant}" if self.variant else ""))
-            / f"seed{self.seed}"
-        )
+        """``runs[/<profile>]/<stage>/<dataset>[/<variant>]/seed<k>``: the ``out`` its config derives."""
+        profile = self.profile if self.profiled else ""
+        return RUNS / run_dir(profile, self.stage, self.dataset, self.variant, self.seed)
 
     @property
     def config(self) -> Path:
@@ -109,65 +107,52 @@ class Run:
         files = [*shared_files(self.stage, self.dataset), *([goal_file(self.stage)] if self.goal else [])]
         return tuple(a for f in files for a in ("-c", f))
 
-    def cli_args(self, config: Path | None = None) -> list[str]:
-        """The run's config arguments for ``planrl fit``/``test``: its rendered file, then the rest."""
-        return ["-c", str(config or self.config), *self.shared_args, *self.extra_args]
+    @property
+    def overrides(self) -> tuple[str, ...]:
+        """What names the run, on the command line: its seed, variant, backbone and profile (the configs
+        derive its folder and the checkpoints it reads from them)."""
+        out = ["--seed_everything", str(self.seed), f"--run.variant={self.variant}"]
+        out += [f"--run.backbone={self.backbone}"] if self.backbone else []
+        out += [f"--run.profile={self.profile}"] if self.profiled else []
+        return tuple(out)
 
-    def config_texts(self, rendered: str) -> list[str]:
-        """The text of every config file the run reads: its rendered stage file, then each ``-c`` file."""
-        args = [*self.shared_args, *self.extra_args]
-        files = [REPO / v for flag, v in zip(args, args[1:], strict=False) if flag in ("-c", "--config")]
-        return [rendered, *(f.read_text() for f in files if f.exists())]
+    def cli_args(self) -> list[str]:
+        """The run's arguments for ``planrl fit``/``test``: its stage file, the shared files, its overlays
+        and overrides, then what names it."""
+        stage_file = repo_relative(self.base_config).as_posix()
+        return ["-c", stage_file, *self.shared_args, *self.extra_args, *self.overrides]
+
+    def resolved(self) -> dict:
+        """The config its fit resolves to (``--print_config``), kept in :attr:`config` while the files and
+        arguments it is made of are unchanged (the first line holds their digest)."""
+        head = f"# config_sha256: {config_digest(self)}"
+        if self.config.exists() and self.config.read_text().split("\n", 1)[0] == head:
+            return yaml.safe_load(self.config.read_text())
+        config = resolve("fit", self.cli_args())
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.config.write_text(f"{head}\n{yaml.safe_dump(config, sort_keys=False)}")
+        return config
+
+    def write_config(self) -> Path:
+        """Write :meth:`resolved` next to the run (``run_config.yaml``, a config that runs as it stands)."""
+        self.resolved()
+        return self.config
+
+    def inputs(self, *extra: Path) -> dict[str, str]:
+        """The checkpoints its config reads (the forecaster's, a backbone's) and ``extra``, by content."""
+        return input_checkpoints(self.resolved(), *extra)
 
     def checkpoint(self) -> Path:
         ckpt_dir = self.folder / "checkpoints"
         best = ckpt_dir / "best.ckpt"
         return best if best.exists() else ckpt_dir / "last.ckpt"
 
-    def write_config(self, substitutions: dict[str, str] | None = None) -> Path:
-        """Write :meth:`render_config` next to the run and return its path."""
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.config.write_text(self.render_config(substitutions))
-        return self.config
 
-    def render_config(self, substitutions: dict[str, str] | None = None) -> str:
-        """The base config with this run's seed and folder substituted in."""
-        text = self.base_config.read_text()
-        if self.stage != "forecaster":
-            folder = self.folder
-            rel_folder = repo_relative(folder).as_posix()
-            default = f"runs/{self.stage}/{self.dataset}/seed0"
-            text = text.replace(default, rel_folder)
-            text = text.replace(
-                f"runs/pretrain/{self.dataset}/seed0", f"runs/pretrain/{self.dataset}/seed{self.seed}"
-            )
-            text = text.replace("seed_everything: 0", f"seed_everything: {self.seed}")
-            text = text.replace("train_seed: 0", f"train_seed: {self.seed}")
-        for old, new in (*self.substitutions, *(substitutions or {}).items()):
-            if old not in text:
-                raise ValueError(f"{self.name}: substitution {old!r} matches nothing in {self.base_config}")
-            text = text.replace(old, new)
-        if self.profiled:  # the profile's own backbones and runs: runs/<stage>/ -> runs/<profile>/<stage>/
-            for stage in PROFILED:
-                text = text.replace(f"runs/{stage}/", f"runs/{self.profile}/{stage}/")
-        return text
-
-
-def backbone_substitutions(dataset: str, variant: str) -> tuple[tuple[str, str], ...]:
-    """For a stage on top of a backbone: read the backbone of pretraining variant ``variant`` (e.g. the
-    goal variant's, ``runs/pretrain/<ds>_goal/``). Empty for ``variant == ""``."""
-    if not variant:
-        return ()
-    return ((f"runs/pretrain/{dataset}/", f"runs/pretrain/{dataset}_{variant}/"),)
-
-
-def config_digest(run: Run, config_text: str) -> str:
-    """Hash of what a run's result depends on in its configs: the rendered stage file, the other
-    arguments and the contents of every config file (``-c FILE``) among them."""
-    h = hashlib.sha256(config_text.encode())
-    args = [*run.shared_args, *run.extra_args]
-    if args:
-        h.update(json.dumps(args).encode())
+def config_digest(run: Run, extra_args: tuple[str, ...] = ()) -> str:
+    """Hash of what a run's result depends on in its configs: its arguments (``extra_args`` after them)
+    and the contents of every config file (``-c FILE``) among them."""
+    args = [*run.cli_args(), *extra_args]
+    h = hashlib.sha256(json.dumps(args).encode())
     for flag, value in zip(args, args[1:], strict=False):
         if flag in ("-c", "--config"):
             h.update((REPO / value).read_bytes() if (REPO / value).exists() else value.encode())
@@ -202,13 +187,12 @@ def _wait_for_other_process(lock: Path, name: str) -> None:
         time.sleep(30)
 
 
-def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = None) -> dict:
+def train(run: Run, force: bool = False) -> dict:
     """Fit ``run`` unless a finished run with the same config exists; returns timing info."""
     done, lock = run.folder / "fit_done.json", run.folder / "fit_running.json"
     _wait_for_other_process(lock, run.name)
-    config_text = run.render_config(substitutions)
-    digest = config_digest(run, config_text)
-    inputs = input_checkpoints(run.config_texts(config_text))
+    digest = config_digest(run)
+    inputs = run.inputs()
     if done.exists() and not force and run.checkpoint().exists():
         info = json.loads(done.read_text())
         changed = changed_inputs(info, inputs, done)
@@ -220,23 +204,22 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
                 info["inputs"] = inputs
                 done.write_text(json.dumps(info, indent=2) + "\n")
             return info | {"reused": True}
-        elif same_as_saved(
-            "fit", run.cli_args(run.write_config(substitutions)), saved_fit_config(run.folder)
-        ):
+        elif same_as_saved("fit", run.cli_args(), saved_fit_config(run.folder)):
             log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
             info |= {"config_sha256": digest, "inputs": inputs}
             done.write_text(json.dumps(info, indent=2) + "\n")
             return info | {"reused": True}
         else:
             log(f"{run.name}: config changed since it was trained; retraining")
-    config = run.write_config(substitutions)
+    config = run.write_config()
     done.unlink(missing_ok=True)  # a fit that crashes must not leave the old record to be reused
     run.results.unlink(missing_ok=True)
-    args = ["fit", *run.cli_args(config)]
+    args = ["fit", *run.cli_args()]
     resume = None if force else interrupted_fit(run.folder, args[1:], inputs)
     lock.write_text(json.dumps({"pid": os.getpid()}))
     if not resume:  # a resumed fit keeps the record of when (and from what) it started
         fresh_start(run.folder, inputs, digest)
+        args.append("--overwrite")  # the folder is this run's: whatever an older fit left is replaced
     try:
         if resume:
             log(f"{run.name}: resuming after epoch {resume[1]} ({repo_relative(resume[0])}) ...")
@@ -260,7 +243,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
         "config_sha256": digest,
         "base": repo_relative(run.base_config).as_posix(),
         "shared": list(run.shared_args[1::2]),
-        "substitutions": [list(pair) for pair in run.substitutions],
+        "overrides": list(run.overrides),
         "inputs": inputs,
         **({"resumed_after_epoch": resume[1]} if resume else {}),  # wall_s: the resumed part only
     }
@@ -274,12 +257,7 @@ def train(run: Run, force: bool = False, substitutions: dict[str, str] | None = 
 def test_key(run: Run) -> tuple[str, dict[str, str]]:
     """What an evaluation of ``run`` depends on: its configs' digest (test overlays included) and the
     content hashes of every checkpoint it reads (its own, a backbone's, the forecaster's)."""
-    config_text = run.render_config()
-    digest = config_digest(run, config_text)
-    if run.test_args:
-        digest = config_digest(Run(run.stage, run.dataset, extra_args=run.test_args), digest)
-    inputs = input_checkpoints(run.config_texts(config_text), *([run.checkpoint()] if run.trains else []))
-    return digest, inputs
+    return config_digest(run, run.test_args), run.inputs(*([run.checkpoint()] if run.trains else []))
 
 
 def test(run: Run, force: bool = False) -> dict:

@@ -102,6 +102,7 @@ class TrialRunner:
 
 def redirect_outputs(config: dict, folder: Path) -> None:
     """Point every output of a trial's config (root dir, logger, checkpoints) into its folder."""
+    config["out"] = str(folder)
     trainer = config.setdefault("trainer", {})
     trainer["default_root_dir"] = str(folder)
     logger = trainer.get("logger")

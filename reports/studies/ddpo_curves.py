@@ -37,10 +37,12 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--dataset", default="crowdnav")
     args = parser.parse_args(argv)
-    runs = sorted((RUNS / "finetune" / args.dataset).glob("seed*"))
+    # eth_ucy_goal: the goal variant's folders, runs/<stage>/eth_ucy/goal/seed<k>
+    name = args.dataset.removesuffix("_goal") + ("/goal" if args.dataset.endswith("_goal") else "")
+    runs = sorted((RUNS / "finetune" / name).glob("seed*"))
     backbone = {}
     for folder in runs:
-        res = RUNS / "pretrain" / args.dataset / folder.name / "checkpoints"
+        res = RUNS / "pretrain" / name / folder.name / "checkpoints"
         frames = [pd.read_csv(p) for p in metrics_csvs(res.parent)]
         if frames:
             backbone[folder.name] = pd.concat(frames).dropna(subset=["val/ade"]).iloc[-1]

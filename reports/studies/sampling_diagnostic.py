@@ -28,7 +28,9 @@ from reports.common.paths import out_folder
 from reports.common.table1_rows import GOAL_VARIANT
 
 OUT = out_folder("studies")
-FORECASTERS = {d: f"{repo_relative(Run('forecaster', d).folder)}/checkpoints/best.ckpt" for d in ("crowdnav", "eth_ucy")}
+FORECASTERS = {
+    d: f"{repo_relative(Run('forecaster', d).folder)}/checkpoints/best.ckpt" for d in ("crowdnav", "eth_ucy")
+}
 
 
 def backbones(dataset: str, seeds: list[int]) -> list[tuple[str, Run]]:

@@ -1,6 +1,7 @@
 # The DIPP baseline (Huang et al.) on ETH-UCY (ETH held out), in 2D (planrl/planners/dipp.py): a learned initial
 # control sequence refined by damped Gauss–Newton on a learned-weight cost (2 iterations in training, 5 at
 # test), trained on smooth-L1 to the expert plus the CHOMP collision cost against F̂ at 0.2 m.
+run: {stage: baselines/dipp}   # -> runs/baselines/dipp/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.dipp_module.DIPPModule
@@ -24,10 +25,10 @@ trainer:
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch
   limit_train_batches: 200
   limit_val_batches: 1.0
-  default_root_dir: runs/baselines/dipp/eth_ucy/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/baselines/dipp/eth_ucy/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/baselines/dipp/eth_ucy/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: last-epoch, save_last: true, enable_version_counter: false}

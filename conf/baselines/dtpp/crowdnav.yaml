@@ -1,6 +1,7 @@
 # The DTPP baseline (Huang et al. 2024) on CrowdNav, in 2D (planrl/planners/dtpp.py): a two-stage tree of
 # 30 lattice candidates per stage (speeds x heading changes), scored by fixed + learned features; trained by
 # cross-entropy on the candidate nearest the expert (shuffled) plus L2 of the conditional prediction.
+run: {stage: baselines/dtpp}   # -> runs/baselines/dtpp/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.dtpp_module.DTPPModule
@@ -20,10 +21,10 @@ trainer:
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch
   limit_train_batches: 200
   limit_val_batches: 2
-  default_root_dir: runs/baselines/dtpp/crowdnav/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/baselines/dtpp/crowdnav/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/baselines/dtpp/crowdnav/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: last-epoch, save_last: true, enable_version_counter: false}

@@ -1,6 +1,7 @@
 # The GameTheoretic baseline (Kedia et al., IROS 2023) on CrowdNav: MLE for 6 epochs, then 6 of the
 # planner–forecaster game (planrl/lit/game_theoretic_module.py). It reads the same frozen forecaster's F̂ as
 # every Table 1 row; their collision weight 0.1 and the CHOMP cost at the evaluation's 0.6 m, band 0.2 m.
+run: {stage: baselines/game_theoretic}   # -> runs/baselines/game_theoretic/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
   class_path: planrl.lit.game_theoretic_module.GameTheoreticModule
@@ -23,10 +24,10 @@ trainer:
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch
   limit_train_batches: 200
   limit_val_batches: 2
-  default_root_dir: runs/baselines/game_theoretic/crowdnav/seed0
+  default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
-    init_args: {save_dir: runs/baselines/game_theoretic/crowdnav/seed0, name: logs}
+    init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/baselines/game_theoretic/crowdnav/seed0/checkpoints, filename: last-epoch, save_last: true, enable_version_counter: false}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", filename: last-epoch, save_last: true, enable_version_counter: false}

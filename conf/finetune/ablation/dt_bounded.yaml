@@ -5,6 +5,7 @@
 #   clearances); success ε ∈ [0.2, 0.4] m (it climbs to 0.74 m, ~3x the evaluation's 0.2 m).
 # - comfort is not thresholded dynamically: "smoother than the batch median" pulls toward constant velocity;
 #   it keeps the evaluation's 3.1 m/s³.
+run: {variant: abl_dt_bounded}   # its own folder: runs/finetune/<dataset>/abl_dt_bounded/seed<k>
 model:
   init_args:
     thresholding:

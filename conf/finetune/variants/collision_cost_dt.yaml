@@ -2,6 +2,7 @@
 # distance ε by the shipped policy (sparse_only, ε ∈ [0.6, 0.8] m) until about half of the batch is clear
 # of its band (a penalty's Σr ≤ 0 never reaches B/2; planrl/callbacks/dynamic_thresholding.py).
 # planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/collision_cost_dt.yaml
+run: {variant: var_collision_cost_dt}   # its own folder: runs/finetune/<dataset>/var_collision_cost_dt/seed<k>
 model:
   init_args:
     reward_weights: {collision_cost: 1.0}

@@ -2,6 +2,7 @@
 # the settings chosen on validation): the DDPO ablation's first rung and Table 1's "Algorithm 1 as
 # written" row. B = 128 independent scenes, one optimiser step per rollout at lr 1e-4 over all trained
 # steps, and DT re-centring every reward (comfort included) at B/2 each batch, unbounded.
+run: {variant: abl_paper}   # its own folder: runs/finetune/<dataset>/abl_paper/seed<k>
 model:
   init_args:
     group_size: 1

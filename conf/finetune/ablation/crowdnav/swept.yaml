@@ -4,6 +4,7 @@
 # reports/out/sweep_reward_weights_crowdnav_best.yaml, rounded to 2 decimals.
 # Under the full protocol (150 iterations, 3 seeds; reports/out/studies/ddpo_diagnosis.md) it ties the shipped λ on
 # the declared objective (0.095 both): more success and less ADE, more collisions. Table 1 keeps 'timesteps'.
+run: {variant: abl_swept}   # its own folder: runs/finetune/<dataset>/abl_swept/seed<k>
 model:
   init_args:
     reward_weights: {collision: 3.9, success: 6.56, comfort: 3.23}

@@ -3,6 +3,7 @@
 # ε ∈ [0.2, 0.3] m (evaluation 0.2 m), success ε ∈ [0.5, 1.0] m (evaluation 0.5 m). ETH-UCY has no comfort
 # reward. δ = 0: on this rung the batch is still the base's B = 8 plans (groups.yaml, next, draws 128
 # and sets δ = 4 of them).
+run: {variant: abl_dt_bounded}   # its own folder: runs/finetune/<dataset>/abl_dt_bounded/seed<k>
 model:
   init_args:
     thresholding:

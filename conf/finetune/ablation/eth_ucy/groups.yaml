@@ -2,6 +2,7 @@
 # advantage compares the 8 plans of one scene, A = (R − scene mean) / batch std. 16 scenes per iteration
 # (128 plans, as on CrowdNav) instead of the base's 8 single plans, so the batch std and DT's shares are
 # not estimated from 8 numbers; 150 iterations (not 400) keep the plans drawn per run about 6x the base's.
+run: {variant: abl_groups}   # its own folder: runs/finetune/<dataset>/abl_groups/seed<k>
 model:
   init_args:
     group_size: 8

@@ -2,6 +2,7 @@
 # the settings chosen on validation): the DDPO ablation's first rung and Table 1's "Algorithm 1 as
 # written" row. The paper's B = 8 independent plans per iteration for 400 iterations, one optimiser step
 # per rollout over all trained steps, and DT re-centring every reward at B/2 (|Σr − 4| ≤ 0), unbounded.
+run: {variant: abl_paper}   # its own folder: runs/finetune/<dataset>/abl_paper/seed<k>
 model:
   init_args:
     group_size: 1

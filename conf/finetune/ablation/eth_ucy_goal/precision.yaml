@@ -3,6 +3,7 @@
 # every plan and carries no signal. Here success keeps Algorithm 1's re-centring (mode paper: ε at the
 # batch median FDE, "end closer than the median plan") inside [0.05, 0.5] m, which rewards precision
 # without ever leaving what evaluation counts; collision keeps the sparse-only policy in [0.2, 0.3] m.
+run: {variant: goal_abl_precision}   # its own folder: runs/finetune/<dataset>/goal_abl_precision/seed<k>
 model:
   init_args:
     thresholding:
