@@ -111,9 +111,11 @@ def test_the_check_catches_a_cross_import(tmp_path: Path) -> None:
 
 def test_outputs_mirror_the_script_folders() -> None:
     """Each script folder writes to its own ``reports/out/<folder>/``; what planrl's own commands write
-    (the guidance-scale sweeps, ``planrl sweep``'s reports) stays at the top of ``reports/out/``."""
+    (the guidance-scale sweeps, ``planrl sweep``'s reports) stays at the top of ``reports/out/``; an earlier
+    regime's results keep that tree under ``reports/out/regime_<name>/``."""
     out = REPO / "reports" / "out"
     folders = {p.name for p in out.iterdir() if p.is_dir()}
-    assert set(FOLDERS) <= folders and folders <= {*FOLDERS, "guidance_scale", "profiles"}, folders
+    regimes = {name for name in folders if name.startswith("regime_")}
+    assert set(FOLDERS) <= folders and folders <= {*FOLDERS, "guidance_scale", "profiles", *regimes}, folders
     loose = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("sweep_"))
     assert loose == [], f"outputs belong in reports/out/<folder>/: {loose}"
