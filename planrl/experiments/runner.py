@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from planrl.errors import ConfigError
 from planrl.experiments.compose import DEFAULT_PROFILE, PROFILED, goal_file, kind, profile, shared_files
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import resolve, same_as_saved, saved_fit_config
@@ -129,6 +130,13 @@ class Run:
         if self.config.exists() and self.config.read_text().split("\n", 1)[0] == head:
             return yaml.safe_load(self.config.read_text())
         config = resolve("fit", self.cli_args())
+        out, under = Path(config.get("out") or "."), Path("runs") / self.folder.relative_to(RUNS)
+        if config.get("run", {}).get("root") != "runs" or out != under:
+            raise ConfigError(
+                f"{self.name}: its config writes into {out}, not {under}, where the runner keeps and looks "
+                "for it: an overlay that sets out, run.root or run.profile? (the runner passes the seed, "
+                "variant and backbone itself)"
+            )
         self.folder.mkdir(parents=True, exist_ok=True)
         self.config.write_text(f"{head}\n{yaml.safe_dump(config, sort_keys=False)}")
         return config
