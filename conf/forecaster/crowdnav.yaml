@@ -1,5 +1,5 @@
 # GameTheoretic-style forecaster Φ of the 5 humans (LSTM + cross-agent attention, masked MSE).
-# planrl fit $(planrl configs forecaster crowdnav)   -> runs/forecaster/crowdnav/seed0/checkpoints/best.ckpt
+# planrl fit $(planrl configs forecaster crowdnav)   -> runs/forecaster/crowdnav/seed<k>/checkpoints/best.ckpt
 run: {stage: forecaster}   # -> runs/forecaster/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
