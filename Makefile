@@ -29,7 +29,7 @@ help:
 	@echo "make backbone-probe - two backbone sizes x two training lengths on val -> reports/out/studies/backbone_probe_crowdnav_seed0.md"
 	@echo "make lint    - ruff"
 	@echo "make sweep SWEEP=reward_weights [WORKERS=2] - the Optuna study sweeps/\$$SWEEP.yaml -> reports/out/sweep_*"
-	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (5 rungs x SEEDS) -> reports/out/studies/ddpo_diagnosis.{md,png}"
+	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (its ladder's rungs x SEEDS) -> reports/out/studies/ddpo_diagnosis.{md,png}"
 
 setup: $(STAMP)
 

@@ -1,5 +1,5 @@
 # λ of R = λ_c r_collision + λ_s r_success on ETH-UCY (ETH held out; the paper's λ = 3, 7), around the
-# settings chosen on validation (conf/finetune/eth_ucy.yaml): 80 iterations per trial on the whole val
+# shipped fine-tune, the paper's method (conf/finetune/eth_ucy.yaml): 80 iterations per trial on the whole val
 # split (5,422 windows) every 20. Run it: planrl sweep sweeps/eth_ucy_reward_weights.yaml --workers 2
 study: reward_weights_eth_ucy
 configs:   # the fine-tune stage as `planrl configs finetune eth_ucy` composes it

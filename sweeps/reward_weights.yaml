@@ -1,5 +1,5 @@
 # The reward weights λ of R = λ_c r_collision + λ_s r_success + λ_d r_comfort on CrowdNav, around the
-# settings chosen on validation (conf/finetune/crowdnav.yaml; the paper's λ = 4, 5, 1). Each trial is a
+# shipped fine-tune, the paper's method (conf/finetune/crowdnav.yaml; the paper's λ = 4, 5, 1). Each trial is a
 # shortened fine-tune (80 iterations, 4,096 val windows every 20), scored on validation only by the same
 # objective that picks the best checkpoint: success − collision, minus 10 per unit of relative ADE past
 # 1.02 × the backbone's. Run it: planrl sweep sweeps/reward_weights.yaml --workers 2

@@ -169,20 +169,27 @@ class DumpThresholds(L.Callback):
 #: The tiny backbone has K = 8 steps, too few for the shipped DDIM-20; DDPM over all 8, as the paper.
 TINY_DDPM = ["--model.init_args.rollout_sampler", "null", "--model.init_args.sampler", "null"]
 TINY_DDIM = ["--model.init_args.rollout_sampler.steps", "4", "--model.init_args.sampler.steps", "4"]
-TINY_DDIM += ["--model.init_args.t_min", "2"]  # t_min 10 of K = 100, scaled to K = 8
+#: The tuned settings, their t_min 10 of K = 100 scaled to K = 8.
+TINY_TUNED = ["-c", cfg("finetune/ablation/crowdnav/tuned.yaml"), "--model.init_args.t_min", "2"]
 
 
 def ddpo_args(
-    backbone: dict[str, Path], root: Path, epochs: int, configs: tuple[str, ...] = (), shipped: bool = False
+    backbone: dict[str, Path],
+    root: Path,
+    epochs: int,
+    configs: tuple[str, ...] = (),
+    shipped: bool = False,
+    tuned: bool = False,
 ) -> list[str]:
     """CLI arguments of a tiny DDPO run from the tiny backbone, with extra ``-c`` configs after the base.
 
-    By default the base is Algorithm 1 and DDPO as the paper writes them (``ablation/crowdnav/paper.yaml``
-    on top of the shipped config) with DDPM sampling; ``shipped=True`` keeps the settings chosen on
-    validation, with DDIM-4 in place of DDIM-20."""
+    By default the base is Algorithm 1 with one optimiser step per rollout (``ablation/crowdnav/paper.yaml``
+    on top of the shipped config) with DDPM sampling; ``shipped=True`` keeps the shipped config, the
+    paper's method, and ``tuned=True`` adds the tuned settings to it (``ablation/crowdnav/tuned.yaml``),
+    both with DDIM-4 in place of DDIM-20."""
     extra = [arg for path in configs for arg in ("-c", str(path))]
-    paper = [] if shipped else ["-c", cfg("finetune/ablation/crowdnav/paper.yaml")]
-    samplers = TINY_DDIM if shipped else TINY_DDPM
+    paper = [] if shipped or tuned else ["-c", cfg("finetune/ablation/crowdnav/paper.yaml")]
+    samplers = [*(TINY_TUNED if tuned else []), *(TINY_DDIM if shipped or tuned else TINY_DDPM)]
     return [
         *stage("finetune/crowdnav.yaml"), *paper, *samplers, *extra, *TINY_CROWDNAV, *TINY_MODEL,
         *tiny_trainer(root, epochs),

@@ -13,6 +13,8 @@ from planrl.experiments.runner import REPO, config_digest
 from reports.common import ddpo_ladder
 from reports.studies import ddpo_diagnosis
 
+TUNED = {ds: f"conf/finetune/ablation/{ds}/tuned.yaml" for ds in ("crowdnav", "eth_ucy")}
+
 
 def _resolved(capsys: pytest.CaptureFixture, *configs: str) -> dict:
     """The resolved config of ``configs``, without what names the run (each rung has its own folder)."""
@@ -27,27 +29,33 @@ def _overlays(run) -> list[str]:
     return [a for a in run.extra_args if a != "-c"]
 
 
-def test_ladder_rungs_compose_and_the_top_rung_is_the_shipped_config(capsys: pytest.CaptureFixture) -> None:
+def test_ladder_rungs_compose_the_papers_method_and_the_tuned_settings(capsys: pytest.CaptureFixture) -> None:
     base = "conf/finetune/crowdnav.yaml"
     run = ddpo_ladder.ablation_run("timesteps", 1)
     assert run.folder.parts[-3:] == ("crowdnav", "abl_timesteps", "seed1")
-    # conf/finetune/crowdnav.yaml holds the settings chosen on validation: the ladder's top rung.
-    shipped, top = _resolved(capsys, base), _resolved(capsys, base, *_overlays(run))
-    assert top == shipped
-    args = shipped["model"]["init_args"]
+    # The top rung is the tuned settings (Table 1's "Ours (tuned)"): tuned.yaml on the shipped config.
+    tuned, top = _resolved(capsys, base, TUNED["crowdnav"]), _resolved(capsys, base, *_overlays(run))
+    assert top == tuned
+    args = tuned["model"]["init_args"]
     assert (args["group_size"], args["num_minibatches"], args["t_min"]) == (8, 4, 10)
     assert args["thresholding"]["mode"] == "sparse_only" and args["sampler"]["kind"] == "ddim"
-    # The first rung restores Algorithm 1 and DDPO as the paper writes them, under the same protocol.
+    # "Algorithm 1 + the several-step optimiser" is the shipped config itself, the paper's method.
+    shipped = _resolved(capsys, base)
+    assert _resolved(capsys, base, *_overlays(ddpo_ladder.ablation_run("paper_ppo", 1))) == shipped
+    # The first rung is Algorithm 1 with one optimiser step per rollout, at the same lr, under the protocol.
     paper = _resolved(capsys, base, *_overlays(ddpo_ladder.ablation_run("paper", 1)))
     args = paper["model"]["init_args"]
-    assert (args["group_size"], args["num_minibatches"], args["t_min"], args["lr"]) == (1, 1, 0, 1e-4)
+    assert (args["group_size"], args["num_minibatches"], args["inner_epochs"], args["t_min"]) == (1, 1, 1, 0)
+    assert args["lr"] == shipped["model"]["init_args"]["lr"]
     assert args["step_weighting"] == "uniform" and not args["per_sample_timesteps"]
-    assert args["thresholding"]["mode"] == "paper" and "comfort" in args["thresholding"]["eps_init"]
+    assert args["thresholding"] == shipped["model"]["init_args"]["thresholding"]  # Algorithm 1 alike
     assert paper["data"]["batch_size"] == 128 and args["rollout_sampler"]["kind"] == "ddim"
-    # Each rung adds exactly one overlay to the one before it.
+    # Each rung adds exactly one overlay to an earlier one.
     overlays = [o for _, o in ddpo_ladder.LADDER]
-    for a, b in zip(overlays, overlays[1:], strict=False):
-        assert len(b) == len(a) + 1 and b[: len(a)] == a
+    for i, b in enumerate(overlays[1:], 1):
+        assert any(len(b) == len(a) + 1 and b[: len(a)] == a for a in overlays[:i]), b
+    rungs = {v for ds in ddpo_ladder.DATASETS for v, _ in ddpo_ladder.ladder(ds)}
+    assert set(ddpo_ladder.RUNG_LABELS) >= rungs  # every rung says what it is
     # A run's key follows its overlays' contents, not only their names.
     first = ddpo_ladder.ablation_run("paper", 0)
     assert config_digest(first) != config_digest(run)
@@ -59,17 +67,20 @@ def test_eth_ucy_ladder_uses_its_own_thresholds(capsys: pytest.CaptureFixture) -
     assert "conf/finetune/ablation/eth_ucy/dt_bounded.yaml" in run.extra_args
     base = "conf/finetune/eth_ucy.yaml"
     config = _resolved(capsys, base, *_overlays(run))
-    assert config == _resolved(capsys, base)  # the shipped config is the top rung, as on CrowdNav
+    assert config == _resolved(capsys, base, TUNED["eth_ucy"])  # the top rung is the tuned settings
     bounds = config["model"]["init_args"]["thresholding"]["bounds"]
     assert bounds == {"collision": [0.2, 0.3], "success": [0.5, 1.0]}
     assert config["data"]["batch_size"] == 16 and config["trainer"]["max_epochs"] == 150
     assert config["model"]["init_args"]["thresholding"]["delta"] == 4.0  # 4 of 128 plans
+    shipped = _resolved(capsys, base)
+    assert _resolved(capsys, base, *_overlays(ddpo_ladder.ablation_run("paper_ppo", 0, "eth_ucy"))) == shipped
     bounded = ddpo_ladder.ablation_run("dt_bounded", 0, "eth_ucy")  # still the base's B = 8 plans
     config = _resolved(capsys, "conf/finetune/eth_ucy.yaml", *_overlays(bounded))
     assert config["model"]["init_args"]["thresholding"]["delta"] == 0.0 and config["data"]["batch_size"] == 8
     paper = _resolved(capsys, base, *_overlays(ddpo_ladder.ablation_run("paper", 0, "eth_ucy")))
     args = paper["model"]["init_args"]
     assert (args["group_size"], args["num_minibatches"], args["thresholding"]["mode"]) == (1, 1, "paper")
+    assert args["inner_epochs"] == 1 and shipped["model"]["init_args"]["inner_epochs"] > 1
     assert paper["trainer"]["max_epochs"] == 400 and args["rollout_sampler"]["kind"] == "ddim"
 
 

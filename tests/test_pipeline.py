@@ -143,10 +143,10 @@ def test_ddpo_rollout_update_loop_logs_and_ratio_is_one(
     assert (tmp_path / "ckpt" / "last.ckpt").exists()
 
 
-def test_shipped_finetune_config_trains_with_its_chosen_options(
+def test_tuned_finetune_config_trains_with_its_chosen_options(
     crowdnav_backbone: dict[str, Path], tmp_path: Path
 ) -> None:
-    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 2, shipped=True)])
+    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 2, tuned=True)])
     df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
     assert set(df["train/opt_steps"].dropna()) == {4.0}  # num_minibatches: 4
     assert df["train/first_ratio_error"].dropna().max() == 0.0
@@ -192,19 +192,19 @@ def test_resolved_config_decides_reuse_when_config_files_change_shape(tmp_path: 
     ("variant", "rewards", "moved"),
     [
         ("success_only", {"success"}, {"success"}),
-        ("comfort_only", {"comfort"}, set()),  # the shipped policy keeps comfort's threshold fixed
+        ("comfort_only", {"comfort"}, set()),  # the tuned policy keeps comfort's threshold fixed
         ("ade_only", {"ade"}, set()),
         ("collision_cost_dt", {"collision_cost"}, {"collision_cost"}),
         ("success_fixed_005", {"success"}, set()),
         ("success_dt_paper", {"success"}, {"success"}),
     ],
 )
-def test_ablation_variants_on_the_shipped_settings(
+def test_ablation_variants_on_the_tuned_settings(
     crowdnav_backbone: dict[str, Path], variant: str, rewards: set[str], moved: set[str], tmp_path: Path
 ) -> None:
     """Tables 2–4 and Fig. 5's overlays train the rewards they name, and DT moves exactly the ε it should."""
     path = cfg(f"finetune/variants/{variant}.yaml")
-    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 1, (path,), shipped=True)])
+    main(["fit", *ddpo_args(crowdnav_backbone, tmp_path, 1, (path,), tuned=True)])
     df = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
     logged = {c.removeprefix("train/reward_") for c in df.columns if c.startswith("train/reward_")}
     assert logged == rewards | {"mean"}

@@ -46,6 +46,7 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
         "Backbone",
         "Backbone + Ours",
         "Backbone + guidance",
+        "Backbone + Ours (tuned)",
         "Backbone + Ours (Algorithm 1 as written)",
         "Backbone (goal)",
         "Backbone + Ours (goal)",
@@ -66,6 +67,7 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
         "Backbone",
         "Backbone + Ours",
         "Backbone + guidance",
+        "Backbone + Ours (tuned)",
         "Backbone + Ours (Algorithm 1 as written)",
     }
     # CrowdNav evaluates every row with DDIM-20: a test-only overlay for the backbone and guidance (so
@@ -74,6 +76,10 @@ def test_goal_variant_runs_render_use_goal_and_their_own_backbone() -> None:
     assert crowdnav["Backbone"].extra_args == ()
     as_written = crowdnav["Backbone + Ours (Algorithm 1 as written)"]
     assert "conf/finetune/ablation/protocol.yaml" in as_written.extra_args
+    # Ours is the paper's method, the ladder's "paper_ppo"; the tuned settings its top rung
+    ours = {crowdnav["Backbone + Ours"].folder.parts[-2], runs["Backbone + Ours"].folder.parts[-2]}
+    assert ours == {"abl_paper_ppo"}
+    assert crowdnav["Backbone + Ours (tuned)"].folder.parts[-2] == "abl_timesteps"
 
 
 def test_untrained_runs_are_retested_when_their_config_changes(

@@ -1,7 +1,9 @@
-# DDPO fine-tuning of the CrowdNav backbone on non-differentiable rewards (the paper's "Backbone + Ours"),
-# with the settings chosen on validation by the DDPO ablation (reports/out/studies/ddpo_diagnosis.md, issue #9).
-# One training "epoch" is one DDPO iteration: a rollout of 128 plans (G = 8 plans of 16 scenes), then the
-# PPO update. Algorithm 1 and DDPO exactly as the paper writes them: add -c conf/finetune/ablation/crowdnav/paper.yaml.
+# DDPO fine-tuning of the CrowdNav backbone on non-differentiable rewards: the paper's method, Table 1's
+# "Backbone + Ours". Algorithm 1 exactly on every reward, the paper's λ and B, PPO-clip with several
+# optimiser steps per rollout. One training "epoch" is one DDPO iteration: a rollout of B = 128 plans, then
+# the update. What it keeps from the paper's text is named in Table 1's notes (reports/paper/table1_notes.py).
+# Overlays: conf/finetune/ablation/crowdnav/tuned.yaml, the settings the DDPO ablation chose on validation
+# ("Backbone + Ours (tuned)"); conf/finetune/ablation/crowdnav/paper.yaml, one optimiser step per rollout.
 run: {stage: finetune}   # -> runs/finetune/<dataset>[/<variant>]/seed<k> (planrl/lightning_cli.py)
 seed_everything: 0
 model:
@@ -18,58 +20,55 @@ model:
     reward_weights: {collision: 4.0, success: 5.0, comfort: 1.0}
     reward_thresholds: {collision: 0.6, success: 0.2, comfort: 3.1}   # eps_init; moved by DT below
     collision_target: forecast    # the paper's R(ŷ, F̂): collisions against the frozen forecaster
-    # --- DDPO ---
+    # --- DDPO: Eq. final_obj, PPO-clip ---
     # The action of one denoising step is the 8x2 = 16-dim displacement latent. We score it with the SUM
     # of per-coordinate log-densities (net, above): that is the true density ratio of the action, so PPO's clip keeps
     # its usual meaning. ddpo-pytorch's mean reduction with clip 1e-4 was sized for 16k-dim image latents,
     # where the mean shrinks the log-ratio by 1/16384; at 16 dims that choice would hardly ever clip.
     clip_range: 0.2
     adv_clip: 5.0
-    # --- chosen on validation (conf/finetune/ablation/: groups, updates, timesteps) ---
-    # G = 8 plans of each scene: A = (R − scene mean) / batch std compares plans of one scene, not easy
-    # scenes with hard ones; the trained steps are drawn per sample.
-    group_size: 8
+    # B = 128 agents, one plan each (data.batch_size): A = (R − R̄) / σ_R over the batch, as Eq. final_obj.
+    group_size: 1
     group_std: batch
-    per_sample_timesteps: true
-    # Four optimiser steps per rollout (minibatches of 32 plans) at a third of the paper's lr, so PPO's
-    # clip acts (with one step per rollout the ratio is always 1: plain REINFORCE with Adam).
+    per_sample_timesteps: false
+    # Four optimiser steps per rollout (minibatches of 32 of the 128 plans): Eq. final_obj's ratio against
+    # θ_old only differs from 1 after a step, so with one step per rollout it is REINFORCE and PPO's clip
+    # never acts.
     num_minibatches: 4
     inner_epochs: 1
-    # Skip the last, near-deterministic steps (t < 10) and weight each step's loss by σ_t / mean σ: those
-    # steps carry much of the gradient variance and little of the signal.
-    t_min: 10
-    step_weighting: std
-    timestep_fraction: 0.5   # half of the denoising steps per update, a fresh random half each iteration
+    # Every denoising step is a candidate, equally weighted: the paper's sum over k.
+    t_min: 0
+    step_weighting: uniform
+    timestep_fraction: 0.5   # a fresh random half of the steps per update: half the cost of an update
     timestep_chunk: 25
     # DDIM-20 (η = 1) rollouts and evaluation: ~5x cheaper than DDPM-100 per iteration, and no worse on
     # validation (reports/out/studies/sampler_quality_pretrain_crowdnav_seed0.md).
     rollout_sampler: {kind: ddim, steps: 20, eta: 1.0}
     sampler: {kind: ddim, steps: 20, eta: 1.0}
+    # The paper gives no lr. One value on both datasets (conf/finetune/eth_ucy.yaml): the one validation
+    # chose for four steps per rollout on the tuned settings, not yet validated with Algorithm 1.
     lr: 0.00003
     weight_decay: 0.0001
     max_grad_norm: 1.0
     train_seed: "${seed_everything}"
-    # --- dynamic thresholding (Algorithm 1's update), held by the module and saved in its checkpoints ---
-    # Only where a reward is sparse, and never far from what evaluation counts: ε moves only while the
-    # batch's minority class is under a quarter; collision ε ∈ [0.6, 0.8] m (Algorithm 1 as written climbs
-    # to ~1.15 m, past two thirds of the expert's own clearances), success ε ∈ [0.2, 0.4] m (it climbs to
-    # 0.74 m). Comfort keeps the evaluation's 3.1 m/s³: "smoother than the batch median" pulls toward
-    # constant velocity.
+    # --- dynamic thresholding: Algorithm 1, held by the module and saved in its checkpoints ---
+    # Every reward, comfort included, re-centred at B/2 each batch from its training threshold, unbounded.
+    # tie_break false: a step that leaves Σr unchanged is kept, as Algorithm 1's strict ">" reads. J, δ and
+    # α are not given by the paper.
     thresholding:
-      eps_init: {collision: 0.6, success: 0.2}
-      max_iter: 10
-      delta: 4.0               # |Σr − B/2| ≤ 4 of 128
-      schedule: inverse        # α(j) = α0 / j
+      eps_init: {collision: 0.6, success: 0.2, comfort: "${model.init_args.reward_thresholds.comfort}"}
+      max_iter: 10             # J
+      delta: 4.0               # δ: |Σr − B/2| ≤ 4 of 128
+      schedule: inverse        # α(j) = α0 / j, decreasing over j
       schedule_kwargs: {alpha0: 0.5}
-      mode: sparse_only
-      min_share: 0.25
-      bounds: {collision: [0.6, 0.8], success: [0.2, 0.4]}
+      mode: paper
+      tie_break: false
     # --- validation: the best checkpoint by a declared objective, beside the last ---
     objective_weights: {success: 1.0, collision: -1.0}
     ade_guard: 0.02            # −10 per unit of relative val ADE above 1.02 × the backbone's
     reference_validation: true # the backbone's val metrics at epoch −1 (the curves' dotted line)
 data:
-  batch_size: 16           # scenes per iteration; x group_size 8 = the paper's B = 128 plans
+  batch_size: 128          # scenes per iteration, one plan each: the paper's B = 128
   eval_batch_size: 1024
 trainer:
   accelerator: cpu

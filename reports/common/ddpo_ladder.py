@@ -1,8 +1,8 @@
 """The DDPO ablation's ladder as runs: one change at a time on top of the protocol, per ablation dataset.
 
-Each rung is the base fine-tune config plus overlays from ``conf/finetune/ablation/`` (cumulative: every
-rung adds one concern to the one before it), all under ``protocol.yaml``. A dataset may replace an overlay
-with its own (``conf/finetune/ablation/<dataset>/<name>.yaml``: thresholds and batch shapes differ).
+Each rung is the base fine-tune config (the paper's method) plus overlays from ``conf/finetune/ablation/``,
+all under ``protocol.yaml``; every rung adds one concern to an earlier rung. A dataset may replace an
+overlay with its own (``conf/finetune/ablation/<dataset>/<name>.yaml``: thresholds and batch shapes differ).
 Shared by the ablation itself (``reports/studies/ddpo_ablation.py``), its diagnosis and Table 1's
 "Backbone + Ours" rows, which are rungs of this ladder.
 """
@@ -15,16 +15,31 @@ DATASET = "crowdnav"
 #: Ablation datasets: (Run dataset, goal variant or ""); eth_ucy_goal = eth_ucy with use_goal: true.
 DATASETS = {"crowdnav": ("crowdnav", ""), "eth_ucy": ("eth_ucy", ""), "eth_ucy_goal": ("eth_ucy", "goal")}
 OVERLAYS = "conf/finetune/ablation"
-#: (variant, overlays added on top of the protocol), cumulative in this order. "paper" restores Algorithm 1
-#: and DDPO as written where a dataset's base config holds the settings chosen on validation (CrowdNav);
-#: a dataset without ``<dataset>/paper.yaml`` has Algorithm 1 as its base, and skips it.
+#: (variant, overlays added on top of the protocol), each one overlay past an earlier rung. "paper" takes
+#: the base (the paper's method) back to one optimiser step per rollout; "paper_ppo" adds the several-step
+#: optimiser back, which is the base itself; dt_bounded ... timesteps climb from "paper" to the tuned
+#: settings (``conf/finetune/ablation/<dataset>/tuned.yaml``). A dataset without ``<dataset>/paper.yaml``
+#: has the one-step Algorithm 1 as its base, and skips that overlay.
 LADDER: list[tuple[str, tuple[str, ...]]] = [
     ("paper", ("paper",)),
+    ("paper_ppo", ("paper", "ppo")),
     ("dt_bounded", ("paper", "dt_bounded")),
     ("groups", ("paper", "dt_bounded", "groups")),
     ("updates", ("paper", "dt_bounded", "groups", "updates")),
     ("timesteps", ("paper", "dt_bounded", "groups", "updates", "timesteps")),
 ]
+#: What each rung is, for the reports (a rung's name is its folder, ``abl_<name>``).
+RUNG_LABELS = {
+    "paper": "Algorithm 1, one optimiser step per rollout (ratio always 1: REINFORCE-like)",
+    "paper_ppo": "Algorithm 1 + the several-step optimiser (the paper's method, Table 1's Ours)",
+    "dt_bounded": "paper + DT only where sparse, ε bounded near evaluation",
+    "groups": "dt_bounded + G = 8 plans per scene",
+    "updates": "groups + several optimiser steps per rollout",
+    "timesteps": "updates + t ≥ 10, σ-weighted steps (the tuned settings, Table 1's Ours (tuned))",
+    "swept": "timesteps + the Optuna sweep's λ",
+    "precision": "timesteps + success ε re-centred on the median FDE in [0.05, 0.5] m",
+    "gentle": "precision + a third of the lr",
+}
 #: Rungs past the shared ladder that only one ablation dataset has, each on top of the ladder's last.
 #: Planning toward a known endpoint, ETH-UCY's success at 0.5 m is saturated (val 0.99) and carries no
 #: signal; "precision" moves its ε toward the batch's median FDE instead, "gentle" also lowers the lr.

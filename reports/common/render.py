@@ -15,6 +15,7 @@ METHOD_ORDER = (
     "Backbone",
     "Backbone + guidance",
     "Backbone + Ours",
+    "Backbone + Ours (tuned)",
     "Backbone + Ours (Algorithm 1 as written)",
     "DTPP (goal)",
     "DIPP (goal)",

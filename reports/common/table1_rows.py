@@ -30,14 +30,19 @@ GOAL_VARIANT = {"eth_ucy": "goal"}
 EVAL_OVERLAY = {"crowdnav": "conf/eval/ddim20.yaml", "eth_ucy": "conf/eval/ddim20.yaml"}
 
 
-#: "Backbone + Ours" where it is a rung of the DDPO ablation ladder (reports/common/ddpo_ladder.py): the
-#: base fine-tune config plus the overlays that rung adds, chosen on validation by the declared objective
-#: (reports/out/ddpo_diagnosis.md). Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
-OURS_RUNG = {"crowdnav": "timesteps", "eth_ucy": "timesteps"}
+#: "Backbone + Ours", the paper's method, where it is a rung of the DDPO ablation ladder
+#: (reports/common/ddpo_ladder.py): "paper_ppo", Algorithm 1 + the several-step optimiser, which resolves to
+#: conf/finetune/<dataset>.yaml itself. Elsewhere it is conf/finetune/<dataset>.yaml as it stands.
+OURS_RUNG = {"crowdnav": "paper_ppo", "eth_ucy": "paper_ppo"}
+#: "Backbone + Ours (tuned)": the ladder's top rung, the settings chosen on validation in the 0.4 s regime
+#: (reports/out/regime_0.4s/studies/ddpo_diagnosis*.md), = conf/finetune/ablation/<dataset>/tuned.yaml on
+#: the base.
+TUNED_RUNG = {"crowdnav": "timesteps", "eth_ucy": "timesteps"}
 #: The rung of a dataset's goal variant ("<dataset>_<variant>" in the ablation): ETH-UCY toward its
 #: endpoint chose its own "precision" rung on validation (reports/out/ddpo_diagnosis_eth_ucy_goal.md).
 OURS_GOAL_RUNG = {"eth_ucy": "precision"}
 OURS = {ds: (lambda seed, rung=rung, ds=ds: ablation_run(rung, seed, ds)) for ds, rung in OURS_RUNG.items()}
+TUNED = {ds: (lambda seed, rung=rung, ds=ds: ablation_run(rung, seed, ds)) for ds, rung in TUNED_RUNG.items()}
 
 
 def eval_args(dataset: str) -> tuple[str, ...]:
@@ -70,7 +75,9 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = T
         ("Backbone + Ours", OURS[dataset](seed) if dataset in OURS else Run("finetune", dataset, seed)),
         ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
     ]
-    if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 and DDPO as before issue #9
+    if dataset in TUNED_RUNG:
+        rows.append(("Backbone + Ours (tuned)", TUNED[dataset](seed)))
+    if dataset in OURS_RUNG:  # the ablation's first rung: Algorithm 1 with one optimiser step per rollout
         rows.append(("Backbone + Ours (Algorithm 1 as written)", ablation_run("paper", seed, dataset)))
     if variant and goal_rows:
         on_goal = dict(goal=True, backbone=variant)  # the goal backbone

@@ -1,8 +1,9 @@
 """Tables 2–4 and Fig. 5 of the paper, declared as data: which runs make each row and curve (CrowdNav).
 
-Every row is the shipped fine-tune (``conf/finetune/crowdnav.yaml``: the settings chosen on validation)
-with overlays from ``conf/finetune/variants/``, one per row and named after it; the multi-reward R is
-Table 1's "Backbone + Ours" run itself. A run is shared by every table that names the same overlays
+Every row is the tuned fine-tune (``conf/finetune/crowdnav.yaml`` with ``TUNED_OVERLAY``: the settings
+chosen on validation, which these rows' "shipped DT policy" names) with overlays from
+``conf/finetune/variants/``, one per row and named after it; the multi-reward R is Table 1's "Backbone +
+Ours (tuned)" run itself. A run is shared by every table that names the same overlays
 (``finetune/crowdnav_var_<overlays>/seed<k>``), so "Collision rate" is trained once for Tables 2, 3 and 4.
 """
 
@@ -11,10 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from planrl.experiments.runner import REPO, Run
-from reports.common.table1_rows import OURS
+from reports.common.table1_rows import TUNED
 
 DATASET = "crowdnav"
 VARIANTS = "conf/finetune/variants"
+TUNED_OVERLAY = f"conf/finetune/ablation/{DATASET}/tuned.yaml"
 
 
 @dataclass(frozen=True)
@@ -110,13 +112,13 @@ TABLES: dict[str, Table] = {
 }
 
 #: Fig. 5: validation success at the evaluation's 0.2 m over fine-tuning, the success reward alone, for
-#: fixed training thresholds and for every DT rule (the shipped one and Algorithm 1 as written).
+#: fixed training thresholds and for every DT rule (the tuned one and Algorithm 1 as written).
 CURVES: tuple[Row, ...] = (
     Row("fixed ε = 0.05 m", ("success_fixed_005", "curve_protocol")),
     Row("fixed ε = 0.10 m", ("success_fixed_010", "curve_protocol")),
     Row("fixed ε = 0.15 m", ("success_fixed_015", "curve_protocol")),
     Row("fixed ε = 0.20 m", ("success_fixed_020", "curve_protocol")),
-    Row("DT (shipped: sparse_only, ε ∈ [0.2, 0.4] m)", ("success_only", "curve_protocol")),
+    Row("DT (tuned: sparse_only, ε ∈ [0.2, 0.4] m)", ("success_only", "curve_protocol")),
     Row("DT (Algorithm 1 as written)", ("success_dt_paper", "curve_protocol")),
 )
 #: What each make target builds.
@@ -132,11 +134,11 @@ TARGETS = {
 def variant_run(overlays: tuple[str, ...], seed: int) -> Run:
     """The fine-tune run of one row or curve under one seed."""
     if not overlays:
-        return OURS[DATASET](seed)
+        return TUNED[DATASET](seed)
     missing = [o for o in overlays if not (REPO / VARIANTS / f"{o}.yaml").exists()]
     if missing:
         raise FileNotFoundError(f"no overlay {', '.join(f'{VARIANTS}/{o}.yaml' for o in missing)}")
-    args = tuple(a for o in overlays for a in ("-c", f"{VARIANTS}/{o}.yaml"))
+    args = ("-c", TUNED_OVERLAY, *(a for o in overlays for a in ("-c", f"{VARIANTS}/{o}.yaml")))
     return Run("finetune", DATASET, seed, extra_args=args, variant="var_" + "-".join(overlays))
 
 

@@ -30,9 +30,10 @@ from reports.paper.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_fo
 
 OUT = out_folder("paper")
 NOTES = [
-    "Each row fine-tunes the CrowdNav backbone from the shipped settings (conf/finetune/crowdnav.yaml, "
-    "chosen on validation) with one overlay of conf/finetune/variants/ named after the row; 'Multi-reward "
-    "R' is Table 1's Backbone + Ours. Test split, one plan per scene, the evaluation's fixed thresholds "
+    "Each row fine-tunes the CrowdNav backbone from the tuned settings (conf/finetune/crowdnav.yaml with "
+    "conf/finetune/ablation/crowdnav/tuned.yaml, chosen on validation) with one overlay of "
+    "conf/finetune/variants/ named after the row; 'Multi-reward R' is Table 1's Backbone + Ours (tuned). "
+    "Test split, one plan per scene, the evaluation's fixed thresholds "
     "(collision 0.6 m, success 0.2 m, discomfort 3.1 m/s³), best-on-validation checkpoint.",
 ]
 

@@ -29,6 +29,7 @@ from reports.common.render import (
 from reports.common.table1_rows import (  # noqa: F401  (runs_of and Run: the table's declaration, re-exported)
     OURS_GOAL_RUNG,
     OURS_RUNG,
+    TUNED_RUNG,
     eval_sampler,
     runs_of,
 )
@@ -167,7 +168,8 @@ def main(argv: list[str] | None = None) -> None:
         datasets = [d for d in DATASETS if d in set(rows.dataset)]
     OUT.mkdir(parents=True, exist_ok=True)
     ran = args.datasets.split()  # the notes describe what this call ran; kept rows say so below
-    notes = table_notes(results, ran, {ds: eval_sampler(ds) for ds in ran}, OURS_RUNG, OURS_GOAL_RUNG)
+    samplers = {ds: eval_sampler(ds) for ds in ran}
+    notes = table_notes(results, ran, samplers, OURS_RUNG, OURS_GOAL_RUNG, tuned_rung=TUNED_RUNG)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
     write_vs_paper(rows, OUT / "table1_vs_paper", notes=["Ours: test split, mean over seeds (table1.md)."])
     provenance = {

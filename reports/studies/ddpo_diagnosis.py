@@ -23,7 +23,7 @@ from planrl.experiments.runner import Run, log, repo_relative
 from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.provenance import git_commit
-from reports.common.ddpo_ladder import DATASETS, LADDER, ablation_run, ladder
+from reports.common.ddpo_ladder import DATASETS, LADDER, RUNG_LABELS, ablation_run, ladder
 from reports.common.paths import out_folder
 from reports.common.run_logs import metrics_csvs
 
@@ -180,10 +180,12 @@ def main(argv: list[str] | None = None) -> None:
     behaviour = render_behaviour(record.get("behaviour")) if args.dataset == "crowdnav" else []
     measure_flag = " --measure" if args.dataset == "crowdnav" else ""
     budget = ("150 DDPO iterations of 128 plans" if args.dataset == "crowdnav" else
-              "'paper': 400 DDPO iterations of the paper's B = 8 plans; the other rungs 150 iterations of "
-              "16 scenes x G = 8 plans (conf/finetune/ablation/eth_ucy/)")  # fmt: skip
+              "'paper', 'paper_ppo' and 'dt_bounded': 400 DDPO iterations of the paper's B = 8 plans; "
+              "the other rungs 150 iterations of 16 scenes x G = 8 plans "
+              "(conf/finetune/ablation/eth_ucy/)")  # fmt: skip
+    rungs = [f"- {v}: {RUNG_LABELS[v]}" for v in data if v in RUNG_LABELS]
     lines = [f"# DDPO diagnosis ({name})", "", *behaviour, "",
-             "## Ablation (validation; one change added per row)", "",
+             "## Ablation (validation; one change added per row)", "", "Rungs:", "", *rungs, "",
              f"Protocol (conf/finetune/ablation/protocol.yaml): {budget}, DDIM-20 "
              f"(η = 1) rollouts and evaluation, {windows} val windows every 25 iterations; 'best val "
              "objective' is the check with the highest success − collision − 10·max(0, ADE/ADE₀ − 1.02) "

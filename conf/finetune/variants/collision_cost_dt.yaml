@@ -1,7 +1,8 @@
 # The collision cost with dynamic thresholding (Table 4 "Collision cost (w/ DT)"): DT moves the cost's
-# distance ε by the shipped policy (sparse_only, ε ∈ [0.6, 0.8] m) until about half of the batch is clear
+# distance ε by the tuned policy (sparse_only, ε ∈ [0.6, 0.8] m) until about half of the batch is clear
 # of its band (a penalty's Σr ≤ 0 never reaches B/2; planrl/callbacks/dynamic_thresholding.py).
-# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/collision_cost_dt.yaml
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/ablation/crowdnav/tuned.yaml \
+#     -c conf/finetune/variants/collision_cost_dt.yaml
 run: {variant: var_collision_cost_dt}   # its own folder: runs/finetune/<dataset>/var_collision_cost_dt/seed<k>
 model:
   init_args:

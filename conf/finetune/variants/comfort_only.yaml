@@ -1,6 +1,7 @@
-# A single reward (Table 2/3 "Discomfort rate"): R = r_comfort at the evaluation's 3.1 m/s³ (the shipped
+# A single reward (Table 2/3 "Discomfort rate"): R = r_comfort at the evaluation's 3.1 m/s³ (the tuned
 # DT policy leaves comfort's threshold fixed).
-# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/comfort_only.yaml
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/ablation/crowdnav/tuned.yaml \
+#     -c conf/finetune/variants/comfort_only.yaml
 run: {variant: var_comfort_only}   # its own folder: runs/finetune/<dataset>/var_comfort_only/seed<k>
 model:
   init_args:

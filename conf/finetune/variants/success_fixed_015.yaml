@@ -1,5 +1,6 @@
 # Fig. 5: the success reward alone at a fixed training threshold of 0.15 m (no DT); evaluation counts 0.2 m.
-# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/variants/success_fixed_015.yaml
+# planrl fit $(planrl configs finetune crowdnav) -c conf/finetune/ablation/crowdnav/tuned.yaml \
+#     -c conf/finetune/variants/success_fixed_015.yaml
 run: {variant: var_success_fixed_015}   # its own folder: runs/finetune/<dataset>/var_success_fixed_015/seed<k>
 model:
   init_args:

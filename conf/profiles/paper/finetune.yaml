@@ -1,6 +1,6 @@
 # PROFILE=paper, DDPO: DDPM-100 rollouts and evaluation (the paper's chain), twice the CPU schedule's
-# iterations, validated on the whole val split. The other DDPO settings stay the ones chosen on validation
-# (conf/finetune/<dataset>.yaml).
+# iterations, validated on the whole val split. The other DDPO settings stay conf/finetune/<dataset>.yaml's
+# (the paper's method) and its rows' overlays.
 run: {profile: paper}   # its runs (and the backbones it reads) under runs/paper/
 model:
   init_args:
