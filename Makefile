@@ -4,6 +4,10 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# PROFILE=smoke runs every stage and row of Table 1 on tiny schedules (conf/profiles/smoke/) for one seed
+ifeq ($(PROFILE),smoke)
+SEEDS ?= 0
+endif
 SEEDS ?= 0 1 2
 FORCE ?= 0
 JOBS ?= 2

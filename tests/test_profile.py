@@ -54,5 +54,25 @@ def test_paper_profile_resolves_to_mid_size(monkeypatch) -> None:
 
 def test_unknown_profile_is_one_clear_error(monkeypatch) -> None:
     monkeypatch.setenv("PLANRL_PROFILE", "papr")
-    with pytest.raises(ConfigError, match=r"no conf/profiles/papr/ \(profiles: cpu, paper\)"):
+    with pytest.raises(ConfigError, match=r"no conf/profiles/papr/ \(profiles: cpu, paper, smoke\)"):
         Run("pretrain", "crowdnav")
+
+
+def test_smoke_profile_covers_every_stage_in_its_own_folders(monkeypatch) -> None:
+    monkeypatch.setenv("PLANRL_PROFILE", "smoke")
+    for stage in ("forecaster", "pretrain", "finetune", "guidance", "baselines/dipp"):
+        assert "conf/profiles/smoke/data.yaml" in shared_files(stage, "crowdnav"), stage
+    run = Run("finetune", "eth_ucy", 0, variant="abl_paper",
+              extra_args=("-c", "conf/finetune/ablation/eth_ucy/paper.yaml"))  # fmt: skip
+    assert run.folder == REPO / "runs" / "smoke" / "finetune" / "eth_ucy" / "abl_paper" / "seed0"
+    # the profile comes after a variant's overlay, so its tiny schedule holds over the variant's 400
+    args = run.cli_args()
+    overlay, profile_file = "conf/finetune/ablation/eth_ucy/paper.yaml", "conf/profiles/smoke/finetune.yaml"
+    assert args.index(overlay) < args.index(profile_file)
+    config = resolve("fit", args)
+    assert config["trainer"]["max_epochs"] == 2
+    assert config["out"] == "runs/smoke/finetune/eth_ucy/abl_paper/seed0"
+    # F̂ and the backbone are read from the smoke runs, never the real ones
+    assert config["data"]["forecast_ckpt"].startswith("runs/smoke/forecaster/eth_ucy/seed0/")
+    assert config["model"]["init_args"]["init_ckpt"].startswith("runs/smoke/pretrain/eth_ucy/seed0/")
+    assert out_dir() == REPO / "reports" / "out" / "smoke"

@@ -10,6 +10,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+from planrl.experiments.compose import profile_meta
+
 REPO = Path(__file__).resolve().parents[1]
 FOLDERS = ("paper", "studies", "bench")
 SHARED = "common"
@@ -116,6 +118,9 @@ def test_outputs_mirror_the_script_folders() -> None:
     out = REPO / "reports" / "out"
     folders = {p.name for p in out.iterdir() if p.is_dir()}
     regimes = {name for name in folders if name.startswith("regime_")}
-    assert set(FOLDERS) <= folders and folders <= {*FOLDERS, "guidance_scale", "profiles", *regimes}, folders
+    # a profile with its own reports folder (conf/profiles/<name>/profile.yaml: smoke's, git-ignored)
+    own = {Path(profile_meta(p.name).get("reports", "")).name for p in (REPO / "conf" / "profiles").iterdir()}
+    allowed = {*FOLDERS, "guidance_scale", "profiles", *regimes, *(own - {""})}
+    assert set(FOLDERS) <= folders and folders <= allowed, folders
     loose = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("sweep_"))
     assert loose == [], f"outputs belong in reports/out/<folder>/: {loose}"

@@ -76,27 +76,51 @@ def profile() -> str:
     return name
 
 
+def profile_meta(name: str | None = None) -> dict:
+    """``conf/profiles/<name>/profile.yaml``: where a profile keeps its runs (``runs``) and its reports
+    (``reports``), relative to the repository; empty where the profile shares the default folders (a run
+    of a profiled stage then lives under ``runs/<profile>/``, its reports under
+    ``reports/out/profiles/<profile>/``)."""
+    name = profile() if name is None else name
+    path = REPO / "conf" / "profiles" / name / "profile.yaml"
+    return (yaml.safe_load(path.read_text()) or {}) if name != DEFAULT_PROFILE and path.exists() else {}
+
+
 def out_dir() -> Path:
-    """Where the reports write: ``reports/out/``, or ``reports/out/profiles/<profile>/`` under another
-    profile, so that a paper-size table never overwrites the committed CPU one (nor lands in
-    ``reports/out/paper/``, the paper's tables)."""
+    """Where the reports write: ``reports/out/``, or the profile's own folder (``profile.yaml``'s
+    ``reports``, else ``reports/out/profiles/<profile>/``), so that a paper-size or smoke table never
+    overwrites the committed CPU one (nor lands in ``reports/out/paper/``, the paper's tables)."""
     name = profile()
     out = REPO / "reports" / "out"
-    return out if name == DEFAULT_PROFILE else out / "profiles" / name
+    if name == DEFAULT_PROFILE:
+        return out
+    reports = profile_meta(name).get("reports")
+    return REPO / reports if reports else out / "profiles" / name
 
 
-def profile_files(stage: str) -> list[str]:
-    """The current profile's files for ``stage`` (none under the default profile)."""
-    name = profile()
-    if name == DEFAULT_PROFILE or kind(stage) not in PROFILED:
+def profile_files(stage: str, name: str | None = None) -> list[str]:
+    """The profile's files for ``stage`` (none under the default profile), each where it exists:
+    ``data.yaml`` for every stage, ``model.yaml`` for the diffusion planner's stages (:data:`PROFILED`,
+    so a fine-tune keeps its backbone's network), then ``<kind>.yaml`` and ``<stage>.yaml``
+    (``baselines.yaml``, ``baselines/dipp.yaml``). A stage the profile has no file for keeps its CPU
+    config and its CPU runs."""
+    name = profile() if name is None else name
+    if name == DEFAULT_PROFILE:
         return []
-    folder = f"conf/profiles/{name}"
-    return [f for f in (f"{folder}/model.yaml", f"{folder}/{stage}.yaml") if (REPO / f).exists()]
+    folder, k = f"conf/profiles/{name}", kind(stage)
+    files = [f"{folder}/data.yaml", *([f"{folder}/model.yaml"] if k in PROFILED else []),
+             f"{folder}/{k}.yaml", f"{folder}/{stage}.yaml"]  # fmt: skip
+    return [f for f in dict.fromkeys(files) if (REPO / f).exists()]
+
+
+def dataset_files(stage: str, dataset: str) -> list[str]:
+    """The dataset's shared config files that ``stage`` reads after its own file."""
+    return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]]
 
 
 def shared_files(stage: str, dataset: str) -> list[str]:
     """The dataset's shared config files that ``stage`` reads after its own file, then the profile's."""
-    return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]] + profile_files(stage)
+    return dataset_files(stage, dataset) + profile_files(stage)
 
 
 def goal_file(stage: str) -> str:
@@ -106,7 +130,9 @@ def goal_file(stage: str) -> str:
 
 def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:
     """``-c`` arguments for the whole stage: its file, the shared files and, optionally, the goal overlay."""
-    files = [stage_file(stage, dataset), *shared_files(stage, dataset), *([goal_file(stage)] if goal else [])]
+    # the profile last: its schedules hold over the goal overlay's (and, in the runner, over any variant's)
+    goal_files = [goal_file(stage)] if goal else []
+    files = [stage_file(stage, dataset), *dataset_files(stage, dataset), *goal_files, *profile_files(stage)]
     missing = [f for f in files if not (REPO / f).exists()]
     if missing:
         raise FileNotFoundError(f"{stage} on {dataset}: no {', '.join(missing)}")

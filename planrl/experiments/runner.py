@@ -25,7 +25,14 @@ from pathlib import Path
 import yaml
 
 from planrl.errors import ConfigError
-from planrl.experiments.compose import DEFAULT_PROFILE, PROFILED, goal_file, kind, profile, shared_files
+from planrl.experiments.compose import (
+    DEFAULT_PROFILE,
+    dataset_files,
+    goal_file,
+    profile,
+    profile_files,
+    profile_meta,
+)
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import resolve, same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
@@ -85,13 +92,24 @@ class Run:
 
     @property
     def profiled(self) -> bool:
-        return self.profile != DEFAULT_PROFILE and kind(self.stage) in PROFILED
+        """Whether the profile changes this stage (it has a file for it) and names its runs'
+        ``runs/<profile>/`` folder; a profile with its own runs root (``profile.yaml``) needs neither."""
+        if self.profile == DEFAULT_PROFILE or profile_meta(self.profile).get("runs"):
+            return False
+        return bool(profile_files(self.stage, self.profile))
 
     @property
     def folder(self) -> Path:
-        """``runs[/<profile>]/<stage>/<dataset>[/<variant>]/seed<k>``: the ``out`` its config derives."""
+        """``runs[/<profile>]/<stage>/<dataset>[/<variant>]/seed<k>``: the ``out`` its config derives (a
+        profile with its own root, e.g. smoke, keeps every run under it)."""
         profile = self.profile if self.profiled else ""
-        return RUNS / run_dir(profile, self.stage, self.dataset, self.variant, self.seed)
+        return self.runs_root / run_dir(profile, self.stage, self.dataset, self.variant, self.seed)
+
+    @property
+    def runs_root(self) -> Path:
+        """``runs/``, or the profile's own runs folder (``profile.yaml``)."""
+        root = profile_meta(self.profile).get("runs")
+        return REPO / root if root else RUNS
 
     @property
     def config(self) -> Path:
@@ -105,7 +123,7 @@ class Run:
     @property
     def shared_args(self) -> tuple[str, ...]:
         """``-c`` arguments for the dataset's shared files (and the goal overlay) after the stage file."""
-        files = [*shared_files(self.stage, self.dataset), *([goal_file(self.stage)] if self.goal else [])]
+        files = [*dataset_files(self.stage, self.dataset), *([goal_file(self.stage)] if self.goal else [])]
         return tuple(a for f in files for a in ("-c", f))
 
     @property
@@ -121,7 +139,9 @@ class Run:
         """The run's arguments for ``planrl fit``/``test``: its stage file, the shared files, its overlays
         and overrides, then what names it."""
         stage_file = repo_relative(self.base_config).as_posix()
-        return ["-c", stage_file, *self.shared_args, *self.extra_args, *self.overrides]
+        # the profile after the overlays: a smoke run's schedules hold over a variant's own
+        profiled = [a for f in profile_files(self.stage, self.profile) for a in ("-c", f)]
+        return ["-c", stage_file, *self.shared_args, *self.extra_args, *profiled, *self.overrides]
 
     def resolved(self) -> dict:
         """The config its fit resolves to (``--print_config``), kept in :attr:`config` while the files and
@@ -130,8 +150,9 @@ class Run:
         if self.config.exists() and self.config.read_text().split("\n", 1)[0] == head:
             return yaml.safe_load(self.config.read_text())
         config = resolve("fit", self.cli_args())
-        out, under = Path(config.get("out") or "."), Path("runs") / self.folder.relative_to(RUNS)
-        if config.get("run", {}).get("root") != "runs" or out != under:
+        root = profile_meta(self.profile).get("runs", "runs")
+        out, under = Path(config.get("out") or "."), Path(root) / self.folder.relative_to(self.runs_root)
+        if config.get("run", {}).get("root") != root or out != under:
             raise ConfigError(
                 f"{self.name}: its config writes into {out}, not {under}, where the runner keeps and looks "
                 "for it: an overlay that sets out, run.root or run.profile? (the runner passes the seed, "

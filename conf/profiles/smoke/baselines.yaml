@@ -1,0 +1,8 @@
+# PROFILE=smoke: each baseline on two batches, validated once on one.
+model:
+  init_args:
+    hidden: 16
+trainer:
+  max_epochs: 1
+  limit_train_batches: 2
+  limit_val_batches: 1
