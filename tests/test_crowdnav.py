@@ -68,11 +68,11 @@ def test_spawn_rule_keeps_starts_and_goals_apart() -> None:
 
 
 def test_expert_success_rate_in_measured_band() -> None:
-    # Measured on 25 disjoint blocks of 200 episodes (seeds 2000..6999): mean 0.906, std 0.023,
+    # Measured at dt 0.4 s on 25 disjoint blocks of 200 episodes (seeds 2000..6999): mean 0.906, std 0.023,
     # range 0.87-0.96; seeds 2000..2199 give 0.91. The band is the mean +-0.065.
     outcomes = Counter()
     for i in range(200):
-        episode = simulate_episode(np.random.default_rng(2000 + i))
+        episode = simulate_episode(np.random.default_rng(2000 + i), CrowdNavParams(dt=0.4))
         outcomes[episode.outcome] += 1
         if episode.outcome == "collision":
             assert episode.min_robot_distance < 0.6
@@ -94,9 +94,9 @@ def test_windows_shapes_frame_and_goals(small_dataset: tuple) -> None:
         a = w.arrays
         total += len(w)
         assert len(w) == manifest["splits"][phase]["windows"] > 0
-        assert (w.t_obs, w.t_fut, w.n_neighbors, w.dt) == (8, 8, 5, 0.4)
+        assert (w.t_obs, w.t_fut, w.n_neighbors, w.dt) == (8, 8, 5, 0.25)
         assert a["nbr_hist"].shape == (len(w), 5, 8, 2) and a["nbr_mask"].shape == (len(w), 5, 16)
-        assert a["nbr_mask"].all()
+        assert a["nbr_mask"][:, :, :8].all()  # absent only past the episode's end (test_crowdnav_clock.py)
         assert np.all(a["ego_hist"][:, -1] == 0)
         np.testing.assert_allclose(a["goal"], a["ego_fut"][:, -1])
         np.testing.assert_allclose(a["nav_goal"] + a["origin"], np.tile([0.0, 4.0], (len(w), 1)), atol=1e-5)
@@ -109,7 +109,7 @@ def test_windows_shapes_frame_and_goals(small_dataset: tuple) -> None:
         np.testing.assert_allclose(
             a["origin"][1:][same], (a["origin"][:-1] + a["ego_fut"][:-1, 0])[same], atol=1e-5
         )
-        # The future lies inside the episode: the last window of each episode ends on the goal.
+        # The future ends inside the episode, padded or not: the last window of each episode ends on the goal.
         last = np.r_[a["scene_id"][1:] != a["scene_id"][:-1], True]
         endpoints = a["origin"][last] + a["goal"][last]
         assert np.all(np.linalg.norm(endpoints - np.array([0.0, 4.0]), axis=1) < 0.3)
@@ -126,7 +126,7 @@ def test_window_count_matches_episode_lengths(small_dataset: tuple) -> None:
     for i in range(SMALL):
         episode = simulate_episode(np.random.default_rng(2000 + i))
         if episode.outcome == "success":
-            expected += max(0, episode.n_steps - 8 + 1)
+            expected += episode.n_steps  # padded episode ends: one window per state before the goal
     assert sum(s["windows"] for s in manifest["splits"].values()) == expected
 
 
@@ -147,9 +147,10 @@ def test_swept_collision_between_steps_is_detected() -> None:
 def test_manifest_matching_and_tamper_detection(small_dataset: tuple, tmp_path) -> None:
     out, manifest = small_dataset
     assert manifest_matches(out, {"episodes": SMALL})
-    assert manifest_matches(out, {"episodes": SMALL, "seed": 2000, "dt": 0.4, "t_obs": 8, "t_fut": 8})
+    full = {"episodes": SMALL, "seed": 2000, "dt": 0.25, "t_obs": 8, "t_fut": 8, "episode_end": "pad"}
+    assert manifest_matches(out, full)
     assert not manifest_matches(out, {"episodes": SMALL + 1})
-    assert not manifest_matches(out, {"episodes": SMALL, "dt": 0.25})
+    assert not manifest_matches(out, {"episodes": SMALL, "dt": 0.4})
     assert not manifest_matches(tmp_path / "missing", {"episodes": SMALL})
     assert json.loads((out / "manifest.json").read_text())["params"] == generation_params(episodes=SMALL)
     with pytest.raises(ValueError, match="unknown CrowdNav generation parameters"):
@@ -168,7 +169,7 @@ def test_manifest_matching_and_tamper_detection(small_dataset: tuple, tmp_path) 
 
 def test_gametheoretic_clock() -> None:
     params = CrowdNavParams(dt=0.25)
-    assert params.max_steps == 100 and CrowdNavParams().max_steps == 62
+    assert params.max_steps == 100 and CrowdNavParams(dt=0.4).max_steps == 62
     episode = simulate_episode(np.random.default_rng(2001), params)
     steps = np.linalg.norm(np.diff(episode.robot, axis=0), axis=1)
     # Speed <= v_pref + noise: ORCA caps at 1 m/s, the noise adds at most 0.2 per component.
@@ -176,9 +177,9 @@ def test_gametheoretic_clock() -> None:
 
 
 def test_simulator_uses_the_swept_check() -> None:
-    # Seed 2667 (found by search): the robot and a human are >= 0.6 m apart at both ends of the last
-    # step but closer in between; an endpoint-only check would let this episode continue.
-    episode = simulate_episode(np.random.default_rng(2667))
+    # Seed 2667 at 0.4 s (found by search): the robot and a human are >= 0.6 m apart at both ends of the
+    # last step but closer in between; an endpoint-only check would let this episode continue.
+    episode = simulate_episode(np.random.default_rng(2667), CrowdNavParams(dt=0.4))
     assert episode.outcome == "collision"
     for state in (-2, -1):
         assert np.linalg.norm(episode.humans[state] - episode.robot[state], axis=1).min() >= 0.6

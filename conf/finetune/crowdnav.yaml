@@ -18,7 +18,7 @@ model:
     # --- evaluation (fixed; identical to the backbone's so rows are comparable) ---
     # --- rewards: R = 4 r_collision + 5 r_success + 1 r_comfort (the paper's λ) ---
     reward_weights: {collision: 4.0, success: 5.0, comfort: 1.0}
-    reward_thresholds: {collision: 0.6, success: 0.2, comfort: 3.1}   # eps_init; moved by DT below
+    reward_thresholds: {collision: 0.6, success: 0.2, comfort: 7.4}   # eps_init (comfort: conf/eval/'s ε); moved by DT below
     collision_target: forecast    # the paper's R(ŷ, F̂): collisions against the frozen forecaster
     # --- DDPO: Eq. final_obj, PPO-clip ---
     # The action of one denoising step is the 8x2 = 16-dim displacement latent. We score it with the SUM

@@ -8,7 +8,7 @@ model:
     kind: gametheoretic
     t_obs: 8
     t_fut: 8
-    dt: 0.4
+    dt: 0.25              # conf/data/crowdnav.yaml's clock
     hidden: 64
     lr: 0.001
 data:

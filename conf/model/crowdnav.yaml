@@ -9,7 +9,7 @@ model:
       init_args:
         t_obs: 8
         t_fut: 8              # the horizon and clock of conf/eval/crowdnav.yaml, which the module
-        dt: 0.4               # checks its network against
+        dt: 0.25              # checks its network against
         hidden: 64
         d_model: 128
         nhead: 4

@@ -25,7 +25,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     gen.add_argument("--episodes", type=int, default=10000, help="episodes to simulate (default 10000)")
     gen.add_argument("--seed", type=int, default=2000, help="first scene seed; episode i uses seed+i")
-    gen.add_argument("--dt", type=float, default=0.4, help="seconds per step (0.4 paper; 0.25 GameTheoretic)")
+    gen.add_argument("--dt", type=float, default=0.25, help="seconds per step (0.25 CrowdNav; 0.4 paper)")
+    gen.add_argument(
+        "--episode-end", choices=("pad", "drop"), default="pad",
+        help="windows whose future runs past the episode's end: padded (GameTheoretic's) or dropped",
+    )  # fmt: skip
     gen.add_argument("--workers", type=int, default=2, help="simulation processes")
     gen.add_argument("--out", type=Path, default=None, help="output folder (default: the data cache)")
 
@@ -59,11 +63,12 @@ def data_main(argv: list[str]) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     if args.command == "crowdnav":
-        from planrl.data.crowdnav import generate
+        from planrl.data.crowdnav import dataset_dir_name, generate
 
-        out = args.out or cache_root() / f"crowdnav_ep{args.episodes}_seed{args.seed}_dt{args.dt:g}"
+        params = dict(episodes=args.episodes, seed=args.seed, dt=args.dt, episode_end=args.episode_end)
+        out = args.out or cache_root() / dataset_dir_name(params)
         start = time.perf_counter()
-        manifest = generate(out, episodes=args.episodes, seed=args.seed, dt=args.dt, workers=args.workers)
+        manifest = generate(out, **params, workers=args.workers)
         print(json.dumps({k: v for k, v in manifest.items() if k != "params"}, indent=2, default=str))
         print(f"wrote {out} in {time.perf_counter() - start:.1f} s")
         return 0
@@ -78,9 +83,9 @@ def _run(args: argparse.Namespace) -> int:
             if args.jerk and phase == "train":
                 _print_jerk(windows)
         return 0
-    from planrl.data.crowdnav import load_generated
+    from planrl.data.crowdnav import dataset_dir_name, load_generated
 
-    folder = args.dir or cache_root() / "crowdnav_ep10000_seed2000_dt0.4"
+    folder = args.dir or cache_root() / dataset_dir_name({})
     manifest = json.loads((folder / "manifest.json").read_text())
     print(json.dumps({k: v for k, v in manifest.items() if k != "params"}, indent=2, default=str))
     if args.jerk:

@@ -9,16 +9,10 @@ byte-identical files and the same hash, whatever the number of worker processes.
 
 Only successful episodes become demonstrations; collisions and timeouts are counted in the manifest.
 
-Windows (``t_obs`` observed steps ending at the current step ``t``, ``t_fut`` future steps):
-
-* history: every step ``t`` from the start (``t = 0``) is a current step. Steps before the start are
-  filled by repeating the start state, since the robot and the humans all start at rest; this keeps
-  the early, most interactive part of every episode (the crossing happens within the first seconds);
-* future: must lie fully inside the recorded episode (``t + t_fut <= T``), so no future is padded; the
-  last window's future ends at the goal-reached position;
-* frame: ego-centred at the robot's position at ``t`` (stored in ``origin``); the five humans are the
-  neighbours and are always present (mask all True); ``goal`` is the ground-truth endpoint
-  ``ego_fut[-1]``, ``nav_goal`` the robot's navigation goal (0, 4) in the ego frame.
+Windows: :mod:`planrl.data.crowdnav_windows` (``episode_end``: GameTheoretic's padded episode ends, or
+none). The defaults are CrowdNav's own clock, 0.25 s, 8 + 8 steps (2 s + 2 s) as GameTheoretic trains
+them, with its padded episode ends; ``dt=0.4, episode_end="drop"`` is the paper text's 3.2 s + 3.2 s
+regime our earlier results used (``conf/variants/crowdnav_0.4s.yaml``).
 
 Successful episodes are split in episode order into train / val / test (70 / 15 / 15).
 """
@@ -38,14 +32,17 @@ import numpy as np
 
 from planrl.data.crowdnav_demos import EpisodeResult, simulate_episode
 from planrl.data.crowdnav_sim import OUTCOMES, CrowdNavParams, swept_min_distance
+from planrl.data.crowdnav_windows import EPISODE_END_RULES, check_episode_end, empty_arrays, episode_windows
 from planrl.data.windows import ARRAY_FIELDS, TrajectoryWindows
 from planrl.errors import ConfigError, DataError, MissingFileError
 
 __all__ = [
     "CrowdNavParams",
+    "EPISODE_END_RULES",
     "EpisodeResult",
     "GENERATOR_VERSION",
     "PHASES",
+    "dataset_dir_name",
     "episode_windows",
     "generate",
     "generation_params",
@@ -62,10 +59,12 @@ SPLIT_FRACTIONS = (0.70, 0.15, 0.15)
 #: The fewest episodes that give every split at least one, if all succeed.
 MIN_EPISODES = math.ceil(1 / min(SPLIT_FRACTIONS))
 MANIFEST = "manifest.json"
-DEFAULTS = {"episodes": 10000, "seed": 2000, "dt": 0.4, "t_obs": 8, "t_fut": 8}
+DEFAULTS = {"episodes": 10000, "seed": 2000, "dt": 0.25, "t_obs": 8, "t_fut": 8, "episode_end": "pad"}
+#: What a manifest written before ``episode_end`` existed was generated with.
+LEGACY_PARAMS = {"episode_end": "drop"}
 
 
-def generation_params(**overrides: float | int) -> dict:
+def generation_params(**overrides: float | int | str) -> dict:
     """The full parameter set of a dataset: :data:`DEFAULTS` updated by ``overrides``.
 
     Raises:
@@ -80,6 +79,7 @@ def generation_params(**overrides: float | int) -> dict:
     for name in ("episodes", "seed", "t_obs", "t_fut"):
         params[name] = int(params[name])
     params["dt"] = float(params["dt"])
+    params["episode_end"] = check_episode_end(str(params["episode_end"]))
     if params["t_obs"] < 1 or params["t_fut"] < 1:
         raise ConfigError(f"t_obs and t_fut must be >= 1, got {params}")
     if params["episodes"] < MIN_EPISODES:
@@ -90,69 +90,22 @@ def generation_params(**overrides: float | int) -> dict:
     return params
 
 
-def _empty_arrays(t_obs: int, t_fut: int, n: int) -> dict[str, np.ndarray]:
-    shapes = {
-        "ego_hist": (t_obs, 2),
-        "ego_fut": (t_fut, 2),
-        "nbr_hist": (n, t_obs, 2),
-        "nbr_fut": (n, t_fut, 2),
-        "nbr_mask": (n, t_obs + t_fut),
-        "goal": (2,),
-        "nav_goal": (2,),
-        "origin": (2,),
-        "scene_id": (),
-        "frame": (),
-    }
-    return {k: np.zeros((0, *shapes[k]), dtype=ARRAY_FIELDS[k]) for k in ARRAY_FIELDS}
-
-
-def episode_windows(
-    episode: EpisodeResult,
-    scene_id: int,
-    t_obs: int,
-    t_fut: int,
-    robot_goal: tuple[float, float] = (0.0, 4.0),
-) -> dict[str, np.ndarray]:
-    """All windows of one episode (see the module docstring), as arrays in :data:`ARRAY_FIELDS`."""
-    n_humans = episode.humans.shape[1]
-    frames = np.arange(0, episode.n_steps - t_fut + 1)
-    if len(frames) == 0:
-        return _empty_arrays(t_obs, t_fut, n_humans)
-    pad = t_obs - 1
-    # Repeat the start state before step 0: index k of the padded arrays is step k - pad.
-    robot = np.concatenate([np.repeat(episode.robot[:1], pad, axis=0), episode.robot])
-    humans = np.concatenate([np.repeat(episode.humans[:1], pad, axis=0), episode.humans])
-    # Padded indices of steps t - t_obs + 1 .. t (history) and t + 1 .. t + t_fut (future).
-    hist_idx = frames[:, None] + np.arange(t_obs)[None, :]
-    fut_idx = frames[:, None] + pad + 1 + np.arange(t_fut)[None, :]
-    origin = episode.robot[frames]  # (W, 2)
-    ego_hist = robot[hist_idx] - origin[:, None]
-    ego_fut = robot[fut_idx] - origin[:, None]
-    nbr_hist = humans[hist_idx].transpose(0, 2, 1, 3) - origin[:, None, None]
-    nbr_fut = humans[fut_idx].transpose(0, 2, 1, 3) - origin[:, None, None]
-    windows = len(frames)
-    return {
-        "ego_hist": ego_hist,
-        "ego_fut": ego_fut,
-        "nbr_hist": nbr_hist,
-        "nbr_fut": nbr_fut,
-        "nbr_mask": np.ones((windows, n_humans, t_obs + t_fut), dtype=bool),
-        "goal": ego_fut[:, -1],
-        "nav_goal": np.asarray(robot_goal, dtype=np.float64)[None] - origin,
-        "origin": origin,
-        "scene_id": np.full(windows, scene_id, dtype=np.int64),
-        "frame": frames.astype(np.int64),
-    }
+def dataset_dir_name(params: dict) -> str:
+    """The cache folder of a dataset: its episodes, seed, clock and, when padded, its episode-end rule
+    (``crowdnav_ep10000_seed2000_dt0.25_pad``)."""
+    p = generation_params(**params)
+    end = "" if p["episode_end"] == "drop" else f"_{p['episode_end']}"
+    return f"crowdnav_ep{p['episodes']}_seed{p['seed']}_dt{p['dt']:g}{end}"
 
 
 def _episode_job(
-    index: int, seed: int, sim: CrowdNavParams, t_obs: int, t_fut: int
+    index: int, seed: int, sim: CrowdNavParams, t_obs: int, t_fut: int, episode_end: str
 ) -> tuple[str, float, dict]:
     """Worker: simulate episode ``index`` and window it when it succeeded."""
     episode = simulate_episode(np.random.default_rng(seed + index), sim)
     arrays = {}
     if episode.outcome == "success":
-        arrays = episode_windows(episode, index, t_obs, t_fut, sim.robot_goal)
+        arrays = episode_windows(episode, index, t_obs, t_fut, sim.robot_goal, episode_end)
     # float32 before pickling halves the traffic back to the parent; the result is cast anyway.
     arrays = {k: np.asarray(v, dtype=ARRAY_FIELDS[k]) for k, v in arrays.items()}
     return episode.outcome, episode.min_human_distance, arrays
@@ -160,8 +113,9 @@ def _episode_job(
 
 def _run_episodes(params: dict, sim: CrowdNavParams, workers: int) -> Iterator[tuple[str, float, dict]]:
     job = functools.partial(
-        _episode_job, seed=params["seed"], sim=sim, t_obs=params["t_obs"], t_fut=params["t_fut"]
-    )
+        _episode_job, seed=params["seed"], sim=sim, t_obs=params["t_obs"], t_fut=params["t_fut"],
+        episode_end=params["episode_end"],
+    )  # fmt: skip
     indices = range(params["episodes"])
     if workers <= 1:
         yield from map(job, indices)
@@ -185,9 +139,10 @@ def generate(
     *,
     episodes: int = 10000,
     seed: int = 2000,
-    dt: float = 0.4,
+    dt: float = DEFAULTS["dt"],
     t_obs: int = 8,
     t_fut: int = 8,
+    episode_end: str = DEFAULTS["episode_end"],
     workers: int = 1,
     progress: bool = True,
 ) -> dict:
@@ -197,7 +152,9 @@ def generate(
         The manifest: parameters, outcome counts, windows per split and the content hash (SHA-256 over
         the split hashes, which cover every array byte).
     """
-    params = generation_params(episodes=episodes, seed=seed, dt=dt, t_obs=t_obs, t_fut=t_fut)
+    params = generation_params(
+        episodes=episodes, seed=seed, dt=dt, t_obs=t_obs, t_fut=t_fut, episode_end=episode_end
+    )
     if int(workers) < 1:
         raise ConfigError(
             f"workers={workers}: simulation needs at least 1 process (--workers / data.gen_workers)"
@@ -228,7 +185,7 @@ def generate(
         )
     splits = {}
     for phase, (lo, hi) in bounds.items():
-        parts = successes[lo:hi] or [_empty_arrays(params["t_obs"], params["t_fut"], sim.n_humans)]
+        parts = successes[lo:hi] or [empty_arrays(params["t_obs"], params["t_fut"], sim.n_humans)]
         arrays = {k: np.concatenate([p[k] for p in parts]) for k in ARRAY_FIELDS}
         scene_ids = [int(p["scene_id"][0]) for p in parts if len(p["scene_id"])]
         meta = {
@@ -315,7 +272,8 @@ def manifest_matches(out_dir: str | Path, params: dict) -> bool:
         manifest = _read_manifest(out_dir)
     except (FileNotFoundError, ValueError):
         return False
-    if manifest.get("generator_version") != GENERATOR_VERSION or manifest.get("params") != wanted:
+    saved = {**LEGACY_PARAMS, **(manifest.get("params") or {})}
+    if manifest.get("generator_version") != GENERATOR_VERSION or saved != wanted:
         return False
     for phase in PHASES:
         info_path = out_dir / phase / "windows.json"

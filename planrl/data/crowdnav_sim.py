@@ -35,9 +35,10 @@ OUTCOMES = ("success", "collision", "timeout")
 
 @dataclass(frozen=True)
 class CrowdNavParams:
-    """Simulation parameters; the defaults are CrowdNav's ``circle_crossing`` with 5 humans."""
+    """Simulation parameters; the defaults are CrowdNav's ``circle_crossing`` with 5 humans, at CrowdNav's
+    own clock (``env.config``'s ``time_step = 0.25``; the paper's text says 0.4)."""
 
-    dt: float = 0.4
+    dt: float = 0.25
     n_humans: int = 5
     circle_radius: float = 4.0
     radius: float = 0.3
@@ -67,7 +68,7 @@ class CrowdNavParams:
 
     @property
     def max_steps(self) -> int:
-        """Steps that fit into the time limit (62 at dt=0.4, 100 at dt=0.25)."""
+        """Steps that fit into the time limit (100 at dt=0.25, 62 at dt=0.4)."""
         return int(math.floor(self.time_limit / self.dt + 1e-9))
 
 

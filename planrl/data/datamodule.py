@@ -39,7 +39,10 @@ class PlanningDataModule(L.LightningDataModule):
         seed: seed of the shuffling and the augmentation; None uses the run's ``seed_everything`` seed.
         episodes: CrowdNav episodes to simulate.
         crowdnav_seed: first CrowdNav scene seed (episode i uses ``crowdnav_seed + i``).
-        dt: CrowdNav step in seconds (0.4 as in the paper; 0.25 is GameTheoretic's clock).
+        dt: CrowdNav step in seconds: 0.25, CrowdNav's and GameTheoretic's clock (the paper's text says 0.4).
+        episode_end: CrowdNav's windows whose future runs past the episode's end: ``pad`` (GameTheoretic's:
+            the robot holds its final position, the humans' padded steps are absent) or ``drop``; None is
+            ``drop``, what runs had before the option existed (:mod:`planrl.data.crowdnav_windows`).
         gen_workers: processes used to generate CrowdNav.
         forecast_ckpt: frozen forecaster checkpoint; when set, every item carries ``forecast`` (F̂).
         limit_windows: keep only the first N windows of each split (tests and quick looks).
@@ -64,7 +67,8 @@ class PlanningDataModule(L.LightningDataModule):
         seed: int | None = None,
         episodes: int = 10000,
         crowdnav_seed: int = 2000,
-        dt: float = 0.4,
+        dt: float = 0.25,
+        episode_end: str | None = None,
         gen_workers: int = 2,
         forecast_ckpt: str | None = None,
         limit_windows: int | None = None,
@@ -76,6 +80,10 @@ class PlanningDataModule(L.LightningDataModule):
             raise ConfigError(f"data.dataset must be 'crowdnav' or 'eth_ucy', got {dataset!r}")
         if dataset == "eth_ucy" and split not in ETH_UCY_SPLITS:
             raise ConfigError(f"data.split: unknown ETH-UCY split {split!r}; choose one of {ETH_UCY_SPLITS}")
+        if episode_end is not None:
+            from planrl.data.crowdnav_windows import check_episode_end
+
+            check_episode_end(episode_end)
         if gen_workers < 1:
             raise ConfigError(f"data.gen_workers={gen_workers}: CrowdNav simulation needs at least 1 process")
         if forecast_ckpt and not Path(forecast_ckpt).exists():
@@ -106,11 +114,13 @@ class PlanningDataModule(L.LightningDataModule):
 
     def crowdnav_params(self) -> dict:
         hp = self.hparams
-        return {"episodes": hp.episodes, "seed": hp.crowdnav_seed, "dt": float(hp.dt), "t_obs": 8, "t_fut": 8}
+        return {"episodes": hp.episodes, "seed": hp.crowdnav_seed, "dt": float(hp.dt), "t_obs": 8, "t_fut": 8,
+                "episode_end": hp.episode_end or "drop"}  # fmt: skip
 
     def crowdnav_dir(self) -> Path:
-        p = self.crowdnav_params()
-        return cache_root() / f"crowdnav_ep{p['episodes']}_seed{p['seed']}_dt{p['dt']:g}"
+        from planrl.data.crowdnav import dataset_dir_name
+
+        return cache_root() / dataset_dir_name(self.crowdnav_params())
 
     # ------------------------------------------------------------------ lightning hooks
     def prepare_data(self) -> None:
@@ -123,15 +133,7 @@ class PlanningDataModule(L.LightningDataModule):
                 log.info("reusing CrowdNav dataset at %s", out)
                 return
             log.info("generating CrowdNav dataset at %s", out)
-            params = self.crowdnav_params()
-            generate(
-                out,
-                episodes=params["episodes"],
-                seed=params["seed"],
-                dt=params["dt"],
-                workers=self.hparams.gen_workers,
-                progress=True,
-            )
+            generate(out, **self.crowdnav_params(), workers=self.hparams.gen_workers, progress=True)
         else:
             split_dir = self.data_root / "eth_ucy" / self.hparams.split
             if not split_dir.is_dir():

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -75,6 +76,17 @@ def check_seeds(first: int, episodes: int, data: dict) -> None:
         )
 
 
+def check_clock(model, dt: float) -> None:
+    """Refuse a planner whose clock (``dt`` of its checkpoint or conf/eval) is not the data's: the closed
+    loop steps the simulator at the data's ``dt`` and executes the plan's steps as steps of that length."""
+    planned = model.hparams.get("dt")
+    if planned is not None and not math.isclose(float(planned), dt):
+        raise ConfigError(
+            f"the planner plans at dt={float(planned):g} s but data.dt is {dt:g} s: simulate it at its own "
+            "clock, with the data config it was trained on (0.4 s: -c conf/variants/crowdnav_0.4s.yaml)"
+        )
+
+
 def build_planner_from_config(args: list[str], ckpt_path: str | None):
     """The planner module, datamodule and run folder that ``planrl test <args>`` would evaluate, weights
     loaded."""
@@ -120,7 +132,7 @@ def sim_main(argv: list[str]) -> int:
             raise ConfigError(f"--planner {EXPERT} takes no config; got {rest}")
         data = yaml.safe_load(DATA_CONFIG.read_text())["data"]
         check_seeds(opts.seed, opts.episodes, data)
-        plan, forecaster, t_obs, t_fut, dt = EXPERT, None, 8, 8, float(data.get("dt", 0.4))
+        plan, forecaster, t_obs, t_fut, dt = EXPERT, None, 8, 8, float(data.get("dt", CrowdNavParams().dt))
         folder = Path("runs") / "sim" / EXPERT
         record["planner"] = EXPERT
     else:
@@ -139,7 +151,8 @@ def sim_main(argv: list[str]) -> int:
         forecaster = load_forecaster(data["forecast_ckpt"]) if data.get("forecast_ckpt") else None
         geometry = model.hparams.get("net", {}).get("init_args", model.hparams)  # a given network's, or flat
         t_obs, t_fut = int(geometry.get("t_obs", 8)), int(geometry.get("t_fut", 8))
-        dt = float(data.get("dt", 0.4))
+        dt = float(data["dt"])
+        check_clock(model, dt)
         plan = model.plan
         record |= {"planner": type(model).__name__, "config_args": rest, "ckpt_path": opts.ckpt_path,
                    "ckpt_sha256": file_sha256(Path(opts.ckpt_path)) if opts.ckpt_path else None,

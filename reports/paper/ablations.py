@@ -20,6 +20,7 @@ from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import pandas as pd
+import yaml
 
 from planrl.experiments.inputs import changed_inputs
 from planrl.experiments.runner import REPO, Run, log, repo_relative, test, train
@@ -29,12 +30,14 @@ from reports.paper import ablation_curves, ablation_render
 from reports.paper.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
 
 OUT = out_folder("paper")
+_EVAL = yaml.safe_load((REPO / "conf" / "eval" / f"{DATASET}.yaml").read_text())["model"]["init_args"]
 NOTES = [
     "Each row fine-tunes the CrowdNav backbone from the tuned settings (conf/finetune/crowdnav.yaml with "
     "conf/finetune/ablation/crowdnav/tuned.yaml, chosen on validation) with one overlay of "
     "conf/finetune/variants/ named after the row; 'Multi-reward R' is Table 1's Backbone + Ours (tuned). "
     "Test split, one plan per scene, the evaluation's fixed thresholds "
-    "(collision 0.6 m, success 0.2 m, discomfort 3.1 m/s³), best-on-validation checkpoint.",
+    f"(collision {_EVAL['collision_threshold']:g} m, success {_EVAL['success_threshold']:g} m, discomfort "
+    f"{_EVAL['discomfort_threshold']:g} m/s³ at {_EVAL['dt']:g} s per step), best-on-validation checkpoint.",
 ]
 
 

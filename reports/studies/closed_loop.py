@@ -97,6 +97,7 @@ def reference_jobs() -> list[tuple]:
     out = []
     for label, args in REFERENCES.items():
         files = [REPO / v for flag, v in zip(args, args[1:], strict=False) if flag == "-c"]
+        files = files or [REPO / "conf" / "data" / "crowdnav.yaml"]  # the expert's clock and seeds
         digest = hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
         out.append((label, 0, folder / names[label], args, None, {"config_sha256": digest}))
     return out

@@ -4,7 +4,7 @@
 # - bounds: collision ε ∈ [0.6, 0.8] m (Algorithm 1 climbs to ~1.15 m, past two thirds of the expert's own
 #   clearances); success ε ∈ [0.2, 0.4] m (it climbs to 0.74 m, ~3x the evaluation's 0.2 m).
 # - comfort is not thresholded dynamically: "smoother than the batch median" pulls toward constant velocity;
-#   it keeps the evaluation's 3.1 m/s³.
+#   it keeps the evaluation's ε (conf/eval/crowdnav.yaml).
 run: {variant: abl_dt_bounded}   # its own folder: runs/finetune/<dataset>/abl_dt_bounded/seed<k>
 model:
   init_args:
