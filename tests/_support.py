@@ -58,7 +58,7 @@ TINY_MODEL = [
     "8",
 ]
 #: ... and for modules built in Python (:func:`tiny_net`), on CrowdNav's geometry.
-TINY_NET = dict(t_obs=8, t_fut=8, dt=0.4, hidden=16, d_model=16, dim_feedforward=32, num_layers=1)
+TINY_NET = dict(t_obs=8, t_fut=8, dt=0.25, hidden=16, d_model=16, dim_feedforward=32, num_layers=1)
 TINY_NET.update(num_steps=8, dropout=0.0)
 #: CrowdNav's evaluation thresholds (conf/eval/crowdnav.yaml), for modules built in Python.
 CROWDNAV_EVAL = dict(collision_threshold=0.6, success_threshold=0.2, discomfort_threshold=3.1)

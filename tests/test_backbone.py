@@ -55,14 +55,14 @@ def test_hparams_record_the_network_by_its_config() -> None:
 def test_a_module_checks_its_network_against_the_evaluated_horizon() -> None:
     with pytest.raises(ConfigError, match=r"model.init_args.t_fut is 12 .* network's is 8"):
         PretrainModule(tiny_net(), t_fut=12)
-    PretrainModule(tiny_net(), t_fut=8, dt=0.4)  # the network's: fine
+    PretrainModule(tiny_net(), t_fut=8, dt=0.25)  # the network's: fine
 
 
 @pytest.mark.parametrize("legacy", [False, True])
 def test_load_from_checkpoint_rebuilds_the_network(tmp_path: Path, legacy: bool) -> None:
     torch.manual_seed(0)
     net = tiny_net(logprob_reduction="sum")
-    module = DDPOModule(net, reward_weights={"collision": 1.0}, t_fut=8, dt=0.4, **CROWDNAV_EVAL)
+    module = DDPOModule(net, reward_weights={"collision": 1.0}, t_fut=8, dt=0.25, **CROWDNAV_EVAL)
     path = _save(module, tmp_path / "ddpo.ckpt", legacy)
     loaded = DDPOModule.load_from_checkpoint(path, map_location="cpu")
     assert loaded.net.init_args == module.net.init_args and loaded.net.scheduler.logprob_reduction == "sum"

@@ -34,8 +34,8 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     split = info["ddpo_iteration_s"]
     assert split["rollout"] + split["reward"] + split["update"] <= split["total"] * 1.01
     assert info["ddpo_overhead_ratio"] > 0
-    # The iteration is the shipped one: grad passes at the minibatch size, 4 minibatches of 2 x 8 plans.
-    assert any(k.endswith("_grad") and k.startswith("batch4_") for k in info["ddpo_passes"])
+    # The iteration is the shipped one: grad passes at the minibatch size, 4 minibatches of 2 of 8 plans.
+    assert any(k.endswith("_grad") and k.startswith("batch2_") for k in info["ddpo_passes"])
     assert {"machine", "threads", "git_commit"} <= set(info) and info["tiny"] is True
     stages = info["stages"]
     assert set(stages) == {f"{s}/{d}" for s, d in STAGES}

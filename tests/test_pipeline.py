@@ -81,7 +81,9 @@ def test_backbone_checkpoints_and_results_json(crowdnav_backbone: dict[str, Path
     assert set(payload["metrics"]) == {
         f"test/{k}" for k in ("collision_rate", "success_rate", "discomfort_rate", "ade", "fde", "jerk")
     }
-    dm = PlanningDataModule(dataset="crowdnav", episodes=8, gen_workers=1, limit_windows=96)
+    dm = PlanningDataModule(
+        dataset="crowdnav", episodes=8, gen_workers=1, limit_windows=96, episode_end="pad"
+    )
     dm.setup()
     assert payload["n_test_scenes"] == len(dm.windows["test"]) > 0 and payload["seed"] == 0
     assert payload["git_commit"] and payload["model_config"]["net"]["init_args"]["num_steps"] == 8

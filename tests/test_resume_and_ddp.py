@@ -209,4 +209,10 @@ def test_sigterm_fails_the_fit_with_143_and_its_last_checkpoint_resumes_it(tmp_p
     same_dir = ["--trainer.callbacks.init_args.dirpath", str(tmp_path / "ckpt")]
     resumed = run_cli([*base, *same_dir, "--ckpt_path", str(last)])
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] == 2
+    # the stage's callback saves last.ckpt with a new best only, so which epoch it holds depends on the
+    # data; the resumed run's own log says it went on from epoch 1 to the last one instead of restarting
+    logs = sorted(tmp_path.glob("**/version_*/metrics.csv"), key=lambda p: p.stat().st_mtime)
+    epochs = {int(float(row.split(",")[header.split(",").index("epoch")]))
+              for header, *rows in [logs[-1].read_text().splitlines()] for row in rows if row}  # fmt: skip
+    assert min(epochs) == 1 and max(epochs) == 2, epochs
+    assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] >= 1

@@ -118,7 +118,11 @@ def test_records_from_before_the_data_key_count_as_made_on_the_defaults() -> Non
     """The committed sweep records predate the data key; the code of that time read the defaults."""
     from planrl.experiments.guidance_scale import backbone_data, data_identity, recorded_data
 
+    old = {"chosen_scale": 1.0}
+    # ETH-UCY's data is as it was; CrowdNav's records were made at 0.4 s, its backbones now train at 0.25 s
+    assert recorded_data(old, "eth_ucy") == data_identity(backbone_data("eth_ucy"))
+    crowdnav = recorded_data(old, "crowdnav")
+    assert crowdnav["dt"] == 0.4 and backbone_data("crowdnav")["dt"] == 0.25
+    assert crowdnav == data_identity({**backbone_data("crowdnav"), "dt": 0.4, "episode_end": None})
     for dataset in ("crowdnav", "eth_ucy"):
-        old = {"chosen_scale": 1.0}
-        assert recorded_data(old, dataset) == data_identity(backbone_data(dataset))
         assert recorded_data({"data": {"x": 1}}, dataset) == {"x": 1}

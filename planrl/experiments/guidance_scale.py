@@ -57,6 +57,10 @@ DATA_IDENTITY = ("dataset", "data_root", "split", "max_neighbors", "rotate", "ep
                  "dt", "forecast_ckpt", "limit_windows")  # fmt: skip
 
 
+#: The clock every record from before the data key was made on (both datasets ran at 0.4 s then).
+LEGACY_DT = 0.4
+
+
 def data_identity(options: dict) -> dict:
     """Which data ``PlanningDataModule(**options)`` reads: the identity options, defaults filled in."""
     defaults = {k: p.default for k, p in inspect.signature(PlanningDataModule.__init__).parameters.items()}
@@ -75,7 +79,8 @@ def recorded_data(record: dict, dataset: str) -> dict:
     if "data" in record:
         return record["data"]
     forecaster = backbone_data(dataset)["forecast_ckpt"]
-    return data_identity({"dataset": dataset, "forecast_ckpt": forecaster})
+    # the defaults of that code: CrowdNav on the 0.4 s clock (its default has since become 0.25 s)
+    return data_identity({"dataset": dataset, "forecast_ckpt": forecaster, "dt": LEGACY_DT})
 
 
 def sweep_path(dataset: str, variant: str, seed: int) -> Path:

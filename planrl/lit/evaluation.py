@@ -28,6 +28,19 @@ from planrl.provenance import git_commit
 log = logging.getLogger(__name__)
 
 
+#: The metrics with a threshold, which a scaled test split reads in either frame (``_metres``,
+#: ``_scaled_frame``); ADE, FDE and jerk are always in metres.
+THRESHOLD_METRICS = ("collision_rate", "success_rate", "discomfort_rate")
+
+
+def _thresholded(dt: float, collision: float, success: float, discomfort: float) -> dict:
+    return {
+        "collision_rate": CollisionRate(threshold=collision),
+        "success_rate": SuccessRate(threshold=success),
+        "discomfort_rate": DiscomfortRate(threshold=discomfort, dt=dt),
+    }
+
+
 def planning_metrics(
     prefix: str,
     *,
@@ -37,23 +50,9 @@ def planning_metrics(
     discomfort_threshold: float,
 ) -> MetricCollection:
     """The metrics logged as ``<prefix>collision_rate`` etc. (keys use slashes: ``val/ade``)."""
-    return MetricCollection(
-        {
-            "collision_rate": CollisionRate(threshold=collision_threshold),
-            "success_rate": SuccessRate(threshold=success_threshold),
-            "discomfort_rate": DiscomfortRate(threshold=discomfort_threshold, dt=dt),
-            "ade": ADE(),
-            "fde": FDE(),
-            "jerk": Jerk(dt=dt),
-        },
-        prefix=prefix,
-        compute_groups=False,
-    )
-
-
-#: The metrics with a threshold, which a scaled test split reads in either frame (``_metres``,
-#: ``_scaled_frame``); ADE, FDE and jerk are always in metres.
-THRESHOLD_METRICS = ("collision_rate", "success_rate", "discomfort_rate")
+    metrics = _thresholded(dt, collision_threshold, success_threshold, discomfort_threshold)
+    metrics |= {"ade": ADE(), "fde": FDE(), "jerk": Jerk(dt=dt)}
+    return MetricCollection(metrics, prefix=prefix, compute_groups=False)
 
 
 def threshold_metrics(
@@ -66,16 +65,8 @@ def threshold_metrics(
     discomfort_threshold: float,
 ) -> MetricCollection:
     """The :data:`THRESHOLD_METRICS` of :func:`planning_metrics`, logged as ``<prefix><name><postfix>``."""
-    return MetricCollection(
-        {
-            "collision_rate": CollisionRate(threshold=collision_threshold),
-            "success_rate": SuccessRate(threshold=success_threshold),
-            "discomfort_rate": DiscomfortRate(threshold=discomfort_threshold, dt=dt),
-        },
-        prefix=prefix,
-        postfix=postfix,
-        compute_groups=False,
-    )
+    metrics = _thresholded(dt, collision_threshold, success_threshold, discomfort_threshold)
+    return MetricCollection(metrics, prefix=prefix, postfix=postfix, compute_groups=False)
 
 
 def metric_inputs(

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import torch
 
+from planrl.experiments.compose import composed
 from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner
 from planrl.models.traced import CHUNK, TracedPlanner
@@ -109,7 +110,9 @@ def timings(net: DiffusionPlanner, batch: dict, repeats: int, scale: float) -> d
 
 def run(tiny: bool, repeats: int, runs: Path) -> dict:
     size, anchor = ("tiny", "tiny") if tiny else ("cpu-default", "mid-paper")
-    big, eval_b, scenes, iterations = (64, 32, 2, 1) if tiny else (1024, EVAL_BATCH, 16, 5)
+    # the shipped fine-tune's scenes per iteration (128 on CrowdNav; tiny: 8, still 4 minibatches)
+    shipped = int(composed("finetune", "crowdnav")["data"]["batch_size"])
+    big, eval_b, scenes, iterations = (64, 32, 8, 1) if tiny else (1024, EVAL_BATCH, shipped, 5)
     net, one = planner(size), fake_batch(1)
     torch.set_num_threads(1)
     gemm = gemm_gflops(256 if tiny else 2048, repeats)

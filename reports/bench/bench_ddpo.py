@@ -1,7 +1,7 @@
 """The DDPO iteration training actually runs, timed inside a real ``Trainer.fit`` (``make bench``).
 
-The module is built from ``conf/finetune/crowdnav.yaml`` (the settings chosen on validation: 16 scenes x
-G = 8 plans, DDIM-20 rollouts, 4 minibatches, t ≥ 10) with fresh weights, and its ``rollout``,
+The module is built from ``conf/finetune/crowdnav.yaml`` (the paper's method: 128 scenes of one plan,
+DDIM-20 rollouts, 4 minibatches) with fresh weights, and its ``rollout``,
 ``compute_rewards`` and ``update`` are wrapped with timers. Every denoiser pass is counted by batch size
 and by whether it needs gradients; the overhead ratio divides the iteration's wall time by the sum of
 those passes, each timed alone in the same process right after that iteration (so that the VM's drift
