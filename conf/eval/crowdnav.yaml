@@ -15,7 +15,7 @@
 # plan rarely exceeds the ground truth's p90 (at 0.4 s the backbones' rate was 0.008-0.025). Once the
 # backbone of this clock is trained, its median plan jerk on train sets ε (half its plans uncomfortable):
 #   python -m planrl.experiments.discomfort_threshold --dataset crowdnav \
-#       --ckpt runs/pretrain/crowdnav/seed0/checkpoints/best.ckpt
+#       --ckpt runs/pretrain/crowdnav/seed<k>/checkpoints/best.ckpt
 # The fine-tune's comfort reward starts from this ε (conf/finetune/crowdnav.yaml's reward_thresholds).
 model:
   init_args:

@@ -17,7 +17,7 @@
 # --windows 0 --quantiles "50 70 75 90 95"`. Once a backbone is trained, its median plan jerk on train
 # sets ε (half the backbone's plans uncomfortable, so the comfort reward has something to act on):
 #   python -m planrl.experiments.discomfort_threshold --dataset eth_ucy \
-#       --ckpt runs/pretrain/eth_ucy/seed0/checkpoints/best.ckpt
+#       --ckpt runs/pretrain/eth_ucy/seed<k>/checkpoints/best.ckpt
 model:
   init_args:
     t_fut: 12
