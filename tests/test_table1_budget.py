@@ -34,3 +34,20 @@ def test_render_states_the_cut_a_budget_needs() -> None:
     text = render(provenance, lanes=2, budget_s=5400.0, slowdown=0.5)
     assert "Scheduled makespan on 2 lanes: **1.50 h** (5,400 s)" in text
     assert "needs every schedule cut **1.0x**" in text
+
+
+def test_render_marks_contended_and_unmeasured_walls() -> None:
+    walls = {"forecaster/crowdnav/seed0": 600.0, "pretrain/crowdnav/seed0": 1200.0,
+             "pretrain/crowdnav/seed1": 900.0}  # fmt: skip
+    provenance = {
+        "machine": {"platform": "test"},
+        "train_wall_s": walls,
+        "train_clock": {"forecaster/crowdnav/seed0": {"contended": False},
+                        "pretrain/crowdnav/seed0": {"contended": True}},  # seed1: a record with no CPU time
+        "stage_walls_s": {"pretrain": {"fit_s": 2100.0, "test_s": 0.0, "runs": 2}},
+    }  # fmt: skip
+    text = render(provenance, lanes=2, budget_s=5400.0, slowdown=1.0)
+    assert "| pretrain | 2 | 2,100 | 78% | 0 / 1 / 1 |" in text
+    assert "**Not a clean projection:** 1 / 1 / 1 walls" in text
+    provenance["train_clock"] = {name: {"contended": False} for name in walls}
+    assert "Every wall was clean" in render(provenance, lanes=2, budget_s=5400.0, slowdown=1.0)

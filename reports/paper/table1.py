@@ -40,6 +40,8 @@ from reports.paper.vs_paper import write_vs_paper
 from reports.paper.walls import wall_summary
 
 DATASETS = ("crowdnav", "eth_ucy")
+#: What a fit record says of its wall (planrl.provenance.ChildClock.record).
+CLOCK_KEYS = ("cpu_s", "threads", "load_start", "load_end", "contended")
 OUT = out_folder("paper")
 
 
@@ -213,6 +215,8 @@ def main(argv: list[str] | None = None) -> None:
         "from them (planrl/lightning_cli.py)",
         "notes": [n for info in timings.values() for n in [info.get("note")] if n],
         "train_wall_s": {name: info.get("wall_s") for name, info in timings.items()},
+        # CPU time, threads and load beside each wall, and whether it was contended (planrl/provenance.py)
+        "train_clock": {n: {k: info[k] for k in CLOCK_KEYS if k in info} for n, info in timings.items()},
         "test_results": {f"{m}/{d}": [r.get("ckpt_path") for r in rs] for (m, d), rs in results.items()},
         "goal_conditioning": {
             "crowdnav": "fixed navigation goal (0, 4)",

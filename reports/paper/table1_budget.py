@@ -89,6 +89,15 @@ def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
     }
 
 
+def wall_status(provenance: dict, name: str) -> str:
+    """``clean``, ``contended`` (its CPU time fell short of wall x threads) or ``unmeasured`` (a record
+    from before runs carried their CPU time)."""
+    clock = provenance.get("train_clock", {}).get(name) or {}
+    if "contended" not in clock:
+        return "unmeasured"
+    return "contended" if clock["contended"] else "clean"
+
+
 def probe_rows() -> list[tuple[int, dict, dict]]:
     """(epochs, backbone val, Ours val) per probed 418k-parameter backbone, over the probe's seeds."""
     rows = []
@@ -112,15 +121,27 @@ def render(provenance: dict, lanes: int, budget_s: float, slowdown: float) -> st
         f"Projected from the recorded walls of `table1_provenance.json` (machine "
         f"`{provenance['machine']['platform']}`), scaled by {slowdown:g}. Not a measured run.",
         "",
-        "| stage | runs | summed wall (s) | share |",
-        "|---|---|---|---|",
+        "| stage | runs | summed wall (s) | share | walls clean / contended / unmeasured |",
+        "|---|---|---|---|---|",
     ]
+    status = {name: wall_status(provenance, name) for name in walls}
+
+    def counts(names: list[str]) -> str:
+        kinds = ("clean", "contended", "unmeasured")
+        return " / ".join(str(sum(status[n] == k for n in names)) for k in kinds)
+
     for stage, wall in sorted(by_stage.items(), key=lambda kv: -kv[1]):
-        count = sum(stage_of(n) == stage for n in walls)
-        lines.append(f"| {stage} | {count} | {wall:,.0f} | {wall / total:.0%} |")
+        names = [n for n in walls if stage_of(n) == stage]
+        lines.append(f"| {stage} | {len(names)} | {wall:,.0f} | {wall / total:.0%} | {counts(names)} |")
+    clean = all(v == "clean" for v in status.values())
     lines += [
-        f"| **all** | {len(walls)} | **{total:,.0f}** | 100% |",
+        f"| **all** | {len(walls)} | **{total:,.0f}** | 100% | {counts(list(walls))} |",
         "",
+        "- Every wall was clean (CPU time at least 0.8 x wall x threads): the projection stands on them."
+        if clean else
+        f"- **Not a clean projection:** {counts(list(walls))} walls (clean / contended / unmeasured). A "
+        "contended wall was measured while other work shared the cores; an unmeasured one predates the "
+        "records' CPU time. Only a fresh `make table1` on a quiet machine measures the makespan.",
         f"- Summed wall: {total / 3600:.2f} h; on {lanes} lanes at least {total / lanes / 3600:.2f} h.",
         f"- Scheduled makespan on {lanes} lanes: **{makespan / 3600:.2f} h** ({makespan:,.0f} s).",
         f"- Longest dependent chain: {' -> '.join(critical)} ({sum(walls[n] for n in critical):,.0f} s).",
