@@ -55,7 +55,8 @@ class TracedPlanner:
 
     Args:
         planner: the trained planner (put in eval mode). Its weights are frozen into each graph; a change
-            in place (``load_state_dict``, an optimiser step) makes the next plan trace a new one.
+            in place (``load_state_dict``, an optimiser step) makes the next plan trace a new one; one
+            through ``.data`` bumps no version counter and is not seen (build a new TracedPlanner).
         steps: DDIM steps per plan.
         eta: DDIM stochasticity in (0, 1].
 
@@ -74,12 +75,18 @@ class TracedPlanner:
         self._lock = threading.Lock()
 
     def _graph(self, keys: tuple[str, ...], example: tuple[Tensor, ...]) -> torch.jit.ScriptModule:
-        # the weights' in-place version counters: a graph froze the weights it was traced with
-        weights = tuple(p._version for p in self.planner.parameters())
+        # a graph froze the weights it was traced with: their storage and in-place version counters
+        # (optimiser steps, load_state_dict), buffers (the normaliser) included
+        tensors = (*self.planner.parameters(), *self.planner.buffers())
+        weights = tuple((t.data_ptr(), t._version) for t in tensors)
         signature = (keys, weights, *((tuple(t.shape), t.dtype, t.device) for t in example))
         if signature not in self._graphs:
-            module = _PlanGraph(self.planner, self.scheduler, keys).eval()
-            self._graphs[signature] = _frozen_trace(module, example)
+            was_training = self.planner.training
+            try:
+                module = _PlanGraph(self.planner, self.scheduler, keys).eval()
+                self._graphs[signature] = _frozen_trace(module, example)
+            finally:
+                self.planner.train(was_training)
         return self._graphs[signature]
 
     def _chunked(self, keys: tuple[str, ...], inputs: tuple[Tensor, ...]) -> Tensor:
@@ -110,7 +117,8 @@ class TracedPlanner:
     ) -> Tensor:
         """One plan per scene (B, T_fut, 2), ego frame, from ``batch`` and the forecasts F̂."""
         keys = tuple(k for k in KEYS if k in batch)
-        rows = forecast.new_empty((batch["ego_hist"].shape[0], 0))  # plan_noise reads rows, device, dtype
+        weight = next(self.planner.parameters())  # the eager plan draws on the context's, the model's
+        rows = weight.new_empty((batch["ego_hist"].shape[0], 0))  # plan_noise reads rows, device, dtype
         x, noise = self.planner.plan_noise(rows, generator, self.scheduler)
         inputs = (forecast, x, noise, *(batch[k] for k in keys))
         with self._lock:
