@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from planrl.cli import main
-from planrl.experiments.compose import CONCERNS, composed, config_args, merge, shared_files
+from planrl.experiments.compose import CONCERNS, composed, config_args, dataset_files, merge, profile_files
 from tests._support import REPO
 
 DATASETS = ("crowdnav", "eth_ucy")
@@ -31,7 +31,7 @@ def _keys(config: dict) -> set[tuple[str, str]]:
 @pytest.mark.parametrize("stage", STAGES)
 def test_no_stage_file_sets_a_shared_key(stage: str, dataset: str) -> None:
     own = yaml.safe_load((REPO / f"conf/{stage}/{dataset}.yaml").read_text())
-    for shared in shared_files(stage, dataset):
+    for shared in [*dataset_files(stage, dataset), *profile_files(stage)]:
         overlap = _keys(own) & _keys(yaml.safe_load((REPO / shared).read_text()))
         assert not overlap, f"conf/{stage}/{dataset}.yaml sets {sorted(overlap)}, which {shared} holds"
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 import pytest
 
 from planrl.errors import ConfigError
-from planrl.experiments.compose import composed, config_args, out_dir, shared_files
+from planrl.experiments.compose import composed, config_args, dataset_files, out_dir, profile_files
 from planrl.experiments.resolved import resolve
 from planrl.experiments.runner import REPO, RUNS, Run
 
 
 def test_default_profile_adds_nothing(monkeypatch) -> None:
     monkeypatch.delenv("PLANRL_PROFILE", raising=False)
-    assert not any("profiles" in f for f in shared_files("finetune", "crowdnav"))
+    assert not any("profiles" in f for f in profile_files("finetune"))
     run = Run("finetune", "crowdnav", 1)
     assert run.folder == RUNS / "finetune" / "crowdnav" / "seed1"
     assert run.overrides == ("--seed_everything", "1", "--run.variant=")  # the configs derive the rest
@@ -23,7 +23,7 @@ def test_default_profile_adds_nothing(monkeypatch) -> None:
 
 def test_paper_profile_composes_and_moves_runs(monkeypatch) -> None:
     monkeypatch.setenv("PLANRL_PROFILE", "paper")
-    files = shared_files("finetune", "crowdnav")
+    files = [*dataset_files("finetune", "crowdnav"), *profile_files("finetune")]
     assert files[-2:] == ["conf/profiles/paper/model.yaml", "conf/profiles/paper/finetune.yaml"]
     run = Run("finetune", "eth_ucy", 2, goal=True)
     assert run.folder == RUNS / "paper" / "finetune" / "eth_ucy" / "seed2"
@@ -37,7 +37,7 @@ def test_paper_profile_composes_and_moves_runs(monkeypatch) -> None:
     # the forecaster and the baselines are not profiled: every profile reads the same F̂
     assert Run("forecaster", "crowdnav").folder == RUNS / "forecaster" / "crowdnav" / "seed0"
     assert composed("pretrain", "crowdnav")["data"]["forecast_ckpt"].startswith("runs/forecaster/crowdnav/")
-    assert not any("profiles" in f for f in shared_files("baselines/dipp", "crowdnav"))
+    assert not any("profiles" in f for f in profile_files("baselines/dipp"))
     assert out_dir() == REPO / "reports" / "out" / "profiles" / "paper"
 
 
@@ -61,7 +61,7 @@ def test_unknown_profile_is_one_clear_error(monkeypatch) -> None:
 def test_smoke_profile_covers_every_stage_in_its_own_folders(monkeypatch) -> None:
     monkeypatch.setenv("PLANRL_PROFILE", "smoke")
     for stage in ("forecaster", "pretrain", "finetune", "guidance", "baselines/dipp"):
-        assert "conf/profiles/smoke/data.yaml" in shared_files(stage, "crowdnav"), stage
+        assert "conf/profiles/smoke/data.yaml" in profile_files(stage), stage
     run = Run("finetune", "eth_ucy", 0, variant="abl_paper",
               extra_args=("-c", "conf/finetune/ablation/eth_ucy/paper.yaml"))  # fmt: skip
     assert run.folder == REPO / "runs" / "smoke" / "finetune" / "eth_ucy" / "abl_paper" / "seed0"

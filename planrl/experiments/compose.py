@@ -118,11 +118,6 @@ def dataset_files(stage: str, dataset: str) -> list[str]:
     return [f"conf/{concern}/{dataset}.yaml" for concern in CONCERNS[kind(stage)]]
 
 
-def shared_files(stage: str, dataset: str) -> list[str]:
-    """The dataset's shared config files that ``stage`` reads after its own file, then the profile's."""
-    return dataset_files(stage, dataset) + profile_files(stage)
-
-
 def goal_file(stage: str) -> str:
     """The goal-conditioned overlay of ``stage``: :data:`GOAL_BASELINES` for a baseline, else :data:`GOAL`."""
     return GOAL_BASELINES if kind(stage) == "baselines" else GOAL
