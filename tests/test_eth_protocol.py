@@ -16,7 +16,13 @@ from planrl.data.datamodule import PlanningDataModule
 from planrl.data.forecast_cache import cache_key
 from planrl.data.windows import POSITION_KEYS
 from planrl.errors import ConfigError
-from planrl.lit.evaluation import EvaluationModule, metric_inputs, planning_metrics, threshold_metrics
+from planrl.lit.evaluation import (
+    EvaluationModule,
+    metric_inputs,
+    planning_metrics,
+    threshold_metrics,
+    windows_path,
+)
 
 ETH_EVAL = dict(dt=0.4, collision_threshold=0.2, success_threshold=0.5, discomfort_threshold=1.2)
 
@@ -145,3 +151,25 @@ def test_planrl_test_writes_both_readings_and_metres_for_ade(tmp_path: Path, fra
         assert mid[f"test/{name}"] == mid[f"test/{name}_{frame}"]
         assert f"test/{name}_metres" in mid and f"test/{name}_scaled_frame" in mid
     assert results["mid"]["data_config"]["test_position_scale"] == 0.6
+
+
+def test_window_records_recompute_every_metric_in_both_readings(tmp_path: Path) -> None:
+    root = tiny_root(tmp_path / "data")
+    path = tmp_path / "mid.json"
+    module = EvaluationModule("constant_velocity", t_fut=12, results_path=str(path), **ETH_EVAL)
+    trainer = L.Trainer(logger=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer.test(module, datamodule=datamodule(root, test_position_scale=0.6))
+    metrics = json.loads(path.read_text())["metrics"]
+    rows = np.load(windows_path(path))
+    assert len(rows["ade"]) == json.loads(path.read_text())["n_test_scenes"]
+    assert np.all(rows["scale"] == pytest.approx(0.6))
+    frames = {"metres": 1.0, "scaled_frame": rows["scale"]}
+    for frame, scale in frames.items():
+        collision = (rows["clearance"] * scale < ETH_EVAL["collision_threshold"]).mean()
+        success = (rows["fde"] * scale < ETH_EVAL["success_threshold"]).mean()
+        assert collision == pytest.approx(metrics[f"test/collision_rate_{frame}"], abs=1e-6)
+        assert success == pytest.approx(metrics[f"test/success_rate_{frame}"], abs=1e-6)
+    discomfort = (rows["jerk"] > ETH_EVAL["discomfort_threshold"]).mean()
+    assert discomfort == pytest.approx(metrics["test/discomfort_rate_metres"], abs=1e-6)
+    for key in ("ade", "fde", "jerk"):
+        assert rows[key].mean() == pytest.approx(metrics[f"test/{key}"], rel=1e-5), key

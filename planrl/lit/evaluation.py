@@ -21,6 +21,7 @@ from torchmetrics import MetricCollection
 from planrl.data.datamodule import THRESHOLD_FRAMES
 from planrl.errors import ConfigError
 from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
+from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
 from planrl.models.context import forecast_presence
 from planrl.planners import PLANNERS, build_planner
 from planrl.provenance import git_commit
@@ -113,6 +114,47 @@ def _in_metres(inputs: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) 
     return {**inputs, **out, "others": inputs["others"] / scale.unsqueeze(1)}
 
 
+def window_records(
+    plan: torch.Tensor, batch: dict[str, torch.Tensor], *, dt: float
+) -> dict[str, torch.Tensor]:
+    """One row per test window, in metres, from which every thresholded metric can be recomputed.
+
+    ``clearance`` is the closest approach to any present agent's ground-truth future (a collision at
+    threshold c is ``clearance < c``), ``fde`` the final error (a success at s is ``fde < s``), ``jerk``
+    the mean jerk magnitude (discomfort at ε is ``jerk > ε``); ``scale`` is the window's position scale
+    (1 unless the split is scaled), so the scaled frame's distances are the metres' × ``scale``.
+    ``target_final`` identifies the window, so that two runs' rows can be paired and checked.
+    """
+    inputs = metric_inputs(plan, batch)
+    scale = batch.get("position_scale", torch.ones(len(plan), device=plan.device))
+    records = {
+        "ade": torch.linalg.vector_norm(inputs["plan"] - inputs["target"], dim=-1).mean(dim=-1),
+        "fde": fde_per_sample(inputs["plan"], inputs["target"]),
+        "clearance": clearance_per_sample(inputs["plan"], inputs["others"], inputs["others_mask"]),
+        "jerk": jerk_per_sample(inputs["plan"], dt, inputs["origin"]),
+        "scale": scale.to(plan.dtype).reshape(-1),
+    }
+    records = {key: value.detach().double().cpu() for key, value in records.items()}
+    records["target_final"] = inputs["target"][:, -1].detach().double().cpu()
+    return records
+
+
+def windows_path(results: Path) -> Path:
+    """Where the per-window records of ``results`` (a results json) are written: ``<stem>_windows.npz``."""
+    return results.with_name(f"{results.stem}_windows.npz")
+
+
+def write_windows(path: Path, records: list[dict[str, torch.Tensor]]) -> Path:
+    """Concatenate the batches' :func:`window_records` and write them as one ``.npz``."""
+    import numpy as np
+
+    keys = records[0].keys() if records else ()
+    arrays = {key: torch.cat([r[key] for r in records]).numpy() for key in keys}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **arrays)
+    return path
+
+
 def write_results(path: Path, metrics: dict[str, float], **info) -> Path:
     """Write ``results.json`` with the metrics and the provenance the reports need."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -166,6 +208,7 @@ class EvaluationLoop:
     def on_test_epoch_start(self) -> None:
         self._test_scenes = 0
         self._test_scaled = False
+        self._test_windows: list[dict[str, torch.Tensor]] = []
 
     def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         plan = self.plan(batch, self._eval_generator(batch_idx))
@@ -175,6 +218,7 @@ class EvaluationLoop:
             for frame, metrics in self.test_readings.items():
                 metrics.update(**metric_inputs(plan, batch, in_metres=frame == "metres"))
         self._test_scenes += len(plan)
+        self._test_windows.append(window_records(plan, batch, dt=float(self.hparams.dt)))
 
     def on_test_epoch_end(self) -> None:
         values = {k: float(v) for k, v in self.test_metrics.compute().items()}
@@ -201,6 +245,15 @@ class EvaluationLoop:
                 eval_sampler=self.eval_sampler_spec,
             )
             log.info("wrote %s", path)
+        # Each rank writes its own windows: paired comparisons (reports/common/bootstrap.py) need rows.
+        rank = self.trainer.global_rank
+        windows = (
+            windows_path(path)
+            if self.trainer.world_size == 1
+            else path.with_name(f"{path.stem}_windows.rank{rank}.npz")
+        )
+        write_windows(windows, self._test_windows)
+        self._test_windows = []
 
     def _threshold_frame(self) -> str:
         """The reading of the plain threshold keys: the datamodule's ``threshold_frame``, else metres."""
