@@ -130,9 +130,6 @@ def main(argv: list[str] | None = None) -> None:
     timings: dict[str, dict] = {}
     if args.render_only:
         collect_finished(seeds, datasets, results, timings, args.goal_rows, args.baselines)
-    for ds in datasets if not args.render_only else ():
-        fc = Run("forecaster", ds)
-        timings[fc.name] = train(fc, force=args.force)
     # One chain of runs per (seed, dataset), seed-major so that every dataset has a complete seed early;
     # --jobs chains at once, the cores split among them. Results are gathered in chain order.
     chains = [(seed, ds) for seed in seeds for ds in datasets] if not args.render_only else []
@@ -141,6 +138,11 @@ def main(argv: list[str] | None = None) -> None:
     os.environ["OMP_NUM_THREADS"] = str(threads)  # the training subprocesses'
     torch.set_num_threads(threads)  # this process's own (the guidance-scale sweeps)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
+        # the forecasters (and CrowdNav's data) first, side by side: every chain reads its dataset's
+        forecasters = [Run("forecaster", ds) for ds in (datasets if not args.render_only else ())]
+        trained = pool.map(lambda fc: train(fc, force=args.force), forecasters)
+        for fc, timing in zip(forecasters, trained, strict=True):
+            timings[fc.name] = timing
         done = [
             pool.submit(run_chain, ds, seed, args.force, args.goal_rows, args.baselines)
             for seed, ds in chains
