@@ -33,6 +33,7 @@ from reports.common.table1_rows import (  # noqa: F401  (runs_of and Run: the ta
     eval_sampler,
     runs_of,
 )
+from reports.paper.claims import backbone_to_ours, write_claims
 from reports.paper.references import reference_results
 from reports.paper.table1_notes import table_notes
 from reports.paper.table1_runs import run_chain, run_record
@@ -175,7 +176,13 @@ def main(argv: list[str] | None = None) -> None:
     samplers = {ds: eval_sampler(ds) for ds in ran}
     notes = table_notes(results, ran, samplers, OURS_RUNG, OURS_GOAL_RUNG, tuned_rung=TUNED_RUNG)
     write_table(rows, paper_rows(), OUT / "table1", order=METHOD_ORDER, datasets=datasets, notes=notes)
-    write_vs_paper(rows, OUT / "table1_vs_paper", notes=["Ours: test split, mean over seeds (table1.md)."])
+    write_vs_paper(
+        rows,
+        OUT / "table1_vs_paper",
+        notes=["Ours: test split, mean over seeds (table1.md)."],
+        intervals=backbone_to_ours(ran, seeds),
+    )
+    log(f"wrote {write_claims(seeds)}")
     provenance = {
         "command": " ".join(
             ["python -m reports.paper.table1", *(argv if argv is not None else sys.argv[1:])]

@@ -31,8 +31,14 @@ def _best(values: dict[str, float | None], metric: str) -> str | None:
     return pick(present, key=present.get)
 
 
-def vs_paper_lines(rows: pd.DataFrame, datasets=("crowdnav", "eth_ucy")) -> tuple[list[str], list[list[str]]]:
-    """Markdown lines, and the table's cells (for LaTeX), bold as ``**x**``."""
+def vs_paper_lines(
+    rows: pd.DataFrame, datasets=("crowdnav", "eth_ucy"), intervals: dict | None = None
+) -> tuple[list[str], list[list[str]]]:
+    """Markdown lines, and the table's cells (for LaTeX), bold as ``**x**``.
+
+    ``intervals`` maps ``(dataset, metric)`` to the paired bootstrap interval of Backbone → Ours
+    (:class:`~reports.common.bootstrap.Interval`), shown beside each relative change.
+    """
     methods = list(PAPER_TABLE1)
     header = ["Method"] + [
         f"{DATASET_NAMES[d]} {label} (ours / paper)" for d in datasets for _, label in METRICS
@@ -64,14 +70,54 @@ def vs_paper_lines(rows: pd.DataFrame, datasets=("crowdnav", "eth_ucy")) -> tupl
                 for m in ("Backbone", "Backbone + Ours")
             )
             mine = "—" if base in (None, 0) or ours is None else f"{(ours - base) / base:+.1%}"
+            got = (intervals or {}).get((d, metric))
+            if got is not None:
+                mine += f" [{got.rel_lo:+.1%}, {got.rel_hi:+.1%}]"
             parts.append(f"{mine} / {(po - pb) / pb:+.1%}")
         lines.append(f"| {DATASET_NAMES[d]} | " + " | ".join(parts) + " |")
+    if intervals:
+        lines += [
+            "",
+            "In brackets: the paired bootstrap 95% interval of our relative change over test windows and "
+            "seeds (reports/common/bootstrap.py; claims.md lists the absolute differences).",
+        ]
+    lines += other_reading_lines(rows)
     return lines, table
 
 
-def write_vs_paper(rows: pd.DataFrame, stem: Path, notes: list[str] | None = None) -> None:
-    """Write ``stem.md`` and ``stem.tex``."""
-    lines, table = vs_paper_lines(rows)
+def other_reading_lines(rows: pd.DataFrame) -> list[str]:
+    """ETH-UCY's thresholds read in the other frame: the table reads them in metres, MID's scaled frame
+    (positions × 0.6) is the other reading (both are in each results.json)."""
+    metrics = ("collision_rate", "success_rate")
+    methods = [
+        m for m in PAPER_TABLE1 if any(_ours(rows, m, "eth_ucy", f"{k}_scaled_frame") for k in metrics)
+    ]
+    if not methods:
+        return []
+    lines = [
+        "",
+        "## ETH-UCY, the thresholds' other reading",
+        "",
+        "The table reads the collision (0.2 m) and success (0.5 m) thresholds in metres. In MID's scaled "
+        "frame (the ETH test scene × 0.6, where the model plans) the same thresholds read:",
+        "",
+        "| Method | col. rate ↓ metres / scaled frame | succ. rate ↑ metres / scaled frame |",
+        "|---|---|---|",
+    ]
+    for m in methods:
+        cells = []
+        for k in metrics:
+            a, b = _ours(rows, m, "eth_ucy", f"{k}_metres"), _ours(rows, m, "eth_ucy", f"{k}_scaled_frame")
+            cells.append(f"{'—' if a is None else f'{a:.4f}'} / {'—' if b is None else f'{b:.4f}'}")
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def write_vs_paper(
+    rows: pd.DataFrame, stem: Path, notes: list[str] | None = None, intervals: dict | None = None
+) -> None:
+    """Write ``stem.md`` and ``stem.tex`` (``intervals``: see :func:`vs_paper_lines`)."""
+    lines, table = vs_paper_lines(rows, intervals=intervals)
     if notes:
         lines += ["", *[f"- {n}" for n in notes]]
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")

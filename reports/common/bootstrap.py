@@ -1,0 +1,156 @@
+"""Paired bootstrap intervals over test windows and seeds, from the rows every test writes.
+
+Every ``planrl test`` writes ``<results>_windows.npz`` beside its results json
+(:func:`planrl.lit.evaluation.window_records`): per window the clearance, the final and mean errors, the jerk
+and the position scale. A planner's per-window outcome at the evaluation's thresholds follows from them, so a
+comparison of two planners on the same test windows needs no rerun.
+
+The interval of a difference B - A resamples seeds and windows together: each draw picks the seeds with
+replacement and the windows with replacement (the same windows for every seed, since every seed is tested
+on the same split), and averages the paired per-window differences. Seeds pair A's run k with B's run k
+(Ours of seed k is fine-tuned from the backbone of seed k).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+#: Whether a larger value is better, per metric.
+HIGHER = {
+    "collision_rate": False,
+    "success_rate": True,
+    "ade": False,
+    "fde": False,
+    "discomfort_rate": False,
+    "jerk": False,
+}
+#: The resamples per interval; the 2.5% and 97.5% quantiles of 4,000 draws move by about 0.5% of the
+#: interval's width from one bootstrap seed to the next.
+DRAWS = 4000
+
+
+def windows_file(results: Path) -> Path:
+    """The per-window rows of a results json (``<stem>_windows.npz``)."""
+    return results.with_name(f"{results.stem}_windows.npz")
+
+
+def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
+    """Per-window values of a test run's metrics at its own thresholds, in ``frame``.
+
+    Args:
+        results: a run's results json; its rows must sit beside it.
+        frame: ``metres`` or ``scaled_frame`` (where the thresholds are read for a scaled split); None:
+            the frame the run reported (its data's ``threshold_frame``, else metres).
+
+    Raises:
+        FileNotFoundError: naming the missing rows and the command that writes them.
+    """
+    rows_path = windows_file(results)
+    if not rows_path.exists():
+        raise FileNotFoundError(
+            f"{rows_path}: no per-window rows (written by every `planrl test` since they were added); "
+            f"rerun the test of {results.parent} (make table1 FORCE=1, or delete {results.name})"
+        )
+    info = json.loads(results.read_text())
+    hp, data = info.get("model_config") or {}, info.get("data_config") or {}
+    frame = frame or data.get("threshold_frame") or "metres"
+    rows = np.load(rows_path)
+    scale = rows["scale"] if frame == "scaled_frame" else 1.0
+    return {
+        "collision_rate": (rows["clearance"] * scale < float(hp["collision_threshold"])).astype(float),
+        "success_rate": (rows["fde"] * scale < float(hp["success_threshold"])).astype(float),
+        "discomfort_rate": (rows["jerk"] > float(hp["discomfort_threshold"])).astype(float),
+        "ade": rows["ade"],
+        "jerk": rows["jerk"],
+        "_target_final": rows["target_final"],
+    }
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval:
+    """B - A on one metric: the mean difference, its 95% interval, and the relative change with its own."""
+
+    metric: str
+    a: float
+    b: float
+    diff: float
+    lo: float
+    hi: float
+    rel: float
+    rel_lo: float
+    rel_hi: float
+    n_windows: int
+    n_seeds: int
+
+    @property
+    def verdict(self) -> str:
+        """``better`` where the interval excludes 0 on B's good side, ``worse`` on its bad side, else
+        ``no difference``."""
+        good = (self.lo > 0) if HIGHER[self.metric] else (self.hi < 0)
+        bad = (self.hi < 0) if HIGHER[self.metric] else (self.lo > 0)
+        return "better" if good else "worse" if bad else "no difference"
+
+    def text(self, digits: int = 4) -> str:
+        """``+0.0123 [+0.0100, +0.0150] (+12.3% [+10.0%, +15.0%])``."""
+        f = f"+.{digits}f"
+        return (
+            f"{self.diff:{f}} [{self.lo:{f}}, {self.hi:{f}}] "
+            f"({self.rel:+.1%} [{self.rel_lo:+.1%}, {self.rel_hi:+.1%}])"
+        )
+
+
+def paired_interval(
+    a: list[dict[str, np.ndarray]], b: list[dict[str, np.ndarray]], metric: str, seed: int = 0
+) -> Interval:
+    """The bootstrap interval of B - A on ``metric``; ``a[k]`` and ``b[k]`` are seed k's :func:`outcomes`.
+
+    Raises:
+        ValueError: where the two sides have different seeds counts or their windows do not pair.
+    """
+    if len(a) != len(b) or not a:
+        raise ValueError(f"paired_interval: {len(a)} runs against {len(b)}; pair them seed by seed")
+    for k, (x, y) in enumerate(zip(a, b, strict=True)):
+        same = x["_target_final"].shape == y["_target_final"].shape and np.allclose(
+            x["_target_final"], y["_target_final"], atol=1e-9
+        )
+        if not same:
+            raise ValueError(f"paired_interval: seed #{k}'s two runs were not tested on the same windows")
+    xa = np.stack([x[metric] for x in a])  # (seeds, windows)
+    xb = np.stack([y[metric] for y in b])
+    seeds, windows = xa.shape
+    rng = np.random.default_rng(seed)
+    draws_a, draws_b = np.empty(DRAWS), np.empty(DRAWS)
+    chunk = max(1, 2_000_000 // windows)
+    for start in range(0, DRAWS, chunk):
+        n = min(chunk, DRAWS - start)
+        pick = rng.integers(0, seeds, size=(n, seeds))
+        # window counts from a multinomial draw are the bootstrap's weights, shared by both sides
+        weights = rng.multinomial(windows, np.full(windows, 1 / windows), size=n) / windows
+        per_seed_a = weights @ xa.T  # (n, seeds): each seed's mean over the drawn windows
+        per_seed_b = weights @ xb.T
+        rows = np.arange(n)[:, None]
+        draws_a[start : start + n] = per_seed_a[rows, pick].mean(axis=1)
+        draws_b[start : start + n] = per_seed_b[rows, pick].mean(axis=1)
+    diff = draws_b - draws_a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(draws_a != 0, diff / draws_a, np.nan)
+    mean_a, mean_b = float(xa.mean()), float(xb.mean())
+    lo, hi = np.quantile(diff, [0.025, 0.975])
+    rel_lo, rel_hi = np.nanquantile(rel, [0.025, 0.975]) if np.isfinite(rel).any() else (np.nan, np.nan)
+    return Interval(
+        metric=metric,
+        a=mean_a,
+        b=mean_b,
+        diff=mean_b - mean_a,
+        lo=float(lo),
+        hi=float(hi),
+        rel=(mean_b - mean_a) / mean_a if mean_a else float("nan"),
+        rel_lo=float(rel_lo),
+        rel_hi=float(rel_hi),
+        n_windows=windows,
+        n_seeds=seeds,
+    )

@@ -1,0 +1,127 @@
+"""Paired bootstrap intervals over windows and seeds (reports/common/bootstrap.py), against references."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reports.common.bootstrap import outcomes, paired_interval, windows_file
+
+
+def rows(values: np.ndarray, targets: np.ndarray) -> dict[str, np.ndarray]:
+    return {"ade": values, "_target_final": targets}
+
+
+def test_the_interval_covers_the_mean_difference_and_shrinks_with_pairing() -> None:
+    rng = np.random.default_rng(3)
+    targets = rng.normal(size=(2000, 2))
+    scene = rng.normal(1.0, 0.5, size=2000)  # what both planners share: the window's difficulty
+    a = [rows(scene + rng.normal(0, 0.05, 2000), targets) for _ in range(3)]
+    b = [rows(x["ade"] - 0.02 + rng.normal(0, 0.05, 2000), targets) for x in a]
+    interval = paired_interval(a, b, "ade")
+    assert interval.diff == pytest.approx(np.mean([y["ade"] - x["ade"] for x, y in zip(a, b, strict=True)]))
+    assert interval.lo < interval.diff < interval.hi
+    # the paired noise is 0.05 * sqrt(2) per window: the interval's half-width is near 1.96 of its error
+    half = (interval.hi - interval.lo) / 2
+    assert 0.5 * 1.96 * 0.0707 / np.sqrt(2000) < half < 3 * 1.96 * 0.0707 / np.sqrt(2000)
+    assert (
+        interval.verdict == "better" and interval.rel < 0 and interval.rel_lo < interval.rel < interval.rel_hi
+    )
+
+
+def test_no_difference_is_called_no_difference() -> None:
+    rng = np.random.default_rng(0)
+    targets = rng.normal(size=(500, 2))
+    a = [rows(rng.normal(1, 0.3, 500), targets) for _ in range(3)]
+    b = [rows(x["ade"][rng.permutation(500)], targets) for x in a]
+    assert paired_interval(a, b, "ade").verdict == "no difference"
+
+
+def test_unpaired_windows_are_refused() -> None:
+    targets = np.zeros((10, 2))
+    with pytest.raises(ValueError, match="same windows"):
+        paired_interval([rows(np.ones(10), targets)], [rows(np.ones(10), targets + 1)], "ade")
+
+
+def test_outcomes_read_the_runs_thresholds_in_either_frame(tmp_path: Path) -> None:
+    results = tmp_path / "results_test.json"
+    config = {"collision_threshold": 0.2, "success_threshold": 0.5, "discomfort_threshold": 1.0}
+    results.write_text(json.dumps({"model_config": config, "data_config": {"threshold_frame": None}}))
+    np.savez(
+        windows_file(results),
+        clearance=np.array([0.1, 0.3, 0.3]),
+        fde=np.array([0.4, 0.6, 0.8]),
+        ade=np.array([0.2, 0.3, 0.4]),
+        jerk=np.array([0.5, 1.5, 1.0]),
+        scale=np.full(3, 0.6),
+        target_final=np.zeros((3, 2)),
+    )
+    metres = outcomes(results)
+    assert metres["collision_rate"].tolist() == [1, 0, 0] and metres["success_rate"].tolist() == [1, 0, 0]
+    assert metres["discomfort_rate"].tolist() == [0, 1, 0]
+    scaled = outcomes(results, frame="scaled_frame")  # 0.3 * 0.6 = 0.18 < 0.2; 0.8 * 0.6 = 0.48 < 0.5
+    assert scaled["collision_rate"].tolist() == [1, 1, 1] and scaled["success_rate"].tolist() == [1, 1, 1]
+
+
+def test_missing_rows_name_the_file_and_the_fix(tmp_path: Path) -> None:
+    results = tmp_path / "results_test.json"
+    results.write_text("{}")
+    with pytest.raises(FileNotFoundError, match="results_test_windows.npz.*rerun the test"):
+        outcomes(results)
+
+
+def test_vs_paper_shows_the_intervals_and_eths_other_reading(tmp_path: Path) -> None:
+    from reports.common.bootstrap import Interval
+    from reports.common.render import collect_rows
+    from reports.paper.vs_paper import write_vs_paper
+
+    def run(collision: float, scaled: float) -> dict:
+        metrics = {"test/collision_rate": collision, "test/success_rate": 0.3, "test/ade": 0.5}
+        metrics |= {"test/collision_rate_metres": collision, "test/collision_rate_scaled_frame": scaled}
+        return {"metrics": metrics, "seed": 0}
+
+    results = {("Backbone", "eth_ucy"): [run(0.1, 0.2)], ("Backbone + Ours", "eth_ucy"): [run(0.05, 0.1)]}
+    interval = Interval("collision_rate", 0.1, 0.05, -0.05, -0.07, -0.03, -0.5, -0.7, -0.3, 364, 1)
+    write_vs_paper(
+        collect_rows(results), tmp_path / "vs", intervals={("eth_ucy", "collision_rate"): interval}
+    )
+    md = (tmp_path / "vs.md").read_text()
+    assert "| ETH-UCY | -50.0% [-70.0%, -30.0%] / " in md
+    assert "| Backbone + Ours | 0.0500 / 0.1000 | — / — |" in md  # metres / scaled frame
+
+
+def test_the_ablation_claims_follow_their_tables(tmp_path: Path) -> None:
+    import pandas as pd
+
+    from reports.paper.claims import ablation_verdicts
+
+    def table(rows: dict[str, dict[str, float]]) -> pd.DataFrame:
+        return pd.DataFrame(
+            [{"row": r, "metric": m, "mean": v} for r, ms in rows.items() for m, v in ms.items()]
+        )
+
+    singles = {"collision_rate": 0.02, "success_rate": 0.3, "discomfort_rate": 0.3}
+    t2 = {r: dict(singles) for r in ("Collision rate", "Success rate", "Discomfort rate", "Multi-reward R")}
+    t2["Collision rate"]["collision_rate"] = 0.01  # best at its own metric
+    t2["Success rate"]["success_rate"] = 0.4
+    t2["Discomfort rate"]["discomfort_rate"] = 0.35  # worst at its own metric: the claim is not all-true
+    table(t2).to_csv(tmp_path / "table2.csv", index=False)
+    t3 = {r: {"ade": 0.2, "fde": 0.3, "success_rate": 0.4, "collision_rate": 0.02, "jerk": 0.5,
+              "discomfort_rate": 0.3} for r in ("ADE", "FDE", "Success rate", "Collision cost",
+                                                 "Collision rate", "Jerk", "Discomfort rate")}  # fmt: skip
+    table(t3).to_csv(tmp_path / "table3.csv", index=False)
+    t4 = {f"{r} (w{s} DT)": {"collision_rate": v} for r, s, v in (
+        ("Collision cost", "/o", 0.03), ("Collision cost", "/", 0.02), ("Collision rate", "/o", 0.03),
+        ("Collision rate", "/", 0.01))}  # fmt: skip
+    table(t4).to_csv(tmp_path / "table4.csv", index=False)
+    curves = [{"curve": f"fixed ε = {e:.2f} m", "iteration": i, "val/success_rate": s - e}
+              for e in (0.05, 0.1) for i, s in ((0, 0.2), (10, 0.3))]  # fmt: skip
+    pd.DataFrame(curves).to_csv(tmp_path / "threshold_ablation.csv", index=False)
+    got = ablation_verdicts(tmp_path)
+    assert got["T2.specialise"].startswith("mixed")
+    assert got["T3.nondiff"].startswith("fails: 0 of 9")  # ties never count as better
+    assert got["T4.dt"].startswith("holds") and got["T4.best"].startswith("holds")
+    assert got["F5.order"].startswith("holds")  # the stricter 0.05 m ends higher
