@@ -139,7 +139,13 @@ SPECS = [
     Spec("ade", pm.ADE, np_ade, ("plan", "target"), False),
     Spec("fde", pm.FDE, np_fde, ("plan", "target"), False),
     Spec("jerk", lambda: pm.Jerk(DT), np_jerk, ("plan", "origin"), False),
-    Spec("collision_cost", pm.CollisionCost, np_collision_cost, ("plan", "others", "others_mask"), False),
+    Spec(
+        "collision_cost",
+        lambda: pm.CollisionCost(0.6),
+        np_collision_cost,
+        ("plan", "others", "others_mask"),
+        False,
+    ),
 ]
 IDS = [s.name for s in SPECS]
 

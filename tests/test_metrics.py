@@ -55,7 +55,7 @@ def test_mask_none_means_all_present() -> None:
     for reduction in ("sample", "pair"):
         got = pm.collision_rate(batch["plan"], batch["others"], None, 0.6, reduction).item()
         assert got == pytest.approx(np_collision_rate(batch, 0.6, reduction))
-    got_cost = pm.collision_cost(batch["plan"], batch["others"]).item()
+    got_cost = pm.collision_cost(batch["plan"], batch["others"], threshold=0.6).item()
     assert got_cost == pytest.approx(np_collision_cost(batch), 1e-5)
 
 
@@ -128,11 +128,11 @@ def test_no_agents_present(agents: int) -> None:
     others = torch.zeros(3, agents, 5, 2)
     mask = torch.zeros(3, agents, 5, dtype=torch.bool)
     for reduction in ("sample", "pair"):
-        metric = pm.CollisionRate(reduction=reduction)
-        metric.update(plan, others, mask)
+        metric = pm.CollisionRate(0.6, reduction=reduction)
+        metric.update(plan, others=others, others_mask=mask)
         assert metric.compute().item() == 0.0
     assert metric.collision_rate_total.item() == 0  # pair: no present pair at all
-    cost = pm.collision_cost(plan, others, mask)
+    cost = pm.collision_cost(plan, others, mask, threshold=0.6)
     cost.backward()
     assert cost.item() == 0.0 and torch.equal(plan.grad, torch.zeros_like(plan))
 
@@ -142,12 +142,12 @@ def test_padding_values_never_leak() -> None:
     garbage = batch["others"].clone()
     garbage[~batch["others_mask"]] = float("nan")
     plan = batch["plan"].clone().requires_grad_(True)
-    clean = pm.collision_cost(plan, batch["others"], batch["others_mask"])
-    dirty = pm.collision_cost(plan, garbage, batch["others_mask"])
+    clean = pm.collision_cost(plan, batch["others"], batch["others_mask"], threshold=0.6)
+    dirty = pm.collision_cost(plan, garbage, batch["others_mask"], threshold=0.6)
     dirty.backward()
     assert dirty.item() == clean.item() and torch.isfinite(plan.grad).all()
-    assert pm.collision_rate(plan, garbage, batch["others_mask"]) == pm.collision_rate(
-        plan, batch["others"], batch["others_mask"]
+    assert pm.collision_rate(plan, garbage, batch["others_mask"], 0.6) == pm.collision_rate(
+        plan, batch["others"], batch["others_mask"], 0.6
     )
 
 
@@ -167,7 +167,7 @@ def test_differentiable_functionals_have_gradients() -> None:
     # d = 0 exactly (plan on the target / agent): gradients must be finite, not NaN.
     zero = torch.zeros(2, 4, 2, requires_grad=True)
     total = pm.ade(zero, zero.detach()) + pm.fde(zero, zero.detach()) + pm.jerk(zero, DT)
-    total = total + pm.collision_cost(zero, torch.zeros(2, 1, 4, 2))
+    total = total + pm.collision_cost(zero, torch.zeros(2, 1, 4, 2), threshold=0.6)
     total.backward()
     assert torch.isfinite(zero.grad).all()
 
@@ -175,7 +175,7 @@ def test_differentiable_functionals_have_gradients() -> None:
 def test_output_dtype_follows_plan_for_differentiable_functionals() -> None:
     batch = make_batch(7)
     assert pm.ade(batch["plan"], batch["target"]).dtype == torch.float32
-    assert pm.collision_cost(batch["plan"], batch["others"]).dtype == torch.float32
+    assert pm.collision_cost(batch["plan"], batch["others"], threshold=0.6).dtype == torch.float32
 
 
 # ----------------------------------------------------------------------------- torchmetrics plumbing
@@ -280,17 +280,17 @@ def test_bad_arguments_raise(factory: Any) -> None:
 def test_bad_shapes_raise_with_field_names() -> None:
     b = make_batch(40)
     with pytest.raises(ValueError, match="`target`"):
-        pm.SuccessRate().update(b["plan"], b["target"][:, :-1])
+        pm.SuccessRate(0.2).update(b["plan"], b["target"][:, :-1])
     with pytest.raises(ValueError, match="`plan`"):
         pm.ADE().update(b["plan"][..., :1], b["target"])
     with pytest.raises(ValueError, match="`others`"):
-        pm.CollisionRate().update(b["plan"], b["others"][:, :, :-1])
+        pm.CollisionRate(0.6).update(b["plan"], others=b["others"][:, :, :-1])
     with pytest.raises(ValueError, match="`others_mask`"):
-        pm.CollisionRate().update(b["plan"], b["others"], b["others_mask"].float())
+        pm.CollisionRate(0.6).update(b["plan"], others=b["others"], others_mask=b["others_mask"].float())
     with pytest.raises(ValueError, match="`others_mask`"):
-        pm.CollisionCost().update(b["plan"], b["others"], b["others_mask"][:, :-1])
+        pm.CollisionCost(0.6).update(b["plan"], others=b["others"], others_mask=b["others_mask"][:, :-1])
     with pytest.raises(ValueError, match="`origin`"):
-        pm.Jerk(DT).update(b["plan"], b["origin"][:, :2])
+        pm.Jerk(DT).update(b["plan"], origin=b["origin"][:, :2])
     with pytest.raises(ValueError, match="NaN"):
         pm.FDE().update(b["plan"] * float("nan"), b["target"])
 
@@ -320,7 +320,8 @@ def test_public_names_are_the_callables_not_modules() -> None:
 
     for name in pm.__all__:
         obj = getattr(pm, name)
-        assert callable(obj) and not isinstance(obj, types.ModuleType), name
+        assert not isinstance(obj, types.ModuleType), name
+        assert callable(obj) or name.isupper(), name  # constants: THRESHOLDS, UPDATE_ORDER
 
 
 def test_core_dependencies_are_what_the_metrics_need() -> None:

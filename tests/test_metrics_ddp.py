@@ -24,7 +24,7 @@ def make_metrics() -> dict[str, pm.PlanMetric]:
         "ade": pm.ADE(),
         "fde": pm.FDE(),
         "jerk": pm.Jerk(DT),
-        "collision_cost": pm.CollisionCost(),
+        "collision_cost": pm.CollisionCost(0.6),
         "episode_success": pm.EpisodeSuccessRate(),
         "episode_collision": pm.EpisodeCollisionRate(),
         "episode_timeout": pm.EpisodeTimeoutRate(),

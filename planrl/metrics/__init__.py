@@ -2,11 +2,13 @@
 
 Tensor conventions: ``plan`` (B, T, 2) planned ego positions, ``target`` (B, T, 2) ground truth,
 ``others`` (B, N, T, 2) surrounding agents, ``others_mask`` (B, N, T) bool (True = present; None = all).
-Every ``update`` declares exactly the keywords it needs, so one ``MetricCollection`` can be fed
-``plan=, target=, others=, others_mask=`` (and ``origin=`` for the jerk metrics).
+Every planning metric's ``update`` takes ``(plan, target, others, others_mask, origin)`` in that order,
+each using what it needs, so one ``MetricCollection`` can be fed them positionally or by keyword.
+Dataset-dependent thresholds have no default: give them, or take a dataset's from :data:`THRESHOLDS`
+(``CollisionRate.preset("eth_ucy")``).
 """
 
-from planrl.metrics._base import PlanMetric, RateMetric
+from planrl.metrics._base import UPDATE_ORDER, PlanMetric, RateMetric
 from planrl.metrics.classes.ade import ADE
 from planrl.metrics.classes.collision_cost import CollisionCost
 from planrl.metrics.classes.collision_rate import CollisionRate
@@ -45,8 +47,11 @@ from planrl.metrics.functional import (
     success_rate,
     time_to_goal,
 )
+from planrl.metrics.thresholds import THRESHOLDS, Thresholds
 
 __all__ = [
+    "THRESHOLDS",
+    "UPDATE_ORDER",
     "ADE",
     "FDE",
     "CollisionCost",
@@ -62,6 +67,7 @@ __all__ = [
     "PlanMetric",
     "RateMetric",
     "SuccessRate",
+    "Thresholds",
     "TimeToGoal",
     "ade",
     "ade_per_sample",

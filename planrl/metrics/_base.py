@@ -1,13 +1,20 @@
-"""Shared plumbing for the planning metrics: sum-counter states, config states and plotting."""
+"""Shared plumbing for the planning metrics: sum-counter states, config states, presets, one ``update``
+order and plotting."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import torch
 from torch import Tensor
 from torchmetrics import Metric
+
+from planrl.metrics.thresholds import dataset_thresholds
+
+#: The positional order of every planning metric's ``update``; each uses the inputs it needs and ignores
+#: the rest, so one ``MetricCollection`` can be called positionally as well as by keyword.
+UPDATE_ORDER = ("plan", "target", "others", "others_mask", "origin")
 
 
 class PlanMetric(Metric):
@@ -22,6 +29,26 @@ class PlanMetric(Metric):
 
     full_state_update = False
     plot_lower_bound = 0.0
+    #: ``__init__`` argument -> the :class:`~planrl.metrics.thresholds.Thresholds` field it takes.
+    preset_args: ClassVar[dict[str, str]] = {}
+
+    @classmethod
+    def preset(cls, dataset: str, **kwargs: Any) -> Self:
+        """This metric with ``dataset``'s thresholds (``planrl.metrics.THRESHOLDS``), e.g.
+        ``CollisionRate.preset("eth_ucy")``; ``kwargs`` go to ``__init__`` (``reduction="pair"``)."""
+        values = dataset_thresholds(dataset, f"{cls.__name__}.preset")
+        return cls(**{arg: getattr(values, field) for arg, field in cls.preset_args.items()}, **kwargs)
+
+    def _required(self, value: Tensor | None, name: str, target: Tensor | None = None) -> Tensor:
+        if value is None:
+            hint = ""
+            if name == "others" and isinstance(target, Tensor) and target.ndim == 4:
+                # `others` given second, where `target` goes: its shape tells, so say where it belongs
+                hint = "; the second argument, `target`, is shaped like `others` (B, N, T, 2): pass others="
+            order = ", ".join(UPDATE_ORDER)
+            caller = f"{type(self).__name__}.update"
+            raise TypeError(f"{caller}: `{name}` is required (the order is {order}){hint}")
+        return value
 
     def _add_counter(self, name: str, dtype: torch.dtype) -> None:
         self.add_state(name, default=torch.tensor(0, dtype=dtype), dist_reduce_fx="sum")

@@ -22,8 +22,15 @@ class ADE(PlanMetric):
         self._add_counter("ade_sum", torch.float64)
         self._add_counter("ade_count", torch.int64)
 
-    def update(self, plan: Tensor, target: Tensor) -> None:
-        """Accumulate the ADE of ``plan`` (B, T, 2) against ``target`` (B, T, 2)."""
+    def update(
+        self,
+        plan: Tensor,
+        target: Tensor,
+        others: Tensor | None = None,
+        others_mask: Tensor | None = None,
+        origin: Tensor | None = None,
+    ) -> None:
+        """Accumulate the ADE of ``plan`` (B, T, 2) against ``target`` (B, T, 2); the rest is unused."""
         total, count = _ade_update(plan, target)
         self.ade_sum += total
         self.ade_count += count

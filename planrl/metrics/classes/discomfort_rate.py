@@ -14,11 +14,13 @@ class DiscomfortRate(RateMetric):
     """Discomfort rate: mean over steps of ``||Δ³p / dt³||`` strictly above ``threshold``.
 
     Args:
-        threshold: jerk limit (m/s³); the paper does not publish its value, so it has no default.
+        threshold: jerk limit (m/s³); the paper does not publish its value, so it has no default (ours:
+            ``DiscomfortRate.preset("crowdnav")``, with that dataset's ``dt``).
         dt: seconds per step (0.4 s at 2.5 FPS).
     """
 
     higher_is_better = False
+    preset_args = {"threshold": "discomfort", "dt": "dt"}
     discomfort_rate_hits: Tensor
     discomfort_rate_total: Tensor
 
@@ -30,8 +32,16 @@ class DiscomfortRate(RateMetric):
         self._add_counter("discomfort_rate_total", torch.int64)
         self._add_config("discomfort_rate_config", self.threshold, self.dt)
 
-    def update(self, plan: Tensor, origin: Tensor | None = None) -> None:
-        """Count uncomfortable plans (B, T, 2); ``origin`` (B, 3, 2) prepends the last observed positions."""
+    def update(
+        self,
+        plan: Tensor,
+        target: Tensor | None = None,
+        others: Tensor | None = None,
+        others_mask: Tensor | None = None,
+        origin: Tensor | None = None,
+    ) -> None:
+        """Count uncomfortable plans (B, T, 2); ``origin`` (B, 3, 2) prepends the last observed positions;
+        the rest is unused."""
         hits, total = _discomfort_rate_update(plan, self.threshold, self.dt, origin)
         self.discomfort_rate_hits += hits
         self.discomfort_rate_total += total

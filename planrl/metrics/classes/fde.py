@@ -22,8 +22,15 @@ class FDE(PlanMetric):
         self._add_counter("fde_sum", torch.float64)
         self._add_counter("fde_count", torch.int64)
 
-    def update(self, plan: Tensor, target: Tensor) -> None:
-        """Accumulate the FDE of ``plan`` (B, T, 2) against ``target`` (B, T, 2)."""
+    def update(
+        self,
+        plan: Tensor,
+        target: Tensor,
+        others: Tensor | None = None,
+        others_mask: Tensor | None = None,
+        origin: Tensor | None = None,
+    ) -> None:
+        """Accumulate the FDE of ``plan`` (B, T, 2) against ``target`` (B, T, 2); the rest is unused."""
         total, count = _fde_update(plan, target)
         self.fde_sum += total
         self.fde_count += count

@@ -18,6 +18,7 @@ class Jerk(PlanMetric):
     """
 
     higher_is_better = False
+    preset_args = {"dt": "dt"}
     is_differentiable = True
     jerk_sum: Tensor
     jerk_count: Tensor
@@ -29,8 +30,16 @@ class Jerk(PlanMetric):
         self._add_counter("jerk_count", torch.int64)
         self._add_config("jerk_config", self.dt)
 
-    def update(self, plan: Tensor, origin: Tensor | None = None) -> None:
-        """Accumulate the jerk of ``plan`` (B, T, 2); ``origin`` (B, 3, 2) prepends observed steps."""
+    def update(
+        self,
+        plan: Tensor,
+        target: Tensor | None = None,
+        others: Tensor | None = None,
+        others_mask: Tensor | None = None,
+        origin: Tensor | None = None,
+    ) -> None:
+        """Accumulate the jerk of ``plan`` (B, T, 2); ``origin`` (B, 3, 2) prepends observed steps; the
+        rest is unused."""
         total, count = _jerk_update(plan, self.dt, origin)
         self.jerk_sum += total
         self.jerk_count += count

@@ -8,6 +8,8 @@ import numbers
 import torch
 from torch import Tensor
 
+from planrl.metrics.thresholds import missing_threshold
+
 
 def check_positive(value: object, name: str, caller: str) -> float:
     """Return ``value`` as a float, raising ``ValueError`` unless it is a finite number > 0."""
@@ -17,6 +19,13 @@ def check_positive(value: object, name: str, caller: str) -> float:
     if not math.isfinite(value) or value <= 0:
         raise ValueError(f"{caller}: `{name}` must be a finite number > 0; got {value!r}")
     return value
+
+
+def check_threshold(value: object, caller: str, field: str, *, has_preset: bool = False) -> float:
+    """A dataset-dependent ``threshold``: ``TypeError`` naming the presets when None, else positive."""
+    if value is None:
+        raise missing_threshold(caller, "threshold", field, has_preset=has_preset)
+    return check_positive(value, "threshold", caller)
 
 
 def check_choice(value: object, name: str, allowed: tuple[str, ...], caller: str) -> str:

@@ -5,7 +5,13 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from planrl.metrics.functional._checks import check_choice, check_others, check_positive, ratio
+from planrl.metrics.functional._checks import (
+    check_choice,
+    check_others,
+    check_positive,
+    check_threshold,
+    ratio,
+)
 
 COLLISION_REDUCTIONS = ("sample", "pair")
 
@@ -16,9 +22,9 @@ def _pair_distances(plan: Tensor, others: Tensor) -> Tensor:
 
 
 def _colliding_pairs_and_mask(
-    plan: Tensor, others: Tensor, others_mask: Tensor | None, threshold: float, caller: str
+    plan: Tensor, others: Tensor, others_mask: Tensor | None, threshold: float | None, caller: str
 ) -> tuple[Tensor, Tensor]:
-    threshold = check_positive(threshold, "threshold", caller)
+    threshold = check_threshold(threshold, caller, "collision")
     others, mask = check_others(plan, others, others_mask, caller)
     # float64 so the strict "< threshold" test agrees with a float64 reference at the edge.
     dist = _pair_distances(plan.double(), others.double())
@@ -26,14 +32,14 @@ def _colliding_pairs_and_mask(
 
 
 def colliding_pairs(
-    plan: Tensor, others: Tensor, others_mask: Tensor | None = None, threshold: float = 0.6
+    plan: Tensor, others: Tensor, others_mask: Tensor | None = None, threshold: float | None = None
 ) -> Tensor:
     """(B, N) bool: True where a present agent is strictly closer than ``threshold`` at some step."""
     return _colliding_pairs_and_mask(plan, others, others_mask, threshold, "colliding_pairs")[0]
 
 
 def collision_per_sample(
-    plan: Tensor, others: Tensor, others_mask: Tensor | None = None, threshold: float = 0.6
+    plan: Tensor, others: Tensor, others_mask: Tensor | None = None, threshold: float | None = None
 ) -> Tensor:
     """(B,) bool: True where the plan collides with at least one present agent."""
     return colliding_pairs(plan, others, others_mask, threshold).any(dim=-1)
@@ -76,12 +82,13 @@ def collision_rate(
     plan: Tensor,
     others: Tensor,
     others_mask: Tensor | None = None,
-    threshold: float = 0.6,
+    threshold: float | None = None,
     reduction: str = "sample",
 ) -> Tensor:
     """Fraction of colliding samples (``"sample"``) or of colliding present (sample, agent) pairs.
 
     A sample collides with agent n if ``||plan[t] - others[n, t]|| < threshold`` at a step where n is present.
+    ``threshold`` is required: it differs between datasets (``THRESHOLDS[dataset].collision``).
     """
     return _collision_rate_compute(*_collision_rate_update(plan, others, others_mask, threshold, reduction))
 
@@ -90,7 +97,7 @@ def collision_cost_per_sample(
     plan: Tensor,
     others: Tensor,
     others_mask: Tensor | None = None,
-    threshold: float = 0.6,
+    threshold: float | None = None,
     eps: float = 0.2,
 ) -> Tensor:
     """(B,) CHOMP collision cost, differentiable w.r.t. ``plan``: max over agents of the summed step cost.
@@ -100,7 +107,7 @@ def collision_cost_per_sample(
     agent-steps cost 0 and a sample without agents costs 0.
     """
     caller = "collision_cost"
-    threshold = check_positive(threshold, "threshold", caller)
+    threshold = check_threshold(threshold, caller, "collision")
     eps = check_positive(eps, "eps", caller)
     others, mask = check_others(plan, others, others_mask, caller)
     # The exact norm has a zero (not NaN) sub-gradient at d = 0 in torch, so no smoothing is needed.
@@ -133,7 +140,7 @@ def collision_cost(
     plan: Tensor,
     others: Tensor,
     others_mask: Tensor | None = None,
-    threshold: float = 0.6,
+    threshold: float | None = None,
     eps: float = 0.2,
 ) -> Tensor:
     """Mean over samples of :func:`collision_cost_per_sample`, in ``plan``'s dtype (differentiable)."""

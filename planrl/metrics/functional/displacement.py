@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from planrl.metrics.functional._checks import check_positive, check_target, ratio
+from planrl.metrics.functional._checks import check_target, check_threshold, ratio
 
 
 def _count(x: Tensor) -> Tensor:
@@ -24,9 +24,9 @@ def fde_per_sample(plan: Tensor, target: Tensor) -> Tensor:
     return torch.linalg.vector_norm(plan[:, -1] - target[:, -1], dim=-1)
 
 
-def success_per_sample(plan: Tensor, target: Tensor, threshold: float = 0.2) -> Tensor:
+def success_per_sample(plan: Tensor, target: Tensor, threshold: float | None = None) -> Tensor:
     """(B,) bool: True where the final position is strictly within ``threshold`` of the target's."""
-    threshold = check_positive(threshold, "threshold", "success_rate")
+    threshold = check_threshold(threshold, "success_rate", "success")
     check_target(plan, target, "success_rate")
     # float64 so the strict test agrees with a float64 reference at the edge.
     final_error = torch.linalg.vector_norm(plan[:, -1].double() - target[:, -1].double(), dim=-1)
@@ -73,6 +73,9 @@ def _success_rate_compute(hits: Tensor, total: Tensor) -> Tensor:
     return ratio(hits, total)
 
 
-def success_rate(plan: Tensor, target: Tensor, threshold: float = 0.2) -> Tensor:
-    """Fraction of samples whose final position is strictly within ``threshold`` of the target's."""
+def success_rate(plan: Tensor, target: Tensor, threshold: float | None = None) -> Tensor:
+    """Fraction of samples whose final position is strictly within ``threshold`` of the target's.
+
+    ``threshold`` is required: it differs between datasets (``THRESHOLDS[dataset].success``).
+    """
     return _success_rate_compute(*_success_rate_update(plan, target, threshold))
