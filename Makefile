@@ -21,7 +21,7 @@ export PLANRL_PROFILE := $(PROFILE)
 .PHONY: setup test lint table1 table1-budget table2 table3 ablation-dt figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
 
 help:
-	@echo "make setup   - create .venv (torch==2.13.0 CPU first, then pip install -e '.[all]')"
+	@echo "make setup   - create .venv (torch==2.13.0 first, the CPU build without a GPU; then pip install -e '.[all]')"
 	@echo "make test    - run the test suite on TEST_JOBS=2 pytest-xdist workers (lists the 15 slowest tests)"
 	@echo "make table1  - train what is missing and write reports/out/paper/table1.{csv,md}"
 	@echo "make table1-budget - project make table1's fresh-clone wall on JOBS lanes from its recorded walls -> reports/out/paper/table1_budget.md"
@@ -35,12 +35,17 @@ help:
 	@echo "make sweep SWEEP=reward_weights [WORKERS=2] - the Optuna study sweeps/\$$SWEEP.yaml -> reports/out/sweep_*"
 	@echo "make ddpo-diagnosis - the CrowdNav DDPO ablation (its ladder's rungs x SEEDS) -> reports/out/studies/ddpo_diagnosis.{md,png}"
 
+# torch: where no GPU is found (no nvidia-smi), PyTorch's CPU build from its CPU wheel index, not PyPI's
+# multi-GB CUDA build; as an extra index, so a torch wheel pip finds on disk (find-links) still installs
+# offline. TORCH_INDEX= takes PyPI's default build.
+TORCH_INDEX ?= $(if $(shell command -v nvidia-smi 2>/dev/null),,--extra-index-url https://download.pytorch.org/whl/cpu)
+
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q torch==2.13.0 $(TORCH_INDEX)
 	$(BIN)/pip install -q -e '.[all]'
 	touch $(STAMP)
 

@@ -22,14 +22,26 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import logging
 import sys
 
-from lightning.pytorch.utilities.exceptions import SIGTERMException
-
-from planrl.data.datamodule import PlanningDataModule
 from planrl.errors import find_planrl_error
-from planrl.lightning_cli import PlanRLCLI
+
+#: What every command needs beyond the core install (torch, torchmetrics, numpy: the metrics alone).
+TRAIN_MODULES = ("lightning", "jsonargparse", "omegaconf", "yaml")
+
+
+def missing_train_module() -> str | None:
+    """The first of :data:`TRAIN_MODULES` that is not installed (``pip install 'planrl[train]'``), or None."""
+    for name in TRAIN_MODULES:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except ValueError:  # in sys.modules without a spec: importable as it stands
+            found = True
+        if not found:
+            return name
+    return None
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -38,6 +50,11 @@ def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
+    missing = missing_train_module()
+    if missing is not None:
+        print(f"planrl: error: the planrl command needs planrl's training extras ({missing} is not "
+              "installed): pip install 'planrl[train]'", file=sys.stderr)  # fmt: skip
+        raise SystemExit(2)
     if not given:  # LightningCLI reads sys.argv itself (and warns when also given args)
         sys.argv = [sys.argv[0], *argv]
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -53,6 +70,12 @@ def main(argv: list[str] | None = None) -> None:
         from planrl.data.cli import data_main
 
         raise SystemExit(data_main(argv[1:]))
+    # Here, not at the top, so that without the training extras `planrl` reaches the one-line error above.
+    from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+    from planrl.data.datamodule import PlanningDataModule
+    from planrl.lightning_cli import PlanRLCLI
+
     try:
         if argv and argv[0] == "sweep":
             from planrl.experiments.sweep import sweep_main
@@ -77,8 +100,8 @@ def main(argv: list[str] | None = None) -> None:
         )
     except SIGTERMException:
         # Lightning stops gracefully on SIGTERM but exits 0, which would pass for a finished fit.
-        print("planrl: error: stopped by SIGTERM before it finished (exit 143); the make targets resume "
-              "a fit from its last checkpoint", file=sys.stderr)  # fmt: skip
+        print("planrl: error: stopped by SIGTERM before it finished (exit 143); the same command resumes "
+              "it from its last checkpoint", file=sys.stderr)  # fmt: skip
         raise SystemExit(143) from None
     except Exception as err:
         found = find_planrl_error(err)

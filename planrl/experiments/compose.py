@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 import yaml
 
-from planrl.errors import ConfigError
+from planrl.errors import ConfigError, MissingFileError
 from planrl.paths import resolve_run_paths
 
 REPO = Path(__file__).resolve().parents[2]
@@ -126,6 +127,12 @@ def goal_file(stage: str) -> str:
 def config_args(stage: str, dataset: str, goal: bool = False) -> list[str]:
     """``-c`` arguments for the whole stage: its file, the shared files and, optionally, the goal overlay."""
     # the profile last: its schedules hold over the goal overlay's (and, in the runner, over any variant's)
+    if not (REPO / "conf").is_dir():
+        raise MissingFileError(
+            f"the configs are read from a checkout of the planrl repository, and there is no {REPO / 'conf'} "
+            "(`pip install planrl` ships the code, not conf/): clone the repository, `pip install -e "
+            "'.[train]'` in it and run planrl there"
+        )
     goal_files = [goal_file(stage)] if goal else []
     files = [stage_file(stage, dataset), *dataset_files(stage, dataset), *goal_files, *profile_files(stage)]
     missing = [f for f in files if not (REPO / f).exists()]
@@ -171,6 +178,9 @@ def configs_main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         print(" ".join(config_args(args.stage, args.dataset, args.goal)))
+    except MissingFileError as err:  # no checkout: one line, as the planrl command's other errors
+        print(f"planrl: error: {err}", file=sys.stderr)
+        return 2
     except (ValueError, FileNotFoundError) as err:
         parser.error(str(err))
     return 0
