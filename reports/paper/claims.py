@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+from pathlib import Path
 
 import pandas as pd
 
@@ -276,9 +277,9 @@ def backbone_to_ours(datasets: list[str], seeds: list[int]) -> dict[tuple[str, s
     return {(c.dataset, c.metric): g for c, g in found.items() if isinstance(g, Interval)}
 
 
-def write_claims(seeds: list[int]):
-    """Write ``reports/out/claims.md`` (the profile's out folder) and return its path."""
-    path = out_dir() / "claims.md"
+def write_claims(seeds: list[int], folder: Path | None = None) -> Path:
+    """Write ``claims.md`` into ``folder`` (default: ``reports/out/``, the profile's) and return its path."""
+    path = (folder or out_dir()) / "claims.md"
     path.write_text("\n".join(claims_lines(seeds)) + "\n")
     return path
 

@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> None:
         notes=["Ours: test split, mean over seeds (table1.md)."],
         intervals=backbone_to_ours(ran, seeds),
     )
-    log(f"wrote {write_claims(seeds)}")
+    log(f"wrote {write_claims(seeds, OUT.parent)}")  # reports/out/claims.md
     provenance = {
         "command": " ".join(
             ["python -m reports.paper.table1", *(argv if argv is not None else sys.argv[1:])]
