@@ -263,7 +263,33 @@ def claims_lines(seeds: list[int]) -> list[str]:
     for key, source, text in ABLATION_CLAIMS:
         now = "not measured in this regime yet (make table2 table3 ablation-dt)"
         lines.append(f"| {text} | {source} | {now} | {old_ablations.get(key, '—')} |")
-    return lines + details
+    return lines + other_reading_lines(claims, seeds) + details
+
+
+def other_reading_lines(claims: list[Claim], seeds: list[int]) -> list[str]:
+    """ETH-UCY's thresholded comparisons again with the thresholds read in MID's scaled frame."""
+    scaled = [
+        c
+        for cl in claims
+        for c in cl.comparisons
+        if c.dataset == "eth_ucy" and c.metric in ("collision_rate", "success_rate")
+    ]
+    found = intervals(scaled, seeds, frame="scaled_frame")
+    if not any(isinstance(g, Interval) for g in found.values()):
+        return []
+    lines = [
+        "",
+        "## ETH-UCY with the thresholds read in the scaled frame",
+        "",
+        "The table above reads ETH-UCY's 0.2 m collision and 0.5 m success thresholds in metres; MID's model "
+        "plans in the ETH scene × 0.6. Read in that frame instead, the same comparisons come out:",
+        "",
+    ]
+    lines += [
+        f"- {c.label()}: " + (g.text() + f", {g.verdict}" if isinstance(g, Interval) else g)
+        for c, g in found.items()
+    ]
+    return lines
 
 
 def backbone_to_ours(datasets: list[str], seeds: list[int]) -> dict[tuple[str, str], Interval]:
