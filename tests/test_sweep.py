@@ -112,11 +112,14 @@ def test_spec_errors_name_the_file_and_field(tmp_path: Path) -> None:
 
 
 def test_shipped_sweeps_parse_and_reach_real_config_keys() -> None:
-    from planrl.experiments.resolved import resolve
+    from planrl.experiments.resolved import normalise, resolve
+    from planrl.experiments.sweep_check import check_spec
 
     for path in sorted((REPO / "sweeps").glob("*.yaml")):
         spec = load_spec(path)
-        resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)])
+        raw = resolve("fit", [a for c in spec.configs for a in ("-c", c)], keep_nulls=True)
+        check_spec(spec, raw)  # what a sweep checks before it creates its study
+        resolved = normalise(raw)
         trial = optuna.trial.FixedTrial(
             {p.name: p.choices[0] if p.choices else p.low for p in spec.space if not p.when}
         )
@@ -167,14 +170,3 @@ def test_enqueued_trials_are_cast_and_never_repeated(tmp_path: Path) -> None:
     study.tell(trial, state=TrialState.FAIL)  # a failed reference trial is enqueued again
     enqueue_once(study, spec, [{"lambda_collision": 4.0}])
     assert len(study.get_trials(states=(TrialState.WAITING,))) == 1
-
-
-def test_a_trial_failing_before_its_fit_is_kept_and_counted(
-    crowdnav_backbone: dict[str, Path], tmp_path: Path
-) -> None:
-    space = {"x": {"type": "float", "low": 0.1, "high": 1.0, "key": "model.init_args.no_such_option.x"}}
-    spec = load_spec(tiny_spec(tmp_path, crowdnav_backbone, space, name="setup"))
-    study = run_worker(spec, f"sqlite:///{tmp_path / 's.db'}", tmp_path / "trials", 0, 2)
-    trials = study.get_trials()
-    assert len(trials) == 2 and all(t.state == TrialState.FAIL for t in trials)
-    assert all("no_such_option" in t.user_attrs["error"] for t in trials)

@@ -22,8 +22,9 @@ from planrl.lit.planner_base import PlannerModule
 REPO = Path(__file__).resolve().parents[2]
 
 
-def resolve(subcommand: str, args: list[str]) -> dict:
-    """The config ``planrl <subcommand> <args>`` would run with, as LightningCLI resolves it."""
+def resolve(subcommand: str, args: list[str], keep_nulls: bool = False) -> dict:
+    """The config ``planrl <subcommand> <args>`` would run with, as LightningCLI resolves it.
+    ``keep_nulls``: keep null-valued keys (every option the parser has), as a check of key names needs."""
     proc = subprocess.run(
         [sys.executable, "-m", "planrl.cli", subcommand, *args, "--print_config"],
         cwd=REPO,
@@ -33,7 +34,8 @@ def resolve(subcommand: str, args: list[str]) -> dict:
     if proc.returncode != 0:
         tail = "\n".join(proc.stderr.strip().splitlines()[-5:])
         raise RuntimeError(f"planrl {subcommand} {' '.join(args)} --print_config failed:\n{tail}")
-    return normalise(yaml.safe_load(proc.stdout))
+    config = yaml.safe_load(proc.stdout)
+    return config if keep_nulls else normalise(config)
 
 
 def normalise(config: object) -> object:

@@ -4,9 +4,13 @@
 
 Each trial runs in this process: the base's resolved config with the trial's parameters written in, saved
 as ``<out>/<study>/trial<k>/config.yaml``, trained, pruned on ``val/objective`` between validations, and
-scored from its best checkpoint's validation (``val_results.json``). A failing trial is marked FAIL with
-its error kept, and the study goes on. The storage keeps a heartbeat: a worker killed mid-trial has that
-trial marked FAIL and retried by the others. Reports go to ``reports/out/sweep_<study>.*``.
+scored from its best checkpoint's validation (``val_results.json``). Before any study is created the
+spec's keys are checked against the base config (``sweep_check.py``); a study keeps its spec's hash and
+refuses another version of it. A failing trial is marked FAIL with its error kept, and the study goes on,
+unless its first trials all fail: then the sweep stops with the first error and a non-zero status. The
+storage keeps a heartbeat: a worker killed mid-trial has that trial marked FAIL and retried by the others;
+a worker given SIGTERM marks its trial FAIL and queues it again itself. Reports go to
+``reports/out/sweep_<study>.*``.
 """
 
 from __future__ import annotations
@@ -27,11 +31,21 @@ import optuna
 import yaml
 from optuna.trial import TrialState
 
-from planrl.errors import PlanRLError
-from planrl.experiments.resolved import REPO, resolve
+from planrl.errors import PlanRLError, find_planrl_error
+from planrl.experiments.resolved import REPO
+from planrl.experiments.sweep_check import FailFast, all_failed, base_config, raise_if_all_failed
 from planrl.experiments.sweep_report import counted, write_report
 from planrl.experiments.sweep_spec import SweepSpec, load_spec
-from planrl.experiments.sweep_study import make_pruner, make_sampler, make_storage, open_study  # noqa: F401
+from planrl.experiments.sweep_study import (  # noqa: F401 (make_pruner, make_sampler: for the tests)
+    enqueue_once,
+    make_pruner,
+    make_sampler,
+    make_storage,
+    open_study,
+    requeue,
+    require_study,
+    safe_url,
+)
 
 MONITOR = "val/objective"  # what a scalar study is pruned and scored on (the module's declared objective)
 
@@ -52,6 +66,8 @@ class Budget:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             optuna.storages.fail_stale_trials(study)  # a dead worker's trial is not "running"
+        if all_failed(study) is not None:  # nothing ever worked: a rerun (its cause fixed) tries again
+            return False
         trials = study.get_trials(deepcopy=False)
         return sum(counted(t) or t.state == TrialState.RUNNING for t in trials) >= self.n
 
@@ -60,14 +76,21 @@ class Budget:
             study.stop()
 
 
+class Terminated(BaseException):
+    """Raised by a worker's SIGTERM handler; a BaseException, so no ``except Exception`` (a trial's,
+    Optuna's ``catch``, Lightning's) takes it for a failed trial."""
+
+
 class TrialRunner:
     """The objective: one trial = one in-process ``planrl fit`` of the trial's config, then validation."""
 
     def __init__(self, spec: SweepSpec, resolved: dict, out: Path, worker: int) -> None:
         self.spec, self.resolved, self.out, self.worker = spec, resolved, out, worker
         self.walls: list[float] = []
+        self.current: optuna.Trial | None = None  # the trial running now, for a SIGTERM to fail
 
     def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
+        self.current = trial
         folder = self.out / self.spec.study / f"trial{trial.number:04d}"
         trial.set_user_attr("worker", self.worker)
         trial.set_user_attr("folder", str(folder))
@@ -84,9 +107,14 @@ class TrialRunner:
                 raise FloatingPointError(f"the objective's {bad} are not finite: {metrics}")
         except optuna.TrialPruned:
             raise
+        except SystemExit as err:  # the CLI refusing the trial's config: a failed trial, not a dead worker
+            (folder / "error.txt").write_text(traceback.format_exc())
+            trial.set_user_attr("error", f"the trial's config was refused (exit {err.code}); see the log")
+            raise RuntimeError(f"trial {trial.number}: its config was refused (exit {err.code})") from None
         except Exception as err:
             (folder / "error.txt").write_text(traceback.format_exc())
-            trial.set_user_attr("error", f"{type(err).__name__}: {err}"[:500])
+            shown = find_planrl_error(err) or err  # planrl's one line, not the wrapper jsonargparse adds
+            trial.set_user_attr("error", f"{type(shown).__name__}: {shown}"[:500])
             raise
         finally:
             self.walls.append(time.perf_counter() - start)
@@ -118,9 +146,9 @@ def run_worker(
     spec: SweepSpec, storage_url: str, out: Path, worker: int, n_trials: int, heartbeat: int = 60,
     grace: int | None = None, enqueue: list[dict] | None = None,
 ) -> optuna.Study:  # fmt: skip
-    """Run trials of the spec's study until it holds ``n_trials`` finished ones."""
-    resolved = resolve("fit", [a for c in spec.configs for a in ("-c", c)] + list(spec.args))
-    resolved.pop("ckpt_path", None)  # a fit-subcommand key; the trial CLI runs without a subcommand
+    """Run trials of the spec's study until it holds ``n_trials`` finished ones (or its first trials all
+    failed). SIGTERM fails the running trial and queues it again, then exits 143."""
+    resolved = base_config(spec)  # checked before the study exists
     study = open_study(spec, make_storage(storage_url, heartbeat, grace), worker)
     if worker == 0:  # one worker enqueues, so that workers starting together cannot both
         enqueue_once(study, spec, [*spec.enqueue, *(enqueue or [])])
@@ -142,28 +170,21 @@ def run_worker(
             done, n_trials, (time.perf_counter() - start) / 60, eta / 60,
         )  # fmt: skip
 
-    study.optimize(
-        runner, n_trials=3 * n_trials, catch=(Exception,), callbacks=[progress, budget], gc_after_trial=True
-    )
+    def terminate(signum, frame):
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        study.optimize(runner, n_trials=3 * n_trials, catch=(Exception,),
+                       callbacks=[progress, budget, FailFast(n_trials)], gc_after_trial=True)  # fmt: skip
+    except Terminated:
+        retried = requeue(study, runner.current)
+        print(f"planrl: error: {spec.study}: stopped by SIGTERM; {retried}; the same command goes on",
+              file=sys.stderr)  # fmt: skip
+        raise SystemExit(143) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return study
-
-
-def enqueue_once(study: optuna.Study, spec: SweepSpec, trials: list[dict]) -> None:
-    """Enqueue each parameter set unless a trial that did not fail already has it; values are cast to
-    their parameter's type first (Optuna tells 4 from 4.0, so a resumed study would enqueue it again)."""
-    kinds = {p.name: p.type for p in spec.space}
-    cast = {"float": float, "int": int}
-    have = [t.params for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL]
-    have += [
-        t.system_attrs.get("fixed_params", {})
-        for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
-    ]
-    for params in trials:
-        typed = {k: cast.get(kinds.get(k, ""), lambda v: v)(v) for k, v in params.items()}
-        if any(all(h.get(k) == v for k, v in typed.items()) for h in have):
-            continue
-        study.enqueue_trial(typed)
-        have.append(typed)
 
 
 def _workers_running(study: optuna.Study) -> int:
@@ -196,8 +217,13 @@ def _spawn_workers(argv: list[str], workers: int) -> list[int]:
         return [p.wait() for p in procs]
     finally:
         signal.signal(signal.SIGTERM, previous)
-        for p in procs:
+        for p in procs:  # SIGTERM first: each worker fails and requeues its own trial
             if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
                 p.kill()
 
 
@@ -243,17 +269,26 @@ def sweep_main(argv: list[str]) -> int:
         level=logging.INFO, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S", force=True
     )
     codes: list[int] = []
-    if not args.report_only:
+    if args.report_only:
+        require_study(spec, args.storage)
+    else:
+        if args.worker is None:
+            url = safe_url(args.storage)
+            log.info("%s: storage %s; watch it live: optuna-dashboard %s (pip install 'planrl[dashboard]')",
+                     spec.study, url, url)  # fmt: skip
         if args.worker is not None or args.workers == 1:
-            run_worker(spec, args.storage, args.out, args.worker or 0, n_trials, args.heartbeat, args.grace)
+            study = run_worker(spec, args.storage, args.out, args.worker or 0, n_trials, args.heartbeat,
+                               args.grace)  # fmt: skip
+            raise_if_all_failed(study)
+            if args.worker is not None:
+                return 0
         else:
-            open_study(
-                spec, make_storage(args.storage, args.heartbeat, args.grace)
-            )  # created once, not raced
+            base_config(spec)  # checked before the study is made, once, not raced by the workers
+            open_study(spec, make_storage(args.storage, args.heartbeat, args.grace))
             codes = _spawn_workers(_worker_argv(args, n_trials), args.workers)
-        if args.worker is not None:
-            return 0
     study = open_study(spec, make_storage(args.storage, args.heartbeat, args.grace))
+    if not args.report_only:
+        raise_if_all_failed(study)
     for path in write_report(study, spec, args.report_dir, args.allow_fewer_rows):
         log.info("wrote %s", path)
     if any(codes):  # the report of what did finish is written first

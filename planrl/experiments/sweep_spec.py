@@ -25,6 +25,7 @@ reach inside a dict option (``reward_weights``) without replacing the rest of it
 from __future__ import annotations
 
 import copy
+import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ from planrl.errors import ConfigError, MissingFileError
 PARAM_TYPES = ("float", "int", "categorical")
 SAMPLERS = ("tpe", "random")
 PRUNERS = ("median", "halving", "none")
-#: Validation metrics a multi-objective study may name, as logged (``val/<name>``).
+#: Validation metrics an objective may name (weights or directions), as logged (``val/<name>``).
 MULTI_METRICS = ("collision_rate", "success_rate", "discomfort_rate", "ade", "fde", "jerk")
 _ALIASES = {"collision": "collision_rate", "success": "success_rate", "discomfort": "discomfort_rate"}
 _TOP_KEYS = {
@@ -236,18 +237,29 @@ def _objective(path: Path, body: Any) -> tuple[dict | None, float | None, dict |
         weights = body["weights"]
         if not isinstance(weights, dict) or not weights:
             raise ConfigError(f"{where}.weights: a mapping {{metric: weight}} is required")
+        for name in weights:
+            _metric(f"{where}.weights", str(name))
         guard = body.get("ade_guard")
         return {str(k): float(v) for k, v in weights.items()}, None if guard is None else float(guard), None
     directions = {}
     for name, direction in (body["directions"] or {}).items():
-        metric = _ALIASES.get(name, name)
-        if metric not in MULTI_METRICS:
-            raise ConfigError(
-                f"{where}.directions: unknown metric {name!r}; use one of {list(MULTI_METRICS)}"
-            )
+        metric = _metric(f"{where}.directions", str(name))
         if direction not in ("minimize", "maximize"):
             raise ConfigError(f"{where}.directions.{name}: 'minimize' or 'maximize', got {direction!r}")
         directions[metric] = direction
     if len(directions) < 2:
         raise ConfigError(f"{where}.directions: a multi-objective study needs at least two metrics")
     return None, None, directions
+
+
+def _metric(where: str, name: str) -> str:
+    """The validation metric ``name`` stands for (``val/<metric>``, as the module logs it), or an error
+    naming the closest one."""
+    metric = _ALIASES.get(name, name)
+    if metric not in MULTI_METRICS:
+        close = difflib.get_close_matches(name, [*_ALIASES, *MULTI_METRICS], n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(
+            f"{where}: unknown metric {name!r}{hint} (the module logs val/<one of {list(MULTI_METRICS)}>)"
+        )
+    return metric
