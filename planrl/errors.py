@@ -6,6 +6,10 @@ Each message says what is wrong, where (file, line, field or option) and how to 
 
 from __future__ import annotations
 
+import difflib
+import numbers
+from collections.abc import Iterable
+
 
 class PlanRLError(Exception):
     """Base of every error planrl raises on bad input; its message is the whole story."""
@@ -34,3 +38,19 @@ def find_planrl_error(err: BaseException | None) -> PlanRLError | None:
         seen.add(id(err))
         err = err.__cause__
     return None
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the one of ``choices`` closest to ``name``; empty when none is close."""
+    found = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {found[0]!r}?)" if found else ""
+
+
+def check_count(option: str, value: object, minimum: int = 1) -> int:
+    """``value`` as an int of at least ``minimum`` (a batch size, a count); otherwise a ConfigError naming
+    ``option``, raised while the objects are built, before a run writes anything (torch would reject a
+    batch size of -4 only once the first loader is made, after the run's folder exists)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        kind = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise ConfigError(f"{option}={value!r}: must be {kind}")
+    return int(value)

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any
 
 import lightning as L
 import torch
 
-from planrl.errors import ConfigError
-from planrl.rewards import THRESHOLDED, dynamic_threshold_info, make_schedule
+from planrl.errors import ConfigError, did_you_mean
+from planrl.rewards import THRESHOLDED, check_thresholded, dynamic_threshold_info, make_schedule
 
 
 class DynamicThresholding(L.Callback):
@@ -66,6 +67,7 @@ class DynamicThresholding(L.Callback):
             raise ConfigError(
                 f"DynamicThresholding: target_fraction must be in (0, 1), got {target_fraction}"
             )
+        check_thresholded(eps_init, "DynamicThresholding eps_init")
         self.eps_init = {k: float(v) for k, v in eps_init.items()}
         self.max_iter = int(max_iter)
         self.delta = float(delta)
@@ -85,6 +87,23 @@ class DynamicThresholding(L.Callback):
         self.current: dict[str, float] = dict(self.eps_init)
         self.last_iterations: dict[str, int] = {}
         self.batches_seen = 0
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any], option: str) -> DynamicThresholding:
+        """Built from the config dict ``option`` names (``model.init_args.thresholding``), checked first: a
+        dict option given again by a later ``-c`` file replaces the earlier one whole, so an overlay that
+        sets only some keys would silently take the defaults for the rest (or lack ``eps_init``)."""
+        names = [n for n in inspect.signature(cls.__init__).parameters if n != "self"]
+        for key in options:
+            if key not in names:
+                raise ConfigError(f"{option}: unknown key {key!r}{did_you_mean(key, names)}; keys: {names}")
+        if "eps_init" not in options:
+            raise ConfigError(
+                f"{option} {dict(options)} has no eps_init: a -c file's {option.rsplit('.', 1)[-1]} replaces "
+                "the one before it whole, it is not merged; give the whole block (eps_init, max_iter, delta, "
+                "...; the stage file's is conf/finetune/<dataset>.yaml), or null to turn it off"
+            )
+        return cls(**options)
 
     def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
         """Hand this thresholding to the module that uses it (it does not look for callbacks)."""

@@ -14,7 +14,7 @@ from torch.utils.data import DataLoader
 from planrl.data.eth_ucy_parse import SPLITS as ETH_UCY_SPLITS
 from planrl.data.sampler import EpochShuffleSampler
 from planrl.data.windows import TrajectoryWindows, WindowDataset
-from planrl.errors import ConfigError, DataError, MissingFileError
+from planrl.errors import ConfigError, DataError, MissingFileError, check_count
 from planrl.paths import cache_root, resolve_data_root
 
 log = logging.getLogger(__name__)
@@ -86,6 +86,12 @@ class PlanningDataModule(L.LightningDataModule):
             check_episode_end(episode_end)
         if gen_workers < 1:
             raise ConfigError(f"data.gen_workers={gen_workers}: CrowdNav simulation needs at least 1 process")
+        for name, value in (("batch_size", batch_size), ("eval_batch_size", eval_batch_size),
+                            ("episodes", episodes), ("limit_windows", limit_windows)):  # fmt: skip
+            if value is not None:
+                check_count(f"data.{name}", value)
+        check_count("data.num_workers", num_workers, minimum=0)
+        check_count("data.max_neighbors", max_neighbors, minimum=0)
         if forecast_ckpt and not Path(forecast_ckpt).exists():
             raise MissingFileError(
                 f"data.forecast_ckpt {forecast_ckpt} does not exist; train the forecaster first: "

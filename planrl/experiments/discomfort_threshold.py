@@ -33,6 +33,7 @@ from planrl.errors import ConfigError, PlanRLError
 from planrl.experiments.compose import composed
 from planrl.lit.evaluation import metric_inputs
 from planrl.metrics import jerk_per_sample
+from planrl.models.checkpoint_io import read_checkpoint
 from planrl.planners import PLANNERS, build_planner
 
 #: The evaluation's sampler (conf/eval/ddim20.yaml), so ε is set on the plans that are scored.
@@ -72,7 +73,7 @@ def load_planner(ckpt: str, sampler: dict) -> torch.nn.Module:
 
     if not Path(ckpt).exists():
         raise ConfigError(f"--ckpt {ckpt} does not exist: train the backbone first (make table1)")
-    hp = upgrade_hparams(torch.load(ckpt, map_location="cpu", weights_only=False)["hyper_parameters"])
+    hp = upgrade_hparams(read_checkpoint(ckpt, "--ckpt", weights_only=False).get("hyper_parameters") or {})
     names = set(inspect.signature(PlannerModule.__init__).parameters) - {"self", "sampler", "net"}
     module = PlannerModule(build_net(hp["net"]), **{k: v for k, v in hp.items() if k in names})
     module.load_backbone(ckpt)

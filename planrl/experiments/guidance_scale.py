@@ -29,6 +29,7 @@ from planrl.experiments.runner import REPO, Run, log
 from planrl.lit.backbone import build_net, upgrade_hparams
 from planrl.lit.evaluation import metric_inputs
 from planrl.lit.guidance import GuidedPlannerModule
+from planrl.models.checkpoint_io import read_checkpoint
 from planrl.provenance import git_commit, machine
 
 OUT = out_dir()  # reports/out/, or reports/out/profiles/<profile>/ under PLANRL_PROFILE
@@ -39,7 +40,7 @@ DEFAULT_SCALES = "0.1 0.3 1 3 10 30 100"
 
 def guided_module(ckpt: str, scale: float, sampler: dict | None = None) -> GuidedPlannerModule:
     """The backbone of ``ckpt`` with guidance scale ``scale`` (its network options read from the file)."""
-    hparams = upgrade_hparams(torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"])
+    hparams = upgrade_hparams(read_checkpoint(ckpt, "backbone checkpoint").get("hyper_parameters") or {})
     options = {k: v for k, v in hparams.items() if not k.startswith("_") and k not in _TRAIN_ONLY}
     options["net"], options["sampler"] = build_net(options["net"]), sampler
     return GuidedPlannerModule(init_ckpt=ckpt, guidance_scale=scale, **options)

@@ -16,6 +16,7 @@ import torch
 from torch import nn
 
 from planrl.errors import ConfigError, MissingFileError
+from planrl.models.checkpoint_io import describe, module_class_path, read_checkpoint
 from planrl.models.planner import DiffusionPlanner
 
 #: A fine-tune may set these apart from its backbone: they change how the net trains, not what its weights
@@ -102,9 +103,15 @@ def load_backbone(net: nn.Module, path: str | Path) -> dict[str, torch.Tensor]:
             "(planrl fit $(planrl configs pretrain <dataset>)) or point model.init_args.init_ckpt at its "
             "checkpoint"
         )
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt = read_checkpoint(path, "model.init_args.init_ckpt")
     fix = "compose the backbone's network file, conf/model/<dataset>.yaml (planrl configs <stage> <dataset>)"
-    recorded = upgrade_hparams(ckpt.get("hyper_parameters") or {}).get("net", {}).get("init_args", {})
+    hparams = upgrade_hparams(ckpt.get("hyper_parameters") or {})
+    if "net" not in hparams and module_class_path(ckpt):
+        raise ConfigError(
+            f"model.init_args.init_ckpt {path} holds {describe(ckpt)}, not a diffusion planner's: give a "
+            "pretraining run's checkpoints/best.ckpt (planrl fit $(planrl configs pretrain <dataset>))"
+        )
+    recorded = hparams.get("net", {}).get("init_args", {})
     differ = _mismatch(recorded, getattr(net, "init_args", {}))
     if differ:
         raise ConfigError(f"backbone checkpoint {path} has another network ({'; '.join(differ)}): {fix}")

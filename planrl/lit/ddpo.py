@@ -15,7 +15,7 @@ from planrl.lit.evaluation import forecast_inputs, metric_inputs
 from planrl.lit.planner_base import PlannerModule
 from planrl.models.ddim import make_scheduler
 from planrl.models.planner import DiffusionPlanner, SampleOutput
-from planrl.rewards import MultiReward, get_reward
+from planrl.rewards import MultiReward, check_thresholded, get_reward
 
 log = logging.getLogger(__name__)
 
@@ -113,7 +113,11 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
         self.init_objective(objective_weights)
         from planrl.callbacks import DynamicThresholding
 
-        self.thresholding = DynamicThresholding(**thresholding) if thresholding is not None else None
+        self.thresholding = (
+            DynamicThresholding.from_options(dict(thresholding), "model.init_args.thresholding")
+            if thresholding is not None
+            else None
+        )
         spec = dict(rollout_sampler or {})
         if spec.get("kind") == "ddim" and float(spec.get("eta", 1.0)) <= 0.0:
             raise ConfigError(
@@ -131,6 +135,7 @@ class DDPOModule(ValidationObjectiveMixin, PPOUpdateMixin, PlannerModule):
             "success_ladder": self.hparams.success_threshold,
             "comfort": self.hparams.discomfort_threshold,
         }
+        check_thresholded(reward_thresholds or {}, "model.init_args.reward_thresholds")
         defaults.update(reward_thresholds or {})
         self.fixed_thresholds = {k: float(v) for k, v in defaults.items() if k in self.reward_weights}
         self.rewards = MultiReward(self.reward_weights, thresholds=self.fixed_thresholds, dt=self.dt)

@@ -13,6 +13,7 @@ import torch
 from planrl.errors import ConfigError
 from planrl.lit.backbone import build_net, check_module_options, load_backbone, net_config, upgrade_hparams
 from planrl.lit.evaluation import EvaluationLoop
+from planrl.models.checkpoint_io import read_checkpoint
 from planrl.models.ddim import make_scheduler
 from planrl.models.guidance import Guidance
 from planrl.models.planner import DiffusionPlanner
@@ -85,7 +86,7 @@ class PlannerModule(EvaluationLoop, L.LightningModule):
         """Lightning's, also for a checkpoint from before modules were given their network (its network
         options flat: :func:`~planrl.lit.backbone.upgrade_hparams`) or saved outside LightningCLI (its
         network built from the recorded ``net``)."""
-        ckpt = torch.load(checkpoint_path, map_location="cpu", weights_only=True)
+        ckpt = read_checkpoint(checkpoint_path, "checkpoint")
         hparams = ckpt["hyper_parameters"] = upgrade_hparams(ckpt.get("hyper_parameters") or {})
         if "_instantiator" not in hparams and "net" not in kwargs:
             kwargs["net"] = build_net(hparams["net"])

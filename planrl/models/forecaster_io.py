@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 from torch import nn
 
 from planrl.errors import ConfigError, MissingFileError
+from planrl.models.checkpoint_io import read_checkpoint, require_forecaster
 from planrl.models.forecaster import DiffusionForecaster, GameTheoreticForecaster
 
 #: The options of each kind's network (the rest of a ForecasterModule's hyperparameters train it).
@@ -34,8 +34,9 @@ def load_forecaster(ckpt_path: str | Path) -> nn.Module:
             f"forecaster checkpoint {ckpt_path} does not exist; train it: "
             "planrl fit $(planrl configs forecaster <dataset>)"
         )
-    ckpt = torch.load(str(ckpt_path), map_location="cpu", weights_only=False)
-    options = dict(ckpt["hyper_parameters"])
+    ckpt = read_checkpoint(ckpt_path, "data.forecast_ckpt", weights_only=False)
+    require_forecaster(ckpt, ckpt_path, "data.forecast_ckpt")
+    options = {k: v for k, v in (ckpt.get("hyper_parameters") or {}).items() if not k.startswith("_")}
     net = build_forecaster(options.pop("kind", "gametheoretic"), **options)
     state = {k.removeprefix("net."): v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
     net.load_state_dict(state)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from planrl.errors import ConfigError
+from planrl.errors import ConfigError, check_count
 from planrl.models.context import PlanningContextEncoder, forecast_presence
 from planrl.models.denoiser import TransformerConcatLinear
 from planrl.models.frame import FRAME_DIM, frame_of, rotate, to_canonical
@@ -67,6 +67,10 @@ class SampleOutput:
     timesteps: Tensor
 
 
+#: The options of :class:`DiffusionPlanner` that are counts or sizes, each at least 1.
+_COUNTS = ("t_obs", "t_fut", "hidden", "d_model", "nhead", "dim_feedforward", "num_layers", "num_steps")
+
+
 class DiffusionPlanner(nn.Module):
     """MID-style conditional DDPM over the ego's future displacements.
 
@@ -105,6 +109,8 @@ class DiffusionPlanner(nn.Module):
     ) -> None:
         given = dict(locals())
         super().__init__()
+        for name in _COUNTS:  # a negative size would fail in torch, with a traceback
+            check_count(f"DiffusionPlanner {name}", given[name])
         #: The constructor's arguments, which a checkpoint records to name the network its weights fit.
         self.init_args = {k: v for k, v in given.items() if k not in ("self", "__class__")}
         self.t_obs, self.t_fut, self.dt = t_obs, t_fut, float(dt)

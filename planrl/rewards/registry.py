@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from torch import Tensor
 
-from planrl.errors import ConfigError
+from planrl.errors import ConfigError, did_you_mean
 
 RewardFn = Callable[..., Tensor]
 
@@ -84,7 +84,22 @@ def get_reward(name: str) -> RewardFn:
     try:
         return REWARDS[name]
     except KeyError:
-        raise ConfigError(f"unknown reward {name!r}; available rewards: {sorted(REWARDS)}") from None
+        raise ConfigError(
+            f"unknown reward {name!r}{did_you_mean(name, REWARDS)}; available rewards: {sorted(REWARDS)}"
+        ) from None
+
+
+def check_thresholded(names: Iterable[str], option: str) -> None:
+    """Raise a ConfigError naming ``option`` unless every name is a registered reward that takes a
+    threshold: a misspelt key of a threshold dict would otherwise be ignored, its reward left at its
+    default threshold."""
+    for name in names:
+        if name not in THRESHOLDED:
+            known = "a reward without a threshold" if name in REWARDS else "no registered reward"
+            raise ConfigError(
+                f"{option}: {name!r} is {known}{did_you_mean(name, THRESHOLDED)}; thresholded rewards: "
+                f"{sorted(THRESHOLDED)}"
+            )
 
 
 def is_thresholded(name: str) -> bool:
