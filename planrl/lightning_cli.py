@@ -22,17 +22,17 @@ elsewhere. A fit refuses a folder that already holds a run unless given ``--over
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 from typing import Any
 
-import torch
 from jsonargparse import ActionYesNo, set_parsing_settings
-from lightning.pytorch.cli import LightningCLI
+from lightning.pytorch.cli import LightningArgumentParser, LightningCLI
 from lightning.pytorch.utilities.rank_zero import rank_zero_only
 
 from planrl.errors import ConfigError, MissingFileError
+from planrl.lit.config_parser import OneLineParser
 from planrl.lit.planner_base import planner_hparams
+from planrl.models.checkpoint_io import read_checkpoint, require_forecaster, require_module
 from planrl.paths import OUT_DEFAULT, RUN_DEFAULTS, register_run_dir
 
 # Interpolations in a config file are read from the file's root, wherever the parser nests it.
@@ -59,6 +59,8 @@ class PlanRLCLI(LightningCLI):
 
     def init_parser(self, **kwargs: Any):  # noqa: D102
         kwargs.setdefault("parser_mode", "omegaconf+")
+        if self.parser_class is LightningArgumentParser:  # a config that does not parse is one line
+            self.parser_class = OneLineParser
         return super().init_parser(**kwargs)
 
     def before_instantiate_classes(self) -> None:
@@ -68,6 +70,10 @@ class PlanRLCLI(LightningCLI):
         local = ckpt and ckpt not in ("last", "best", "hpc") and ":" not in ckpt  # not a URL or registry
         if local and not Path(ckpt).exists():
             raise MissingFileError(f"--ckpt_path {ckpt} does not exist")
+        forecaster = (options.get("data") or {}).get("forecast_ckpt")
+        if forecaster and Path(forecaster).is_file():  # read now: a cut file would fail in setup, logs made
+            found = read_checkpoint(forecaster, "data.forecast_ckpt", weights_only=False)
+            require_forecaster(found, forecaster, "data.forecast_ckpt")
         if self.subcommand == "fit":
             claim_run_folder(options)
 
@@ -106,7 +112,8 @@ class PlanRLCLI(LightningCLI):
         ckpt_path = self.config[self.config.subcommand].get("ckpt_path")
         if not (ckpt_path and Path(ckpt_path).is_file()):
             return
-        ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu")
+        ckpt = read_checkpoint(ckpt_path, "--ckpt_path")
+        require_module(ckpt, ckpt_path, "--ckpt_path", self.config[self.config.subcommand].model.class_path)
         hparams = planner_hparams(ckpt.get("hyper_parameters") or {})
         hparams.pop("_instantiator", None)
         if not hparams:
@@ -115,9 +122,8 @@ class PlanRLCLI(LightningCLI):
             hparams = {"class_path": hparams.pop("_class_path"), "dict_kwargs": hparams}
         try:
             self.config = self.parser.parse_object({self.config.subcommand: {"model": hparams}}, self.config)
-        except SystemExit:
-            sys.stderr.write("Parsing of ckpt_path hyperparameters failed!\n")
-            raise
+        except ConfigError as err:
+            raise ConfigError(f"--ckpt_path {ckpt_path}: its recorded options do not parse: {err}") from err
 
     def _apply_eval_options(self) -> None:
         options = self.config[self.subcommand]
