@@ -125,3 +125,18 @@ def test_the_ablation_claims_follow_their_tables(tmp_path: Path) -> None:
     assert got["T3.nondiff"].startswith("fails: 0 of 9")  # ties never count as better
     assert got["T4.dt"].startswith("holds") and got["T4.best"].startswith("holds")
     assert got["F5.order"].startswith("holds")  # the stricter 0.05 m ends higher
+
+
+def test_discomfort_is_read_again_at_the_derived_epsilon(tmp_path: Path) -> None:
+    from reports.paper.discomfort_reading import discomfort_lines, epsilon_file
+
+    results = tmp_path / "results_test.json"
+    results.write_text(json.dumps({"model_config": {"discomfort_threshold": 7.4}}))
+    jerk = np.array([3.0, 5.0, 6.0, 8.0])
+    np.savez(windows_file(results), jerk=jerk)
+    epsilon_file(tmp_path, "crowdnav").write_text(
+        json.dumps({"epsilon": 4.6, "rule": "p50 of the backbone's plan jerk on train", "windows": 4})
+    )
+    lines = discomfort_lines({("Backbone", "crowdnav"): [results]}, tmp_path)
+    assert "| Backbone | 1 | 0.2500 ± 0.0000 | 0.7500 ± 0.0000 |" in lines
+    assert discomfort_lines({("Backbone", "eth_ucy"): [results]}, tmp_path) == []  # no derived ε: no section

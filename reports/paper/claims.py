@@ -22,6 +22,7 @@ from planrl.experiments.compose import out_dir
 from planrl.experiments.runner import REPO
 from reports.common.bootstrap import HIGHER, Interval, outcomes, paired_interval
 from reports.common.table1_rows import runs_of
+from reports.paper.discomfort_reading import discomfort_lines
 
 OLD = REPO / "reports" / "out" / "regime_0.4s" / "paper"
 BASELINES = ("GameTheoretic", "DIPP", "DTPP")
@@ -224,7 +225,8 @@ def _old_verdict(claim: Claim, old: pd.DataFrame | None) -> str:
     return f"{_tally(hits)} (means: {sum(hits)} of {len(hits)})"
 
 
-def claims_lines(seeds: list[int]) -> list[str]:
+def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
+    """claims.md's lines; ``paper_out`` holds the derived discomfort ε files (reports/out/paper/)."""
     old_path = OLD / "table1.csv"
     old = pd.read_csv(old_path) if old_path.exists() else None
     claims = table1_claims() + table1_claims(TUNED)
@@ -263,7 +265,19 @@ def claims_lines(seeds: list[int]) -> list[str]:
     for key, source, text in ABLATION_CLAIMS:
         now = "not measured in this regime yet (make table2 table3 ablation-dt)"
         lines.append(f"| {text} | {source} | {now} | {old_ablations.get(key, '—')} |")
-    return lines + other_reading_lines(claims, seeds) + details
+    comfort = discomfort_lines(table1_results(seeds), paper_out or out_dir() / "paper")
+    return lines + other_reading_lines(claims, seeds) + comfort + details
+
+
+def table1_results(seeds: list[int]) -> dict[tuple[str, str], list[Path]]:
+    """``(method, dataset)`` -> the results jsons of ``seeds`` that exist."""
+    out: dict[tuple[str, str], list[Path]] = {}
+    for dataset in DATASETS:
+        for seed in seeds:
+            for method, run in runs_of(dataset, seed):
+                if run.results.exists():
+                    out.setdefault((method, dataset), []).append(run.results)
+    return out
 
 
 def other_reading_lines(claims: list[Claim], seeds: list[int]) -> list[str]:
@@ -305,8 +319,9 @@ def backbone_to_ours(datasets: list[str], seeds: list[int]) -> dict[tuple[str, s
 
 def write_claims(seeds: list[int], folder: Path | None = None) -> Path:
     """Write ``claims.md`` into ``folder`` (default: ``reports/out/``, the profile's) and return its path."""
-    path = (folder or out_dir()) / "claims.md"
-    path.write_text("\n".join(claims_lines(seeds)) + "\n")
+    folder = folder or out_dir()
+    path = folder / "claims.md"
+    path.write_text("\n".join(claims_lines(seeds, folder / "paper")) + "\n")
     return path
 
 
