@@ -70,6 +70,8 @@ class ChildClock:
 
     def __init__(self, threads: int | None = None) -> None:
         self.threads = threads or int(os.environ.get("OMP_NUM_THREADS") or 0) or (os.cpu_count() or 1)
+        #: One child's own CPU seconds (:func:`run_clocked`); None: every child reaped while open.
+        self.child_cpu_s: float | None = None
 
     def __enter__(self) -> ChildClock:
         import time
@@ -85,6 +87,8 @@ class ChildClock:
         self.cpu_s = (t1.children_user - self._times0.children_user) + (
             t1.children_system - self._times0.children_system
         )
+        if self.child_cpu_s is not None:
+            self.cpu_s = self.child_cpu_s
         self.load_end = load_average()
 
     def record(self) -> dict:
@@ -99,3 +103,22 @@ class ChildClock:
             "load_end": self.load_end,
             "contended": bool(share < CLEAN_CPU_SHARE),
         }
+
+
+def run_clocked(cmd: list[str], threads: int | None = None, **popen: object) -> tuple[int, dict]:
+    """Run ``cmd`` to its end; its exit code and :meth:`ChildClock.record`, with this child's CPU alone.
+
+    The CPU seconds come from ``os.wait4``: the child's own usage (its reaped descendants included), so
+    that runs side by side in one process (``make table1``'s lanes) do not count each other's.
+    """
+    with ChildClock(threads) as clock:
+        proc = subprocess.Popen(cmd, **popen)
+        try:
+            _, status, usage = os.wait4(proc.pid, 0)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        clock.child_cpu_s = usage.ru_utime + usage.ru_stime
+    return proc.returncode, clock.record()

@@ -37,7 +37,7 @@ from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import resolve, same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
 from planrl.paths import run_dir
-from planrl.provenance import ChildClock
+from planrl.provenance import run_clocked
 
 REPO = Path(__file__).resolve().parents[2]
 RUNS = REPO / "runs"
@@ -192,16 +192,14 @@ def run_cli(args: list[str], log_file: Path) -> dict:
     """Run ``planrl <args>`` with output to ``log_file``; returns its clock (``ChildClock.record``: wall,
     CPU time, threads, load, contended); raises on failure."""
     log_file.parent.mkdir(parents=True, exist_ok=True)
-    with open(log_file, "w") as fh, ChildClock() as clock:
-        proc = subprocess.run(
+    with open(log_file, "w") as fh:
+        returncode, clock = run_clocked(
             [sys.executable, "-m", "planrl.cli", *args], cwd=REPO, stdout=fh, stderr=subprocess.STDOUT
         )
-    if proc.returncode != 0:
+    if returncode != 0:
         tail = log_file.read_text()[-3000:]
-        raise RuntimeError(
-            f"planrl {' '.join(args)} failed (exit {proc.returncode}); see {log_file}:\n{tail}"
-        )
-    return clock.record()
+        raise RuntimeError(f"planrl {' '.join(args)} failed (exit {returncode}); see {log_file}:\n{tail}")
+    return clock
 
 
 def _wait_for_other_process(lock: Path, name: str) -> None:
