@@ -77,4 +77,4 @@ def test_testing_an_untrained_planner_writes_under_its_run_folder(tmp_path: Path
     assert _planrl(["test", *files, *TINY_CROWDNAV, "--trainer.enable_progress_bar", "false"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]
     written = sorted(p.name for p in (tmp_path / "runs/planners/constant_velocity/crowdnav/seed0").iterdir())
-    assert written == ["config.yaml", "results.json"]
+    assert written == ["config.yaml", "results.json", "results_windows.npz"]
