@@ -14,6 +14,7 @@ on the same split), and averages the paired per-window differences. Seeds pair A
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from pathlib import Path
 
@@ -28,9 +29,8 @@ HIGHER = {
     "discomfort_rate": False,
     "jerk": False,
 }
-#: The resamples per interval; the 2.5% and 97.5% quantiles of 4,000 draws move by about 0.5% of the
-#: interval's width from one bootstrap seed to the next.
-DRAWS = 4000
+#: The resamples per interval: 2,000, the usual choice for a 95% percentile interval.
+DRAWS = 2000
 
 
 def windows_file(results: Path) -> Path:
@@ -103,6 +103,22 @@ class Interval:
         )
 
 
+@functools.lru_cache(maxsize=4)
+def resamples(windows: int, seeds: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The :data:`DRAWS` resamples: (draws, windows) window counts (uint8) and (draws, seeds) seed picks.
+
+    One set per test split, reused by every comparison on it (the same draws for every pair of rows).
+    """
+    rng = np.random.default_rng(seed)
+    counts = np.empty((DRAWS, windows), dtype=np.uint8)
+    step = max(1, 4_000_000 // windows)
+    for start in range(0, DRAWS, step):
+        n = min(step, DRAWS - start)
+        picks = rng.integers(0, windows, size=(n, windows)) + np.arange(n)[:, None] * windows
+        counts[start : start + n] = np.bincount(picks.ravel(), minlength=n * windows).reshape(n, windows)
+    return counts, rng.integers(0, seeds, size=(DRAWS, seeds))
+
+
 def paired_interval(
     a: list[dict[str, np.ndarray]], b: list[dict[str, np.ndarray]], metric: str, seed: int = 0
 ) -> Interval:
@@ -122,19 +138,16 @@ def paired_interval(
     xa = np.stack([x[metric] for x in a])  # (seeds, windows)
     xb = np.stack([y[metric] for y in b])
     seeds, windows = xa.shape
-    rng = np.random.default_rng(seed)
+    counts, pick = resamples(windows, seeds, seed)
     draws_a, draws_b = np.empty(DRAWS), np.empty(DRAWS)
-    chunk = max(1, 2_000_000 // windows)
+    chunk = max(1, 4_000_000 // windows)
+    rows = np.arange(DRAWS)[:, None]
     for start in range(0, DRAWS, chunk):
-        n = min(chunk, DRAWS - start)
-        pick = rng.integers(0, seeds, size=(n, seeds))
-        # window counts from a multinomial draw are the bootstrap's weights, shared by both sides
-        weights = rng.multinomial(windows, np.full(windows, 1 / windows), size=n) / windows
-        per_seed_a = weights @ xa.T  # (n, seeds): each seed's mean over the drawn windows
-        per_seed_b = weights @ xb.T
-        rows = np.arange(n)[:, None]
-        draws_a[start : start + n] = per_seed_a[rows, pick].mean(axis=1)
-        draws_b[start : start + n] = per_seed_b[rows, pick].mean(axis=1)
+        part = slice(start, start + chunk)
+        weights = counts[part].astype(np.float64) / windows  # the same draw for both sides: the pairing
+        take = (rows[: len(weights)], pick[part])  # each draw's seeds, with replacement
+        draws_a[part] = (weights @ xa.T)[take].mean(1)
+        draws_b[part] = (weights @ xb.T)[take].mean(1)
     diff = draws_b - draws_a
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(draws_a != 0, diff / draws_a, np.nan)
