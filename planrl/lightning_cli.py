@@ -16,24 +16,26 @@ name it by interpolation, resolved after every ``-c`` file and command-line over
 
 ``--seed_everything 1`` moves the run and the backbone it reads to seed 1; ``--out DIR`` puts one run
 elsewhere. A fit refuses a folder that already holds a run unless given ``--overwrite`` (or
-``--ckpt_path`` to resume it).
+``--ckpt_path`` to resume it), and resumes its own interrupted fit from ``last.ckpt`` where the config is
+unchanged, saying so in one line (:mod:`planrl.run_folder.claim`).
 """
 
 from __future__ import annotations
 
-import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
+import yaml
 from jsonargparse import ActionYesNo, set_parsing_settings
 from lightning.pytorch.cli import LightningArgumentParser, LightningCLI
-from lightning.pytorch.utilities.rank_zero import rank_zero_only
 
 from planrl.errors import ConfigError, MissingFileError
 from planrl.lit.config_parser import OneLineParser
 from planrl.lit.planner_base import planner_hparams
 from planrl.models.checkpoint_io import read_checkpoint, require_forecaster, require_module
 from planrl.paths import OUT_DEFAULT, RUN_DEFAULTS, register_run_dir
+from planrl.run_folder.claim import claim_run_folder, finish_fit, release, start_fit
 
 # Interpolations in a config file are read from the file's root, wherever the parser nests it.
 set_parsing_settings(omegaconf_absolute_to_relative_paths=True)
@@ -75,7 +77,31 @@ class PlanRLCLI(LightningCLI):
             found = read_checkpoint(forecaster, "data.forecast_ckpt", weights_only=False)
             require_forecaster(found, forecaster, "data.forecast_ckpt")
         if self.subcommand == "fit":
-            claim_run_folder(options)
+            claim_run_folder(options, self._resolved_fit, self._argv)
+
+    def parse_arguments(self, parser, args) -> None:  # noqa: D102
+        # kept for the commands a refusal names (LightningCLI reads sys.argv where given none)
+        self._argv = [str(a) for a in args] if isinstance(args, list | tuple) else sys.argv[1:]
+        super().parse_arguments(parser, args)
+
+    def _resolved_fit(self) -> dict:
+        """The fit's resolved config, as LightningCLI saves it to ``logs/version_<n>/config.yaml``."""
+        if getattr(self, "_fit_config", None) is None:
+            self._fit_config = yaml.safe_load(self._parser("fit").dump(self.config["fit"], skip_none=False))
+        return self._fit_config
+
+    def before_fit(self) -> None:  # noqa: D102
+        start_fit(self.config["fit"], self._resolved_fit(), self._argv)
+
+    def after_fit(self) -> None:  # noqa: D102
+        finish_fit(self.config["fit"], self._resolved_fit(), self._argv, self.trainer)
+
+    def _run_subcommand(self, subcommand: str) -> None:
+        try:
+            super()._run_subcommand(subcommand)
+        finally:  # also when the fit fails or is stopped: the folder is no longer being written
+            if subcommand == "fit":
+                release(self.config["fit"])
 
     def add_arguments_to_parser(self, parser) -> None:  # noqa: D102
         for key, help in RUN_HELP.items():
@@ -137,46 +163,3 @@ class PlanRLCLI(LightningCLI):
 
     def before_validate(self) -> None:  # noqa: D102
         self._apply_eval_options()
-
-
-def held_run(folder: Path) -> list[str]:
-    """What a fit left in ``folder``: its checkpoints and the config LightningCLI saved as it started."""
-    if not folder.is_dir():
-        return []
-    found = [p for pattern in ("*.ckpt", "config.yaml") for p in folder.rglob(pattern)]
-    return sorted(p.relative_to(folder).as_posix() for p in found)
-
-
-def _outputs(options) -> list[Path]:
-    """The folders a fit writes into: its checkpoint callbacks' and its loggers'."""
-    trainer = options["trainer"]
-    out = [Path(cb.init_args.dirpath) for cb in trainer.get("callbacks") or []
-           if "ModelCheckpoint" in str(cb.get("class_path")) and cb.init_args.get("dirpath")]  # fmt: skip
-    logger = trainer.get("logger")
-    for lg in logger if isinstance(logger, list) else [logger]:
-        args = getattr(lg, "init_args", None)
-        if args is not None and args.get("save_dir"):
-            out.append(Path(args.save_dir) / (args.get("name") or "lightning_logs"))
-    return out
-
-
-def claim_run_folder(options) -> None:
-    """Refuse to fit into a folder that holds another run, unless ``--overwrite`` (which removes that
-    run's checkpoints and logs first) or ``--ckpt_path`` (which resumes it)."""
-    root = options["trainer"].get("default_root_dir")
-    if not root or rank_zero_only.rank != 0:  # DDP's other ranks start after rank 0 claimed it
-        return
-    folder = Path(root)
-    held = held_run(folder)
-    if not held or options.get("ckpt_path"):
-        return
-    if not options.get("overwrite"):
-        shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
-        raise ConfigError(
-            f"{folder} already holds a run ({shown}): give --overwrite to replace it, --ckpt_path to resume "
-            "it, or another folder (--seed_everything, --run.variant or --out)"
-        )
-    for path in [*_outputs(options), folder / "config.yaml"]:
-        inside = path.resolve().is_relative_to(folder.resolve()) and path.resolve() != folder.resolve()
-        if inside:  # never the folder itself (the runner keeps its records there), nor what lies outside
-            shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)

@@ -126,23 +126,28 @@ class TermAfter(KillAfter):
 
 
 class HoldAtFirstStep(L.Callback):
-    """Holds a fit at its first training step until ``gate/release`` exists, after writing
-    ``gate/held-<pid>``: a test then acts on a run that is provably inside its fit, however fast it is.
+    """Holds a fit at its first training step (of epoch ``epoch`` or later) until ``gate/release`` exists,
+    after writing ``gate/held-<pid>``: a test then acts on a run that is provably inside its fit, however
+    fast it is (at ``epoch`` 1, after epoch 0's checkpoints were written). ``or_sigterm``: also let go
+    once the trainer received SIGTERM, so that a test stops the fit there without releasing it.
 
     Raises ``TimeoutError`` after ``timeout`` seconds, so a test that never releases cannot hang.
     """
 
-    def __init__(self, gate: str, timeout: float = 300.0) -> None:
-        self.gate, self.timeout, self.done = Path(gate), timeout, False
+    def __init__(self, gate: str, timeout: float = 300.0, epoch: int = 0, or_sigterm: bool = False) -> None:
+        self.gate, self.timeout, self.epoch, self.done = Path(gate), timeout, epoch, False
+        self.or_sigterm = or_sigterm
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
-        if self.done:
+        if self.done or trainer.current_epoch < self.epoch:
             return
         self.done = True
         self.gate.mkdir(parents=True, exist_ok=True)
         (self.gate / f"held-{os.getpid()}").touch()
         deadline = time.monotonic() + self.timeout
         while not (self.gate / "release").exists():
+            if self.or_sigterm and trainer.received_sigterm:
+                return
             if time.monotonic() > deadline:
                 raise TimeoutError(f"{self.gate / 'release'} did not appear within {self.timeout} s")
             time.sleep(0.05)

@@ -1,6 +1,6 @@
 """Layers only import downward: errors ← paths ← provenance ← metrics ← rewards ← models ← planners ← data
-← callbacks ← lit ← lightning_cli ← experiments ← cli ← reports, sweeps. Every part has a rank of its own,
-so no two can import each other.
+← callbacks ← lit ← run_folder ← lightning_cli ← experiments ← cli ← reports, sweeps. Every part has a
+rank of its own, so no two can import each other.
 
 Read from the source (every ``import``, function-level ones included), so a violation fails here before it
 becomes a cycle or drags Lightning into a reusable layer.
@@ -25,9 +25,10 @@ RANK = {
     "data": 7,  # nothing above models and planners: F̂ is cached without the Lightning layer
     "callbacks": 8,
     "lit": 9,
-    "lightning_cli": 10,  # PlanRLCLI, which experiments/ builds runs with
-    "experiments": 11,
-    "cli": 12,  # the entry point: every command
+    "run_folder": 10,  # a run folder's records and how a fit claims or resumes it
+    "lightning_cli": 11,  # PlanRLCLI, which experiments/ builds runs with
+    "experiments": 12,
+    "cli": 13,  # the entry point: every command
 }
 
 

@@ -2,6 +2,9 @@
 
     planrl relocate SRC DST [SRC DST ...]
 
+A finished run is one with ``fit_done.json``, which ``planrl fit`` writes at a fit's end (and the runner
+replaces with its own record), whether the runner or a user ran it.
+
 A run's records name its own folder (the checkpoint callback's ``dirpath``, the logger's ``save_dir``,
 ``run_config.yaml``) and the folders of the runs it reads (a fine-tune's ``init_ckpt``). A probe cell
 that becomes the default (``runs/pretrain/crowdnav/probe_default_long`` → ``runs/pretrain/crowdnav``), or
@@ -55,7 +58,10 @@ def check_moves(moves: list[tuple[Path, Path]]) -> None:
     sources = {src for src, _ in moves}
     for src, dst in moves:
         if not (src / "fit_done.json").exists():
-            raise RelocateError(f"{_rel(src)}: not a finished run (no fit_done.json)")
+            raise RelocateError(
+                f"{_rel(src)}: not a finished run (no fit_done.json): a fit stopped part-way finishes when "
+                "its planrl fit command runs again"
+            )
         if (src / "fit_running.json").exists():
             raise RelocateError(f"{_rel(src)}: a fit is running in it (fit_running.json)")
         if dst.exists() and dst not in sources:

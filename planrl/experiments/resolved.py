@@ -9,15 +9,15 @@ reuses its runs and a changed one does not.
 
 from __future__ import annotations
 
-import importlib
 import subprocess
 import sys
 from pathlib import Path
 
 import yaml
 
-from planrl.lit.backbone import upgrade_hparams
-from planrl.lit.planner_base import PlannerModule
+from planrl.run_folder.records import comparable, nest_network, normalise, saved_fit_config
+
+__all__ = ["nest_network", "normalise", "resolve", "same_as_saved", "saved_fit_config"]
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -38,47 +38,9 @@ def resolve(subcommand: str, args: list[str], keep_nulls: bool = False) -> dict:
     return config if keep_nulls else normalise(config)
 
 
-def normalise(config: object) -> object:
-    """Drop null-valued keys at every depth: an option added to the code after a run was made, with a
-    null default, is the behaviour the run had without it."""
-    if isinstance(config, dict):
-        return {k: normalise(v) for k, v in config.items() if v is not None}
-    if isinstance(config, list):
-        return [normalise(v) for v in config]
-    return config
-
-
-def nest_network(config: dict) -> dict:
-    """``config`` with a planner module's network under ``model.init_args.net``: a config saved before
-    modules were given their network lists its options flat, and reads the same once nested."""
-    model = config.get("model") or {}
-    module, _, name = str(model.get("class_path", "")).rpartition(".")
-    if not module.startswith("planrl.lit."):
-        return config
-    try:
-        cls = getattr(importlib.import_module(module), name, None)
-    except ImportError:  # a module that no longer exists: the config differs anyway
-        return config
-    if not (isinstance(cls, type) and issubclass(cls, PlannerModule)):
-        return config
-    return {**config, "model": {**model, "init_args": upgrade_hparams(model.get("init_args") or {})}}
-
-
-def saved_fit_config(folder: Path) -> Path | None:
-    """The resolved config LightningCLI saved at the run's last fit (``logs/version_<n>/config.yaml``)."""
-    versions = sorted(
-        folder.glob("logs/version_*/config.yaml"), key=lambda p: int(p.parent.name.split("_")[-1])
-    )
-    return versions[-1] if versions else None
-
-
 def same_as_saved(subcommand: str, args: list[str], saved: Path | None) -> bool:
     """Whether ``planrl <subcommand> <args>`` resolves to the config saved at ``saved``."""
     if saved is None or not saved.exists():
         return False
-    new, old = resolve(subcommand, args), normalise(nest_network(yaml.safe_load(saved.read_text())))
-    # The run's name is its folder, which the paths compared below hold; --overwrite only let it in.
-    # A fit resumed from its own last.ckpt is the same run.
-    for key in ("run", "overwrite", *(("ckpt_path",) if subcommand == "fit" else ())):
-        new.pop(key, None), old.pop(key, None)
-    return new == old
+    new, old = resolve(subcommand, args), yaml.safe_load(saved.read_text())
+    return comparable(new, subcommand) == comparable(old, subcommand)

@@ -3,7 +3,8 @@
 A fit leaves ``fit_started.json`` (its inputs) while it runs and ``checkpoints/last.ckpt`` after every
 epoch. A later call resumes from that checkpoint, exactly as Lightning restores it (weights, optimiser,
 schedules, loop counters), but only while the run would be the same: the same resolved config and the
-same input checkpoints. Anything else trains from scratch.
+same input checkpoints. Anything else trains from scratch. The records are ``planrl fit``'s own
+(:mod:`planrl.run_folder`), which resumes a plain fit by the same rules.
 """
 
 from __future__ import annotations
@@ -12,12 +13,11 @@ import json
 import shutil
 from pathlib import Path
 
-import torch
-
 from planrl.experiments.inputs import changed_inputs
-from planrl.experiments.resolved import same_as_saved, saved_fit_config
+from planrl.experiments.resolved import same_as_saved
+from planrl.run_folder.records import STARTED, checkpoint_epoch, fit_start, logged_epochs, saved_fit_config
 
-STARTED = "fit_started.json"
+__all__ = ["STARTED", "fresh_start", "interrupted_fit", "logged_epochs"]
 
 
 def interrupted_fit(folder: Path, fit_args: list[str], inputs: dict[str, str]) -> tuple[Path, int] | None:
@@ -34,15 +34,14 @@ def interrupted_fit(folder: Path, fit_args: list[str], inputs: dict[str, str]) -
         return None
     started = folder / STARTED
     record = json.loads(started.read_text()) if started.exists() else {}
-    since = started if started.exists() else saved
+    since = fit_start(folder)
     if last.stat().st_mtime < since.stat().st_mtime:
         return None  # older than the fit it would continue
     if changed_inputs(record, inputs, since):  # without a record: inputs newer than its start
         return None
     if not same_as_saved("fit", fit_args, saved):
         return None
-    epoch = int(torch.load(last, map_location="cpu", weights_only=False).get("epoch", 0))
-    return last, epoch + 1  # Lightning's "epoch" counts from 0; the checkpoint is taken at the epoch's end
+    return last, checkpoint_epoch(last)[0]
 
 
 def fresh_start(folder: Path, inputs: dict[str, str], digest: str) -> None:
@@ -51,17 +50,3 @@ def fresh_start(folder: Path, inputs: dict[str, str], digest: str) -> None:
     for name in ("checkpoints", "logs"):
         shutil.rmtree(folder / name, ignore_errors=True)
     (folder / STARTED).write_text(json.dumps({"inputs": inputs, "config_sha256": digest}, indent=2) + "\n")
-
-
-def logged_epochs(folder: Path) -> int:
-    """Epochs the run's CSV logs reached (0 without logs). More than a resumable checkpoint holds means
-    the epochs after it are trained again: a ModelCheckpoint that monitors a metric with ``save_last``
-    writes last.ckpt only when it saves a new best, so a fit whose last epochs did not improve leaves a
-    last.ckpt from its best epoch."""
-    reached = 0
-    for csv in folder.glob("logs/version_*/metrics.csv"):
-        lines = csv.read_text().splitlines()
-        if len(lines) > 1 and lines[0].startswith("epoch,"):
-            epochs = [int(line.split(",", 1)[0]) for line in lines[1:] if line.split(",", 1)[0].isdigit()]
-            reached = max(reached, max(epochs, default=-1) + 1)
-    return reached
