@@ -49,11 +49,15 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
     Raises:
         FileNotFoundError: naming the missing rows and the command that writes them.
     """
+    if not results.exists():
+        raise FileNotFoundError(2, f"{results}: no test results", str(results))
     rows_path = windows_file(results)
     if not rows_path.exists():
         raise FileNotFoundError(
+            2,
             f"{rows_path}: no per-window rows (written by every `planrl test` since they were added); "
-            f"rerun the test of {results.parent} (make table1 FORCE=1, or delete {results.name})"
+            f"rerun the test of {results.parent} (make table1 FORCE=1, or delete {results.name})",
+            str(rows_path),
         )
     info = json.loads(results.read_text())
     hp, data = info.get("model_config") or {}, info.get("data_config") or {}

@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from planrl.experiments.compose import out_dir
-from planrl.experiments.runner import REPO
+from planrl.experiments.runner import REPO, repo_relative
 from reports.common.bootstrap import HIGHER, Interval, outcomes, paired_interval
 from reports.common.table1_rows import runs_of
 from reports.paper.discomfort_reading import discomfort_lines
@@ -208,7 +208,10 @@ def intervals(comparisons, seeds: list[int], frame: str | None = None) -> dict[C
                     cache[(method, c.dataset)] = [outcomes(p, frame) for p in _runs(method, c.dataset, seeds)]
                 sides.append(cache[(method, c.dataset)])
             out[c] = paired_interval(*sides, c.metric)
-        except (FileNotFoundError, KeyError, ValueError) as err:
+        except FileNotFoundError as err:
+            missing = Path(err.filename or str(err).split(":")[0])
+            out[c] = f"not measured (no {missing.name} in {repo_relative(missing.parent).as_posix()})"
+        except (KeyError, ValueError) as err:
             out[c] = f"not measured ({str(err).splitlines()[0][:120]})"
     return out
 
