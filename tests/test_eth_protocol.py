@@ -169,7 +169,9 @@ def test_window_records_recompute_every_metric_in_both_readings(tmp_path: Path) 
         success = (rows["fde"] * scale < ETH_EVAL["success_threshold"]).mean()
         assert collision == pytest.approx(metrics[f"test/collision_rate_{frame}"], abs=1e-6)
         assert success == pytest.approx(metrics[f"test/success_rate_{frame}"], abs=1e-6)
-    discomfort = (rows["jerk"] > ETH_EVAL["discomfort_threshold"]).mean()
-    assert discomfort == pytest.approx(metrics["test/discomfort_rate_metres"], abs=1e-6)
+    for frame, scale in frames.items():  # jerk is linear in position: the scaled frame's is × scale
+        discomfort = (rows["jerk"] * scale > ETH_EVAL["discomfort_threshold"]).mean()
+        assert discomfort == pytest.approx(metrics[f"test/discomfort_rate_{frame}"], abs=1e-6)
+    assert set(rows["scene_id"]) == {0} and len(set(rows["frame"])) > 1
     for key in ("ade", "fde", "jerk"):
         assert rows[key].mean() == pytest.approx(metrics[f"test/{key}"], rel=1e-5), key

@@ -123,19 +123,25 @@ def window_records(
     threshold c is ``clearance < c``), ``fde`` the final error (a success at s is ``fde < s``), ``jerk``
     the mean jerk magnitude (discomfort at ε is ``jerk > ε``); ``scale`` is the window's position scale
     (1 unless the split is scaled), so the scaled frame's distances are the metres' × ``scale``.
-    ``target_final`` identifies the window, so that two runs' rows can be paired and checked.
+    ``target_final`` identifies the window, so that two runs' rows can be paired and checked;
+    ``scene_id`` and ``frame`` (where the batch has them) say which windows share an episode or a moment.
     """
     inputs = metric_inputs(plan, batch)
+    # float64, as the thresholded metrics compute, so that a window at a threshold falls the same way
+    plan64, target64, origin64 = (inputs[k].detach().double() for k in ("plan", "target", "origin"))
     scale = batch.get("position_scale", torch.ones(len(plan), device=plan.device))
     records = {
-        "ade": torch.linalg.vector_norm(inputs["plan"] - inputs["target"], dim=-1).mean(dim=-1),
-        "fde": fde_per_sample(inputs["plan"], inputs["target"]),
+        "ade": torch.linalg.vector_norm(plan64 - target64, dim=-1).mean(dim=-1),
+        "fde": fde_per_sample(plan64, target64),
         "clearance": clearance_per_sample(inputs["plan"], inputs["others"], inputs["others_mask"]),
-        "jerk": jerk_per_sample(inputs["plan"], dt, inputs["origin"]),
-        "scale": scale.to(plan.dtype).reshape(-1),
+        "jerk": jerk_per_sample(plan64, dt, origin64),
+        "scale": scale.reshape(-1),
     }
     records = {key: value.detach().double().cpu() for key, value in records.items()}
-    records["target_final"] = inputs["target"][:, -1].detach().double().cpu()
+    records["target_final"] = target64[:, -1].cpu()
+    for key in ("scene_id", "frame"):  # the window's episode or scene and its step: clusters to resample
+        if key in batch:
+            records[key] = batch[key].detach().reshape(-1).long().cpu()
     return records
 
 
@@ -245,7 +251,8 @@ class EvaluationLoop:
                 eval_sampler=self.eval_sampler_spec,
             )
             log.info("wrote %s", path)
-        # Each rank writes its own windows: paired comparisons (reports/common/bootstrap.py) need rows.
+        # Each rank writes its own rows (one process: <results>_windows.npz, which the reports read).
+        path = self._results_path()
         rank = self.trainer.global_rank
         windows = (
             windows_path(path)

@@ -67,8 +67,9 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
     return {
         "collision_rate": (rows["clearance"] * scale < float(hp["collision_threshold"])).astype(float),
         "success_rate": (rows["fde"] * scale < float(hp["success_threshold"])).astype(float),
-        "discomfort_rate": (rows["jerk"] > float(hp["discomfort_threshold"])).astype(float),
+        "discomfort_rate": (rows["jerk"] * scale > float(hp["discomfort_threshold"])).astype(float),
         "ade": rows["ade"],
+        "fde": rows["fde"],
         "jerk": rows["jerk"],
         "_target_final": rows["target_final"],
     }

@@ -150,7 +150,18 @@ def ablation_verdicts(folder=OLD) -> dict[str, str]:
         "Success rate": "success_rate",
         "Discomfort rate": "discomfort_rate",
     }
-    hits = [_best_row(t2, list(singles), m) == row for row, m in singles.items()]
+    need = {"table2": (t2, [*singles, "Multi-reward R"], list(singles.values()))}
+    dt_rows = [f"{r} (w{s} DT)" for r in ("Collision cost", "Collision rate") for s in ("/o", "/")]
+    need["table4"] = (t4, dt_rows, ["collision_rate"])
+    for name, (table, rows_needed, metrics) in need.items():
+        missing = [
+            f"{r}/{m}" for r in rows_needed for m in metrics if _mean(table, r, m) != _mean(table, r, m)
+        ]
+        if missing:  # a NaN mean would read as agreement
+            return {k: f"— ({name}.csv lacks {', '.join(missing)})" for k, *_ in ABLATION_CLAIMS}
+    # a tie with the best counts as the best (the paper's Table 2 bolds two rows at 0.0146)
+    best_of = {m: _mean(t2, _best_row(t2, list(singles), m), m) for m in singles.values()}
+    hits = [_mean(t2, row, m) == best_of[m] for row, m in singles.items()]
     out["T2.specialise"] = f"{_tally(hits)}: " + "; ".join(
         f"{m} {', '.join(f'{r} {_mean(t2, r, m):.4f}' for r in singles)}" for m in singles.values()
     )
@@ -184,6 +195,9 @@ def ablation_verdicts(folder=OLD) -> dict[str, str]:
     fig5 = pd.read_csv(read["threshold_ablation"])
     fixed = fig5[fig5.curve.str.startswith("fixed")]
     last = fixed[fixed.iteration == fixed.iteration.max()].groupby("curve")["val/success_rate"].mean()
+    if fixed.groupby("curve").iteration.max().nunique() > 1 or len(last) < 2:
+        out["F5.order"] = "— (the fixed-threshold curves are fewer than two or stop at different iterations)"
+        return out
     ordered = list(last.sort_index().values)  # ε ascending: the paper expects success descending
     steps = [b < a for a, b in zip(ordered, ordered[1:], strict=False)]
     out["F5.order"] = f"{_tally(steps)}: last-iteration val success " + ", ".join(
@@ -221,7 +235,8 @@ def _old_verdict(claim: Claim, old: pd.DataFrame | None) -> str:
         return "—"
     hits = []
     for c in claim.comparisons:
-        a, b = (_mean(old, m, c.metric, col="method") for m in (c.a, c.b))
+        rows = old[old.dataset == c.dataset]
+        a, b = (_mean(rows, m, c.metric, col="method") for m in (c.a, c.b))
         if a != a or b != b:  # NaN: that row was not in the 0.4 s table
             return "—"
         hits.append(_better(c.metric, a, b))
@@ -242,7 +257,10 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
         "(test windows × seeds, reports/common/bootstrap.py) excludes 0; a claim holds where all of its "
         "comparisons are better, fails where none is, and is mixed otherwise. The 0.4 s regime "
         "(reports/out/regime_0.4s/) has no per-window rows: its verdicts come from the means over 3 seeds, "
-        "and its 'Backbone + Ours' was the shipped bounded, sparse-only DT, not Algorithm 1.",
+        "and its 'Backbone + Ours' was the shipped bounded, sparse-only DT, not Algorithm 1. Caveat: the "
+        "windows are resampled one by one, but neighbouring windows (one CrowdNav episode, one moment of "
+        "the ETH scene) are correlated, so these intervals are narrower than a bootstrap over episodes "
+        "would give; rows written from now on carry scene_id and frame for that.",
         "",
         "| claim | source | this regime | 0.4 s regime |",
         "|---|---|---|---|",
