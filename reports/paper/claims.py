@@ -206,25 +206,39 @@ def ablation_verdicts(folder=OLD) -> dict[str, str]:
     return out
 
 
-def _runs(method: str, dataset: str, seeds: list[int]):
-    return [dict(runs_of(dataset, s))[method].results for s in seeds]
+def _outcomes_by_seed(method: str, dataset: str, seeds: list[int], frame: str | None) -> dict:
+    """seed -> :func:`outcomes` of that seed's run, or the FileNotFoundError saying what is missing."""
+    found: dict[int, dict | FileNotFoundError] = {}
+    for seed in seeds:
+        try:
+            found[seed] = outcomes(dict(runs_of(dataset, seed))[method].results, frame)
+        except FileNotFoundError as err:
+            found[seed] = err
+    return found
+
+
+def _missing(err: FileNotFoundError) -> str:
+    path = Path(err.filename or str(err).split(":")[0])
+    return f"not measured (no {path.name} in {repo_relative(path.parent).as_posix()})"
 
 
 def intervals(comparisons, seeds: list[int], frame: str | None = None) -> dict[Comparison, Interval | str]:
-    """Each comparison's interval over ``seeds``, or why it has none."""
-    cache: dict[tuple[str, str], list] = {}
+    """Each comparison's interval over the ``seeds`` both of its rows have, or why it has none."""
+    cache: dict[tuple[str, str], dict] = {}
     out: dict[Comparison, Interval | str] = {}
     for c in comparisons:
+        sides = []
+        for method in (c.a, c.b):
+            if (method, c.dataset) not in cache:
+                cache[(method, c.dataset)] = _outcomes_by_seed(method, c.dataset, seeds, frame)
+            sides.append(cache[(method, c.dataset)])
+        both = [k for k in seeds if not any(isinstance(side[k], FileNotFoundError) for side in sides)]
+        if not both:
+            first = next(side[k] for k in seeds for side in sides if isinstance(side[k], FileNotFoundError))
+            out[c] = _missing(first)
+            continue
         try:
-            sides = []
-            for method in (c.a, c.b):
-                if (method, c.dataset) not in cache:
-                    cache[(method, c.dataset)] = [outcomes(p, frame) for p in _runs(method, c.dataset, seeds)]
-                sides.append(cache[(method, c.dataset)])
-            out[c] = paired_interval(*sides, c.metric)
-        except FileNotFoundError as err:
-            missing = Path(err.filename or str(err).split(":")[0])
-            out[c] = f"not measured (no {missing.name} in {repo_relative(missing.parent).as_posix()})"
+            out[c] = paired_interval([sides[0][k] for k in both], [sides[1][k] for k in both], c.metric)
         except (KeyError, ValueError) as err:
             out[c] = f"not measured ({str(err).splitlines()[0][:120]})"
     return out
@@ -275,10 +289,13 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
             better = [g.verdict == "better" for g in measured]
             worse = sum(g.verdict == "worse" for g in measured)
             now = f"**{_tally(better)}**: {sum(better)} of {len(better)} better, {worse} worse"
+            fewer = sum(g.n_seeds < len(seeds) for g in measured)
+            now += f" ({fewer} on fewer than {len(seeds)} seeds)" if fewer else ""
         lines.append(f"| {cl.text} | {cl.source} | {now} | {_old_verdict(cl, old)} |")
         details.append(f"**{cl.text}**")
         details += [
-            f"- {c.label()}: " + (g.text() + f", {g.verdict}" if isinstance(g, Interval) else g)
+            f"- {c.label()}: "
+            + (g.text() + f", {g.verdict}, {g.n_seeds} seeds" if isinstance(g, Interval) else g)
             for c, g in zip(cl.comparisons, got, strict=True)
         ]
         details.append("")
