@@ -21,7 +21,7 @@ SHARED = "common"
 GROUPS: dict[str, dict[str, set[str]]] = {
     "paper": {
         "table1": {"table1", "table1_runs", "table1_notes", "table1_budget", "vs_paper", "walls",
-                   "references"},
+                   "references", "claims", "discomfort_reading"},
         "ablations": {"ablations", "ablation_runs", "ablation_render", "ablation_curves"},
         "figures": {"figures", "figures_render"},
     },
