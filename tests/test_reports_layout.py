@@ -20,8 +20,17 @@ SHARED = "common"
 #: none is a group of its own.
 GROUPS: dict[str, dict[str, set[str]]] = {
     "paper": {
-        "table1": {"table1", "table1_runs", "table1_notes", "table1_budget", "vs_paper", "walls",
-                   "references", "claims", "discomfort_reading"},
+        "table1": {
+            "table1",
+            "table1_runs",
+            "table1_notes",
+            "table1_budget",
+            "vs_paper",
+            "walls",
+            "references",
+            "claims",
+            "discomfort_reading",
+        },
         "ablations": {"ablations", "ablation_runs", "ablation_render", "ablation_curves"},
         "figures": {"figures", "figures_render"},
     },
@@ -113,7 +122,7 @@ def test_the_check_catches_a_cross_import(tmp_path: Path) -> None:
 
 def test_outputs_mirror_the_script_folders() -> None:
     """Each script folder writes to its own ``reports/out/<folder>/``; what planrl's own commands write
-    (the guidance-scale sweeps, ``planrl sweep``'s reports) stays at the top of ``reports/out/``; an earlier
+    (the guidance-scale sweeps, ``planrl sweep``'s reports) and ``claims.md`` stay at the top of ``reports/out/``; an earlier
     regime's results keep that tree under ``reports/out/regime_<name>/``."""
     out = REPO / "reports" / "out"
     folders = {p.name for p in out.iterdir() if p.is_dir()}
@@ -122,5 +131,7 @@ def test_outputs_mirror_the_script_folders() -> None:
     own = {Path(profile_meta(p.name).get("reports", "")).name for p in (REPO / "conf" / "profiles").iterdir()}
     allowed = {*FOLDERS, "guidance_scale", "profiles", *regimes, *(own - {""})}
     assert set(FOLDERS) <= folders and folders <= allowed, folders
+    # claims.md sums up every folder's results (the paper-regime issue names reports/out/claims.md)
     loose = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("sweep_"))
+    loose = [name for name in loose if name != "claims.md"]
     assert loose == [], f"outputs belong in reports/out/<folder>/: {loose}"
