@@ -122,8 +122,8 @@ def test_the_check_catches_a_cross_import(tmp_path: Path) -> None:
 
 def test_outputs_mirror_the_script_folders() -> None:
     """Each script folder writes to its own ``reports/out/<folder>/``; what planrl's own commands write
-    (the guidance-scale sweeps, ``planrl sweep``'s reports) and ``claims.md`` stay at the top of ``reports/out/``; an earlier
-    regime's results keep that tree under ``reports/out/regime_<name>/``."""
+    (the guidance-scale sweeps, ``planrl sweep``'s reports) and ``claims.md`` stay at the top of
+    ``reports/out/``; an earlier regime's results keep that tree under ``reports/out/regime_<name>/``."""
     out = REPO / "reports" / "out"
     folders = {p.name for p in out.iterdir() if p.is_dir()}
     regimes = {name for name in folders if name.startswith("regime_")}
