@@ -21,7 +21,12 @@ from torchmetrics import MetricCollection
 from planrl.data.datamodule import THRESHOLD_FRAMES
 from planrl.errors import ConfigError
 from planrl.metrics import ADE, FDE, CollisionRate, DiscomfortRate, Jerk, SuccessRate
-from planrl.metrics.functional import clearance_per_sample, fde_per_sample, jerk_per_sample
+from planrl.metrics.functional import (
+    ade_per_sample,
+    clearance_per_sample,
+    fde_per_sample,
+    jerk_per_sample,
+)
 from planrl.models.context import forecast_presence
 from planrl.planners import PLANNERS, build_planner
 from planrl.provenance import git_commit
@@ -131,7 +136,7 @@ def window_records(
     plan64, target64, origin64 = (inputs[k].detach().double() for k in ("plan", "target", "origin"))
     scale = batch.get("position_scale", torch.ones(len(plan), device=plan.device))
     records = {
-        "ade": torch.linalg.vector_norm(plan64 - target64, dim=-1).mean(dim=-1),
+        "ade": ade_per_sample(plan64, target64),
         "fde": fde_per_sample(plan64, target64),
         "clearance": clearance_per_sample(inputs["plan"], inputs["others"], inputs["others_mask"]),
         "jerk": jerk_per_sample(plan64, dt, origin64),

@@ -12,10 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from reports.common.bootstrap import HIGHER
 from reports.common.render import DATASET_NAMES, METRICS, PAPER_TABLE1
-
-#: Whether a larger value is better, per metric.
-HIGHER = {"collision_rate": False, "success_rate": True, "ade": False}
 
 
 def _ours(rows: pd.DataFrame, method: str, dataset: str, metric: str) -> float | None:
