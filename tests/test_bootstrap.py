@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reports.common.bootstrap import outcomes, paired_interval, windows_file
+from planrl.lit.evaluation import windows_path as windows_file
+from reports.common.bootstrap import outcomes, paired_interval
 
 
 def rows(values: np.ndarray, targets: np.ndarray) -> dict[str, np.ndarray]:
@@ -58,12 +59,15 @@ def test_outcomes_read_the_runs_thresholds_in_either_frame(tmp_path: Path) -> No
         jerk=np.array([0.5, 1.5, 1.0]),
         scale=np.full(3, 0.6),
         target_final=np.zeros((3, 2)),
+        scene_id=np.array([4, 4, 9]),
+        frame=np.array([0, 1, 0]),
     )
     metres = outcomes(results)
     assert metres["collision_rate"].tolist() == [1, 0, 0] and metres["success_rate"].tolist() == [1, 0, 0]
     assert metres["discomfort_rate"].tolist() == [0, 1, 0]
     scaled = outcomes(results, frame="scaled_frame")  # 0.3 * 0.6 = 0.18 < 0.2; 0.8 * 0.6 = 0.48 < 0.5
     assert scaled["collision_rate"].tolist() == [1, 1, 1] and scaled["success_rate"].tolist() == [1, 1, 1]
+    assert metres["_cluster"].tolist() == [0, 0, 1]  # one CrowdNav episode's windows are resampled together
 
 
 def test_missing_rows_name_the_file_and_the_fix(tmp_path: Path) -> None:
@@ -140,3 +144,51 @@ def test_discomfort_is_read_again_at_the_derived_epsilon(tmp_path: Path) -> None
     lines = discomfort_lines({("Backbone", "crowdnav"): [results]}, tmp_path)
     assert "| Backbone | 1 | 0.2500 ± 0.0000 | 0.7500 ± 0.0000 |" in lines
     assert discomfort_lines({("Backbone", "eth_ucy"): [results]}, tmp_path) == []  # no derived ε: no section
+
+
+def test_clusters_widen_the_interval_to_their_own_spread() -> None:
+    rng = np.random.default_rng(5)
+    n_clusters, size = 200, 50
+    cluster = np.repeat(np.arange(n_clusters), size)
+    targets = rng.normal(size=(n_clusters * size, 2))
+    a = rng.normal(1.0, 0.3, len(cluster))
+    shared = rng.normal(0, 0.05, n_clusters)[cluster]  # what one episode's windows share
+    b = a - 0.02 + shared + rng.normal(0, 0.05, len(cluster))
+    pooled = paired_interval([rows(a, targets)], [rows(b, targets)], "ade")
+    side = {"_cluster": cluster}
+    clustered = paired_interval([rows(a, targets) | side], [rows(b, targets) | side], "ade")
+    assert clustered.n_clusters == n_clusters and pooled.n_clusters == len(cluster)
+    assert clustered.diff == pytest.approx(pooled.diff)
+    # a cluster mean's spread is sqrt(0.05^2 + 0.05^2 / 50): the half-width is 1.96 of it over sqrt(200)
+    expected = 1.96 * np.sqrt(0.05**2 + 0.05**2 / size) / np.sqrt(n_clusters)
+    half = (clustered.hi - clustered.lo) / 2
+    assert 0.75 * expected < half < 1.25 * expected
+    assert half > 3 * (pooled.hi - pooled.lo) / 2
+
+
+def test_clusters_are_episodes_on_crowdnav_and_20_step_blocks_elsewhere() -> None:
+    from reports.common.clusters import cluster_ids
+
+    scene, frame = np.array([7, 7, 3, 3, 3]), np.array([0, 25, 5, 19, 20])
+    assert cluster_ids("crowdnav", scene, frame).tolist() == [1, 1, 0, 0, 0]
+    assert cluster_ids("eth_ucy", scene, frame).tolist() == [2, 3, 0, 0, 1]
+
+
+def test_rows_without_scene_ids_are_clustered_from_the_rebuilt_split(tmp_path: Path) -> None:
+    from planrl.data.eth_ucy import load_split
+    from reports.common.clusters import cluster_ids, window_clusters
+
+    scene = tmp_path / "eth_ucy" / "eth" / "test"
+    scene.mkdir(parents=True)
+    lines = [f"{10 * s}\t{p}\t{0.01 * s * s}\t{float(p)}\n" for p in (1, 2) for s in range(p * 10, 70)]
+    (scene / "walk.txt").write_text("".join(lines))
+    windows, _ = load_split(tmp_path, "eth", "test")
+    config = {"dataset": "eth_ucy", "data_root": str(tmp_path), "split": "eth", "dt": 0.4}
+    rows = {"target_final": windows.arrays["ego_fut"][:, -1].astype(np.float64)}
+    got = window_clusters(rows, config, "walk_windows.npz")
+    assert len(np.unique(got)) > 1
+    expected = cluster_ids("eth_ucy", windows.arrays["scene_id"], windows.arrays["frame"])
+    np.testing.assert_array_equal(got, expected)
+    rows["target_final"] = rows["target_final"][::-1].copy()
+    with pytest.raises(ValueError, match="walk_windows.npz.*do not match.*rerun its test"):
+        window_clusters(rows, config | {"limit_windows": None}, "walk_windows.npz")

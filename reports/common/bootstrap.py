@@ -1,14 +1,16 @@
-"""Paired bootstrap intervals over test windows and seeds, from the rows every test writes.
+"""Paired bootstrap intervals over test episodes (or stretches of a scene) and seeds, from the rows every
+test writes.
 
 Every ``planrl test`` writes ``<results>_windows.npz`` beside its results json
 (:func:`planrl.lit.evaluation.window_records`): per window the clearance, the final and mean errors, the jerk
 and the position scale. A planner's per-window outcome at the evaluation's thresholds follows from them, so a
 comparison of two planners on the same test windows needs no rerun.
 
-The interval of a difference B - A resamples seeds and windows together: each draw picks the seeds with
-replacement and the windows with replacement (the same windows for every seed, since every seed is tested
-on the same split), and averages the paired per-window differences. Seeds pair A's run k with B's run k
-(Ours of seed k is fine-tuned from the backbone of seed k).
+The interval of a difference B - A resamples seeds and clusters of windows together: each draw picks the
+seeds with replacement and the clusters (:mod:`reports.common.clusters`: CrowdNav's episodes, 20-step blocks
+of an ETH-UCY scene) with replacement, the same clusters for every seed since every seed is tested on the
+same split, and compares the two sides' window means over the drawn clusters. Seeds pair A's run k with
+B's run k (Ours of seed k is fine-tuned from the backbone of seed k).
 """
 
 from __future__ import annotations
@@ -19,6 +21,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+
+from planrl.lit.evaluation import windows_path
+from reports.common.clusters import window_clusters
 
 #: Whether a larger value is better, per metric.
 HIGHER = {
@@ -31,11 +36,6 @@ HIGHER = {
 }
 #: The resamples per interval: 2,000, the usual choice for a 95% percentile interval.
 DRAWS = 2000
-
-
-def windows_file(results: Path) -> Path:
-    """The per-window rows of a results json (``<stem>_windows.npz``)."""
-    return results.with_name(f"{results.stem}_windows.npz")
 
 
 def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
@@ -51,7 +51,7 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
     """
     if not results.exists():
         raise FileNotFoundError(2, f"{results}: no test results", str(results))
-    rows_path = windows_file(results)
+    rows_path = windows_path(results)
     if not rows_path.exists():
         raise FileNotFoundError(
             2,
@@ -72,6 +72,7 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
         "fde": rows["fde"],
         "jerk": rows["jerk"],
         "_target_final": rows["target_final"],
+        "_cluster": window_clusters(dict(rows), data, str(rows_path)),
     }
 
 
@@ -90,6 +91,7 @@ class Interval:
     rel_hi: float
     n_windows: int
     n_seeds: int
+    n_clusters: int = 0
 
     @property
     def verdict(self) -> str:
@@ -109,18 +111,18 @@ class Interval:
 
 
 @functools.lru_cache(maxsize=4)
-def resamples(windows: int, seeds: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """The :data:`DRAWS` resamples: (draws, windows) window counts (uint8) and (draws, seeds) seed picks.
+def resamples(units: int, seeds: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The :data:`DRAWS` resamples: (draws, units) counts (uint8) and (draws, seeds) seed picks.
 
     One set per test split, reused by every comparison on it (the same draws for every pair of rows).
     """
     rng = np.random.default_rng(seed)
-    counts = np.empty((DRAWS, windows), dtype=np.uint8)
-    step = max(1, 4_000_000 // windows)
+    counts = np.empty((DRAWS, units), dtype=np.uint8)
+    step = max(1, 4_000_000 // units)
     for start in range(0, DRAWS, step):
         n = min(step, DRAWS - start)
-        picks = rng.integers(0, windows, size=(n, windows)) + np.arange(n)[:, None] * windows
-        counts[start : start + n] = np.bincount(picks.ravel(), minlength=n * windows).reshape(n, windows)
+        picks = rng.integers(0, units, size=(n, units)) + np.arange(n)[:, None] * units
+        counts[start : start + n] = np.bincount(picks.ravel(), minlength=n * units).reshape(n, units)
     return counts, rng.integers(0, seeds, size=(DRAWS, seeds))
 
 
@@ -129,30 +131,39 @@ def paired_interval(
 ) -> Interval:
     """The bootstrap interval of B - A on ``metric``; ``a[k]`` and ``b[k]`` are seed k's :func:`outcomes`.
 
+    Each draw resamples the clusters (``_cluster``; one window each where absent) and the seeds; a side's
+    value is the window mean over the drawn clusters, averaged over the drawn seeds.
+
     Raises:
         ValueError: where the two sides have different seeds counts or their windows do not pair.
     """
     if len(a) != len(b) or not a:
         raise ValueError(f"paired_interval: {len(a)} runs against {len(b)}; pair them seed by seed")
+    clusters = _clusters(a[0])
     for k, (x, y) in enumerate(zip(a, b, strict=True)):
         same = x["_target_final"].shape == y["_target_final"].shape and np.allclose(
             x["_target_final"], y["_target_final"], atol=1e-9
         )
-        if not same:
+        if not same or not all(np.array_equal(_clusters(z), clusters) for z in (x, y)):
             raise ValueError(f"paired_interval: seed #{k}'s two runs were not tested on the same windows")
     xa = np.stack([x[metric] for x in a])  # (seeds, windows)
     xb = np.stack([y[metric] for y in b])
     seeds, windows = xa.shape
-    counts, pick = resamples(windows, seeds, seed)
+    n_clusters = int(clusters.max()) + 1
+    sizes = np.bincount(clusters, minlength=n_clusters).astype(np.float64)
+    sums_a = np.stack([np.bincount(clusters, weights=row, minlength=n_clusters) for row in xa])
+    sums_b = np.stack([np.bincount(clusters, weights=row, minlength=n_clusters) for row in xb])
+    counts, pick = resamples(n_clusters, seeds, seed)
     draws_a, draws_b = np.empty(DRAWS), np.empty(DRAWS)
-    chunk = max(1, 4_000_000 // windows)
+    chunk = max(1, 4_000_000 // n_clusters)
     rows = np.arange(DRAWS)[:, None]
     for start in range(0, DRAWS, chunk):
         part = slice(start, start + chunk)
-        weights = counts[part].astype(np.float64) / windows  # the same draw for both sides: the pairing
+        weights = counts[part].astype(np.float64)  # the same draw for both sides: the pairing
+        drawn = (weights @ sizes)[:, None]  # windows in each draw: clusters differ in size
         take = (rows[: len(weights)], pick[part])  # each draw's seeds, with replacement
-        draws_a[part] = (weights @ xa.T)[take].mean(1)
-        draws_b[part] = (weights @ xb.T)[take].mean(1)
+        draws_a[part] = (weights @ sums_a.T / drawn)[take].mean(1)
+        draws_b[part] = (weights @ sums_b.T / drawn)[take].mean(1)
     diff = draws_b - draws_a
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(draws_a != 0, diff / draws_a, np.nan)
@@ -171,4 +182,12 @@ def paired_interval(
         rel_hi=float(rel_hi),
         n_windows=windows,
         n_seeds=seeds,
+        n_clusters=n_clusters,
     )
+
+
+def _clusters(side: dict[str, np.ndarray]) -> np.ndarray:
+    """A side's cluster per window; every window its own where the side has none."""
+    if "_cluster" in side:
+        return np.asarray(side["_cluster"], dtype=np.int64)
+    return np.arange(len(side["_target_final"]))

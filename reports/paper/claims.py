@@ -1,7 +1,7 @@
 """``reports/out/claims.md``: every claim the paper makes in Tables 1–4, Fig. 5 and its text, one line each.
 
 A claim is a set of comparisons "B is better than A on metric m". In this regime each comparison gets a
-paired bootstrap 95% interval over test windows and seeds (reports/common/bootstrap.py) and is ``better``
+paired bootstrap 95% interval over test clusters and seeds (reports/common/bootstrap.py) and is ``better``
 only where the interval excludes 0; a claim **holds** where all of its comparisons are better, **fails**
 where none is, and is **mixed** otherwise. The 0.4 s regime's results (reports/out/regime_0.4s/) have no
 per-window rows, so there the verdicts come from the means over seeds and say so.
@@ -268,13 +268,12 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
         "",
         f"This regime: CrowdNav at 0.25 s with padded episode ends, ETH-UCY on MID's protocol; seeds "
         f"{' '.join(map(str, seeds))}. A comparison is *better* only where its paired bootstrap 95% interval "
-        "(test windows × seeds, reports/common/bootstrap.py) excludes 0; a claim holds where all of its "
+        "(test clusters × seeds, reports/common/bootstrap.py) excludes 0; a claim holds where all of its "
         "comparisons are better, fails where none is, and is mixed otherwise. The 0.4 s regime "
         "(reports/out/regime_0.4s/) has no per-window rows: its verdicts come from the means over 3 seeds, "
-        "and its 'Backbone + Ours' was the shipped bounded, sparse-only DT, not Algorithm 1. Caveat: the "
-        "windows are resampled one by one, but neighbouring windows (one CrowdNav episode, one moment of "
-        "the ETH scene) are correlated, so these intervals are narrower than a bootstrap over episodes "
-        "would give; rows written from now on carry scene_id and frame for that.",
+        "and its 'Backbone + Ours' was the shipped bounded, sparse-only DT, not Algorithm 1. Correlated "
+        "windows are resampled together (reports/common/clusters.py): a CrowdNav episode's windows as one "
+        "unit, and the ETH-UCY scene in blocks of 20 steps, one window's span.",
         "",
         "| claim | source | this regime | 0.4 s regime |",
         "|---|---|---|---|",
@@ -295,7 +294,11 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
         details.append(f"**{cl.text}**")
         details += [
             f"- {c.label()}: "
-            + (g.text() + f", {g.verdict}, {g.n_seeds} seeds" if isinstance(g, Interval) else g)
+            + (
+                g.text() + f", {g.verdict}, {g.n_seeds} seeds × {g.n_clusters} clusters"
+                if isinstance(g, Interval)
+                else g
+            )
             for c, g in zip(cl.comparisons, got, strict=True)
         ]
         details.append("")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reports.common.bootstrap import windows_file
+from planrl.lit.evaluation import windows_path
 
 
 def epsilon_file(out: Path, dataset: str) -> Path:
@@ -49,9 +49,9 @@ def discomfort_lines(rows_of: dict[tuple[str, str], list[Path]], out: Path) -> l
                 continue
             rates, configured = [], []
             for result in results:
-                if not windows_file(result).exists():
+                if not windows_path(result).exists():
                     continue
-                jerk = np.load(windows_file(result))["jerk"]
+                jerk = np.load(windows_path(result))["jerk"]
                 rates.append(float((jerk > eps).mean()))
                 hp = json.loads(result.read_text()).get("model_config") or {}
                 configured.append(float((jerk > float(hp["discomfort_threshold"])).mean()))

@@ -76,8 +76,9 @@ def vs_paper_lines(
     if intervals:
         lines += [
             "",
-            "In brackets: the paired bootstrap 95% interval of our relative change over test windows and "
-            "seeds (reports/common/bootstrap.py; claims.md lists the absolute differences).",
+            "In brackets: the paired bootstrap 95% interval of our relative change over test clusters "
+            "(CrowdNav episodes, 20-step blocks of the ETH scene) and seeds (reports/common/bootstrap.py; "
+            "claims.md lists the absolute differences).",
         ]
     lines += other_reading_lines(rows)
     return lines, table
