@@ -45,6 +45,31 @@ def machine() -> dict:
 CLEAN_CPU_SHARE = 0.8
 
 
+#: A record whose CPU time exceeds this share of wall x threads counted other processes' CPU too (before
+#: :func:`run_clocked`, a lane's clock took in every child its process reaped), so its wall is unmeasured.
+OVERCOUNTED_CPU_SHARE = 1.1
+
+
+def wall_kind(record: dict) -> str:
+    """``clean``, ``contended`` or ``unmeasured``: how far a run record's wall can be trusted.
+
+    Unmeasured: the record has no ``contended`` flag, or CPU time above :data:`OVERCOUNTED_CPU_SHARE` of
+    wall x threads, which one process of that many threads cannot use.
+
+    Example:
+        >>> [wall_kind(r) for r in ({"wall_s": 100, "cpu_s": 97, "threads": 1, "contended": False},
+        ...                         {"wall_s": 100, "cpu_s": 50, "threads": 1, "contended": True},
+        ...                         {"wall_s": 100, "cpu_s": 180, "threads": 1, "contended": False}, {})]
+        ['clean', 'contended', 'unmeasured', 'unmeasured']
+    """
+    if "contended" not in record:
+        return "unmeasured"
+    capacity = float(record.get("wall_s") or 0) * int(record.get("threads") or 1)
+    if capacity > 0 and float(record.get("cpu_s") or 0) > OVERCOUNTED_CPU_SHARE * capacity:
+        return "unmeasured"
+    return "contended" if record["contended"] else "clean"
+
+
 def load_average() -> float | None:
     """The machine's 1-minute load average, or None where the OS has none."""
     try:

@@ -51,3 +51,6 @@ def test_render_marks_contended_and_unmeasured_walls() -> None:
     assert "**Not a clean projection:** 1 / 1 / 1 walls" in text
     provenance["train_clock"] = {name: {"contended": False} for name in walls}
     assert "Every wall was clean" in render(provenance, lanes=2, budget_s=5400.0, slowdown=1.0)
+    # 1,900 CPU s in 1,200 s on 1 thread: the clock counted another lane's runs, so the wall says nothing
+    provenance["train_clock"]["pretrain/crowdnav/seed0"] |= {"cpu_s": 1900.0, "threads": 1}
+    assert "| pretrain | 2 | 2,100 | 78% | 1 / 0 / 1 |" in render(provenance, 2, 5400.0, 1.0)

@@ -26,6 +26,7 @@ from torch.utils.data import DataLoader
 from torch.utils.flop_counter import FlopCounterMode
 
 from planrl.experiments.compose import composed
+from planrl.provenance import wall_kind
 
 REPO = Path(__file__).resolve().parents[2]
 #: (stage, dataset) of every stage that trains on data, and its neighbours per scene.
@@ -133,7 +134,7 @@ def run_records(runs: Path) -> dict[str, list[dict]]:
     for done in sorted(runs.rglob("fit_done.json")):
         info = json.loads(done.read_text())
         config = done.parent / "config.yaml"
-        if info.get("contended") is not False or "resumed_after_epoch" in info or not config.exists():
+        if wall_kind(info) != "clean" or "resumed_after_epoch" in info or not config.exists():
             continue  # only whole fits whose wall was measured clean
         samples = _samples_trained(done.parent)
         if not samples:

@@ -21,6 +21,7 @@ import json
 import statistics
 from pathlib import Path
 
+from planrl.provenance import wall_kind
 from reports.common.paths import out_folder
 from reports.paper.walls import stage_of
 
@@ -90,12 +91,10 @@ def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
 
 
 def wall_status(provenance: dict, name: str) -> str:
-    """``clean``, ``contended`` (its CPU time fell short of wall x threads) or ``unmeasured`` (a record
-    from before runs carried their CPU time)."""
+    """``clean``, ``contended`` (its CPU time fell short of wall x threads) or ``unmeasured`` (no CPU time,
+    or more than its threads could use: :func:`planrl.provenance.wall_kind`)."""
     clock = provenance.get("train_clock", {}).get(name) or {}
-    if "contended" not in clock:
-        return "unmeasured"
-    return "contended" if clock["contended"] else "clean"
+    return wall_kind({"wall_s": (provenance.get("train_wall_s") or {}).get(name), **clock})
 
 
 def probe_rows() -> list[tuple[int, dict, dict]]:
