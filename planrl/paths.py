@@ -59,9 +59,7 @@ def cache_root(data_root: Path | None = None) -> Path:
 RUN_DEFAULTS = {"root": "runs", "profile": "", "stage": "", "variant": "", "backbone": ""}
 #: ``out``, a run's folder, unless given. Read relative to the config's root (``.`` is its top level),
 #: since the CLI's parser nests a config under its subcommand.
-OUT_DEFAULT = (
-    "${run_dir:${.run.root},${.run.profile},${.run.stage},${.data.dataset},${.run.variant},${.seed_everything}}"
-)
+OUT_DEFAULT = "${run_dir:${.run.root},${.run.profile},${.run.stage},${.data.dataset},${.run.variant},${.seed_everything}}"
 
 
 def run_dir(*parts: object) -> str:
@@ -97,3 +95,17 @@ def resolve_run_paths(config: dict) -> dict:
     full = {"seed_everything": 0, "out": OUT_DEFAULT, **config}
     full["run"] = {**RUN_DEFAULTS, **(config.get("run") or {})}
     return OmegaConf.to_container(OmegaConf.create(full), resolve=True)
+
+
+def windows_path(results: Path) -> Path:
+    """Where the per-window rows of ``results`` (a results json) are written: ``<stem>_windows.npz``."""
+    return results.with_name(f"{results.stem}_windows.npz")
+
+
+def remove_results(results: Path) -> None:
+    """Delete a results json with its per-window rows (one process's, or every rank's), so that no rows
+    outlive the results they belong to."""
+    results.unlink(missing_ok=True)
+    windows_path(results).unlink(missing_ok=True)
+    for rank_rows in results.parent.glob(f"{results.stem}_windows.rank*.npz"):
+        rank_rows.unlink()

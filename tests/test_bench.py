@@ -16,7 +16,7 @@ def _fit_record(folder: Path, contended: bool, wall: float = 10.0) -> None:
     (folder / "logs" / "version_0").mkdir(parents=True)
     (folder / "logs" / "version_0" / "metrics.csv").write_text("epoch,step,train/loss\n0,0,1.0\n0,1,0.9\n")
     (folder / "config.yaml").write_text("data:\n  batch_size: 8\n")
-    record = {"wall_s": wall, "cpu_s": wall, "threads": 1, "contended": contended}
+    record = {"wall_s": wall, "cpu_s": wall, "threads": 1, "contended": contended, "cpu_clock": "wait4"}
     (folder / "fit_done.json").write_text(json.dumps(record))
 
 

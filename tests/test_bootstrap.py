@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planrl.lit.evaluation import windows_path as windows_file
+from planrl.paths import windows_path as windows_file
 from reports.common.bootstrap import outcomes, paired_interval
 
 
@@ -50,7 +50,8 @@ def test_unpaired_windows_are_refused() -> None:
 def test_outcomes_read_the_runs_thresholds_in_either_frame(tmp_path: Path) -> None:
     results = tmp_path / "results_test.json"
     config = {"collision_threshold": 0.2, "success_threshold": 0.5, "discomfort_threshold": 1.0}
-    results.write_text(json.dumps({"model_config": config, "data_config": {"threshold_frame": None}}))
+    data = {"dataset": "crowdnav", "threshold_frame": None}
+    results.write_text(json.dumps({"model_config": config, "data_config": data}))
     np.savez(
         windows_file(results),
         clearance=np.array([0.1, 0.3, 0.3]),
@@ -192,3 +193,35 @@ def test_rows_without_scene_ids_are_clustered_from_the_rebuilt_split(tmp_path: P
     rows["target_final"] = rows["target_final"][::-1].copy()
     with pytest.raises(ValueError, match="walk_windows.npz.*do not match.*rerun its test"):
         window_clusters(rows, config | {"limit_windows": None}, "walk_windows.npz")
+
+
+def test_a_relative_change_from_zero_is_unbounded_not_dropped() -> None:
+    targets = np.zeros((400, 2))
+    a = np.zeros(400)
+    a[:2] = 1.0  # A's rate is 0 in about 13% of the draws
+    b = np.zeros(400)
+    b[:6] = 1.0
+    interval = paired_interval([rows(a, targets)], [rows(b, targets)], "ade")
+    assert interval.rel == pytest.approx(2.0) and interval.rel_hi == np.inf
+
+
+def test_unknown_clusters_name_the_rows() -> None:
+    from reports.common.clusters import window_clusters
+
+    rows_ = {"target_final": np.zeros((3, 2))}
+    with pytest.raises(ValueError, match="r.npz: its results json has no data_config.dataset"):
+        window_clusters(rows_, {}, "r.npz")
+    missing = {"dataset": "eth_ucy", "data_root": "/nowhere", "split": "eth"}
+    with pytest.raises(ValueError, match="r.npz: its rows carry no scene_id.*could not be rebuilt"):
+        window_clusters(rows_, missing, "r.npz")
+
+
+def test_removing_results_removes_their_rows(tmp_path: Path) -> None:
+    from planrl.paths import remove_results
+
+    results = tmp_path / "results_test.json"
+    extra = [windows_file(results), tmp_path / "results_test_windows.rank1.npz"]
+    for path in [results, *extra, tmp_path / "results_val_windows.npz"]:
+        path.write_text("x")
+    remove_results(results)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results_val_windows.npz"]

@@ -42,15 +42,17 @@ def test_render_marks_contended_and_unmeasured_walls() -> None:
     provenance = {
         "machine": {"platform": "test"},
         "train_wall_s": walls,
-        "train_clock": {"forecaster/crowdnav/seed0": {"contended": False},
-                        "pretrain/crowdnav/seed0": {"contended": True}},  # seed1: a record with no CPU time
+        "train_clock": {"forecaster/crowdnav/seed0": {"contended": False, "cpu_clock": "wait4"},
+                        "pretrain/crowdnav/seed0": {"contended": True, "cpu_clock": "wait4"}},  # seed1: none
         "stage_walls_s": {"pretrain": {"fit_s": 2100.0, "test_s": 0.0, "runs": 2}},
     }  # fmt: skip
     text = render(provenance, lanes=2, budget_s=5400.0, slowdown=1.0)
     assert "| pretrain | 2 | 2,100 | 78% | 0 / 1 / 1 |" in text
     assert "**Not a clean projection:** 1 / 1 / 1 walls" in text
-    provenance["train_clock"] = {name: {"contended": False} for name in walls}
+    provenance["train_clock"] = {name: {"contended": False, "cpu_clock": "wait4"} for name in walls}
     assert "Every wall was clean" in render(provenance, lanes=2, budget_s=5400.0, slowdown=1.0)
-    # 1,900 CPU s in 1,200 s on 1 thread: the clock counted another lane's runs, so the wall says nothing
+    # 1,900 CPU s in 1,200 s on 1 thread: the run used more cores than its lane, so the wall says nothing
     provenance["train_clock"]["pretrain/crowdnav/seed0"] |= {"cpu_s": 1900.0, "threads": 1}
     assert "| pretrain | 2 | 2,100 | 78% | 1 / 0 / 1 |" in render(provenance, 2, 5400.0, 1.0)
+    del provenance["train_clock"]["pretrain/crowdnav/seed1"]["cpu_clock"]  # an older clock: not its own CPU
+    assert "| pretrain | 2 | 2,100 | 78% | 0 / 0 / 2 |" in render(provenance, 2, 5400.0, 1.0)

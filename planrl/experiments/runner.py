@@ -36,7 +36,7 @@ from planrl.experiments.compose import (
 from planrl.experiments.inputs import changed_inputs, input_checkpoints
 from planrl.experiments.resolved import resolve, same_as_saved, saved_fit_config
 from planrl.experiments.resume import STARTED, fresh_start, interrupted_fit, logged_epochs
-from planrl.paths import run_dir
+from planrl.paths import remove_results, run_dir
 from planrl.provenance import run_clocked
 
 REPO = Path(__file__).resolve().parents[2]
@@ -240,7 +240,7 @@ def train(run: Run, force: bool = False) -> dict:
             log(f"{run.name}: config changed since it was trained; retraining")
     config = run.write_config()
     done.unlink(missing_ok=True)  # a fit that crashes must not leave the old record to be reused
-    run.results.unlink(missing_ok=True)
+    remove_results(run.results)
     args = ["fit", *run.cli_args()]
     resume = None if force else interrupted_fit(run.folder, args[1:], inputs)
     lock.write_text(json.dumps({"pid": os.getpid()}))
@@ -276,7 +276,7 @@ def train(run: Run, force: bool = False) -> dict:
     }
     done.write_text(json.dumps(info, indent=2) + "\n")
     (run.folder / STARTED).unlink(missing_ok=True)
-    run.results.unlink(missing_ok=True)  # results of an older model are stale
+    remove_results(run.results)  # results of an older model are stale
     log(f"{run.name}: trained in {wall:.0f} s")
     return info
 
@@ -317,7 +317,7 @@ def test(run: Run, force: bool = False) -> dict:
         log(f"{run.name}: testing {repo_relative(run.checkpoint())} ...")
     else:
         log(f"{run.name}: testing (nothing to train; the config names the backbone) ...")
-    run.results.unlink(missing_ok=True)  # a test that crashes must not leave the old results behind
+    remove_results(run.results)  # a test that crashes must not leave the old results behind
     clock = run_cli(["test", *args], run.folder / "test.log")
     wall = clock["wall_s"]
     results = json.loads(run.results.read_text())

@@ -28,6 +28,7 @@ from planrl.metrics.functional import (
     jerk_per_sample,
 )
 from planrl.models.context import forecast_presence
+from planrl.paths import windows_path
 from planrl.planners import PLANNERS, build_planner
 from planrl.provenance import git_commit
 
@@ -148,11 +149,6 @@ def window_records(
         if key in batch:
             records[key] = batch[key].detach().reshape(-1).long().cpu()
     return records
-
-
-def windows_path(results: Path) -> Path:
-    """Where the per-window records of ``results`` (a results json) are written: ``<stem>_windows.npz``."""
-    return results.with_name(f"{results.stem}_windows.npz")
 
 
 def write_windows(path: Path, records: list[dict[str, torch.Tensor]]) -> Path:

@@ -192,7 +192,7 @@ def _stage_lines(info: dict) -> list[str]:
     rows = [
         f"Training stages against a 2048² `mm` at {gemm:.1f} GFLOP/s (1 thread, this run). Step: the "
         "stage's own training step at its batch, inside a bare `Trainer.fit`; stage: samples trained per "
-        "second of a finished run's clean wall (runs/*/fit_done.json with `contended: false`).",
+        "second of a finished run's clean wall (runs/*/fit_done.json, `planrl.provenance.wall_kind`).",
         "",
         "| stage | batch | MFLOP/sample | step samples/s | step GFLOP/s (share of mm) | stage samples/s "
         "| stage efficiency |",

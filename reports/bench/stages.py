@@ -6,7 +6,7 @@ shape: ``flops_per_sample`` (``torch.utils.flop_counter``, forward + backward) a
 ``step_samples_per_s`` (forward, backward and the optimiser step, 1 thread). ``gemm_gflops_1thread`` is
 a 2048² ``mm`` in the same run, so a step's GFLOP/s reads against what this core can do.
 ``stage_samples_per_s`` divides the samples a finished run trained by its wall, from the run records
-under ``runs/`` whose wall was clean (``contended: false``, planrl/provenance.py); ``stage_efficiency``
+under ``runs/`` whose wall was clean (``planrl.provenance.wall_kind``); ``stage_efficiency``
 = stage / step says how much of a stage's wall goes to training rather than validation, data loading,
 logging and checkpointing. Stages with no clean record here say so instead of a number.
 """

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planrl.lit.evaluation import windows_path
+from planrl.paths import windows_path
 from reports.common.clusters import window_clusters
 
 #: Whether a larger value is better, per metric.
@@ -48,6 +48,8 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
 
     Raises:
         FileNotFoundError: naming the missing rows and the command that writes them.
+        ValueError: naming the rows, where their clusters cannot be known
+            (:func:`reports.common.clusters.window_clusters`).
     """
     if not results.exists():
         raise FileNotFoundError(2, f"{results}: no test results", str(results))
@@ -139,13 +141,14 @@ def paired_interval(
     """
     if len(a) != len(b) or not a:
         raise ValueError(f"paired_interval: {len(a)} runs against {len(b)}; pair them seed by seed")
-    clusters = _clusters(a[0])
+    clusters, reference = _clusters(a[0]), a[0]["_target_final"]
     for k, (x, y) in enumerate(zip(a, b, strict=True)):
-        same = x["_target_final"].shape == y["_target_final"].shape and np.allclose(
-            x["_target_final"], y["_target_final"], atol=1e-9
-        )
-        if not same or not all(np.array_equal(_clusters(z), clusters) for z in (x, y)):
-            raise ValueError(f"paired_interval: seed #{k}'s two runs were not tested on the same windows")
+        for side in (x, y):  # every seed's runs on the windows of the first: the draws resample them all
+            same = side["_target_final"].shape == reference.shape and np.allclose(
+                side["_target_final"], reference, atol=1e-9
+            )
+            if not same or not np.array_equal(_clusters(side), clusters):
+                raise ValueError(f"paired_interval: seed #{k}'s runs were not tested on the same windows")
     xa = np.stack([x[metric] for x in a])  # (seeds, windows)
     xb = np.stack([y[metric] for y in b])
     seeds, windows = xa.shape
@@ -166,10 +169,11 @@ def paired_interval(
         draws_b[part] = (weights @ sums_b.T / drawn)[take].mean(1)
     diff = draws_b - draws_a
     with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(draws_a != 0, diff / draws_a, np.nan)
+        # where A is 0 the relative change is unbounded, not missing: dropping it would narrow the interval
+        rel = np.where(draws_a != 0, diff / draws_a, np.where(diff == 0, 0.0, np.sign(diff) * np.inf))
     mean_a, mean_b = float(xa.mean()), float(xb.mean())
     lo, hi = np.quantile(diff, [0.025, 0.975])
-    rel_lo, rel_hi = np.nanquantile(rel, [0.025, 0.975]) if np.isfinite(rel).any() else (np.nan, np.nan)
+    rel_lo, rel_hi = np.quantile(rel, [0.025, 0.975], method="nearest")  # nearest: no inf - inf
     return Interval(
         metric=metric,
         a=mean_a,

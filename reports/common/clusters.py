@@ -6,8 +6,10 @@ steps. Resampling windows one by one therefore gives intervals that are too narr
 instead:
 
 - **CrowdNav:** the episode (``scene_id``). Episodes are independent simulations, so this is exact.
-- **ETH-UCY:** blocks of :data:`ETH_BLOCK_STEPS` steps of a scene (``scene_id``, ``frame // 20``): the span of
-  one window, 8 observed + 12 future steps, so that windows sharing most of their steps fall together.
+- **ETH-UCY:** non-overlapping blocks of :data:`ETH_BLOCK_STEPS` steps of a scene (``scene_id``,
+  ``frame // 20``), one window's span (8 observed + 12 future steps). Windows near a block's edge still share
+  steps with the next block, and the ETH test scene gives only about 25 blocks, so its intervals remain
+  somewhat narrow; claims.md says so.
 
 Rows written by ``planrl test`` carry ``scene_id`` and ``frame``. Older rows lack them; their split is then
 rebuilt from the run's ``data_config`` (the test loader keeps the split's order) and checked window by window
@@ -35,13 +37,17 @@ def cluster_ids(dataset: str, scene_id: np.ndarray, frame: np.ndarray) -> np.nda
     return np.unique(keys, return_inverse=True)[1].reshape(-1)
 
 
-@functools.lru_cache(maxsize=8)
-def _split_ids(data_config: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The test split's (scene_id, frame, final target in metres), rebuilt from a run's data_config."""
+#: The data options that decide which test windows exist (the rest, such as batch sizes, do not).
+SPLIT_KEYS = ("dataset", "data_root", "split", "episodes", "crowdnav_seed", "dt", "episode_end",
+              "max_neighbors", "limit_windows")  # fmt: skip
+
+
+@functools.lru_cache(maxsize=4)
+def _split_ids(split_config: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The test split's (scene_id, frame, final target in metres), rebuilt from a run's data options."""
     from planrl.data.datamodule import PlanningDataModule
 
-    config = {k: v for k, v in json.loads(data_config).items() if not k.startswith("_")}
-    config["forecast_ckpt"] = None  # the windows' identity needs no forecasts
+    config = json.loads(split_config)
     limit = config.get("limit_windows")
     windows = PlanningDataModule(**config).load_phase("test")
     if limit is not None and len(windows) > limit:
@@ -59,12 +65,25 @@ def window_clusters(rows: dict[str, np.ndarray], data_config: dict, where: str) 
         where: the rows' file, for errors.
 
     Raises:
-        ValueError: where rebuilt windows do not match the rows one for one.
+        ValueError: naming ``where``, where the run names no dataset, or its rows carry no scene_id and
+            the test split cannot be rebuilt or does not match them one for one.
     """
-    dataset = data_config.get("dataset", "crowdnav")
+    from planrl.errors import PlanRLError
+
+    dataset = (data_config or {}).get("dataset")
+    if dataset is None:
+        raise ValueError(f"{where}: its results json has no data_config.dataset, so its windows' clusters "
+                         "are unknown; rerun its test with a datamodule")  # fmt: skip
     if "scene_id" in rows and "frame" in rows:
         return cluster_ids(dataset, rows["scene_id"], rows["frame"])
-    scene_id, frame, target = _split_ids(json.dumps(data_config, sort_keys=True))
+    split = {k: data_config[k] for k in SPLIT_KEYS if k in data_config}
+    try:
+        scene_id, frame, target = _split_ids(json.dumps(split, sort_keys=True))
+    except (PlanRLError, OSError, TypeError) as err:
+        raise ValueError(
+            f"{where}: its rows carry no scene_id, and the test split could not be rebuilt from its "
+            f"data_config ({str(err).splitlines()[0]}); rerun its test"
+        ) from err
     got = np.asarray(rows["target_final"], dtype=np.float64)
     if got.shape != target.shape or not np.allclose(got, target, atol=1e-4):
         raise ValueError(

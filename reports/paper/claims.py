@@ -207,17 +207,19 @@ def ablation_verdicts(folder=OLD) -> dict[str, str]:
 
 
 def _outcomes_by_seed(method: str, dataset: str, seeds: list[int], frame: str | None) -> dict:
-    """seed -> :func:`outcomes` of that seed's run, or the FileNotFoundError saying what is missing."""
-    found: dict[int, dict | FileNotFoundError] = {}
+    """seed -> :func:`outcomes` of that seed's run, or the error saying what is missing or unusable."""
+    found: dict[int, dict | Exception] = {}
     for seed in seeds:
         try:
             found[seed] = outcomes(dict(runs_of(dataset, seed))[method].results, frame)
-        except FileNotFoundError as err:
+        except (FileNotFoundError, ValueError) as err:
             found[seed] = err
     return found
 
 
-def _missing(err: FileNotFoundError) -> str:
+def _missing(err: Exception) -> str:
+    if not isinstance(err, FileNotFoundError):
+        return f"not measured ({str(err).splitlines()[0][:160]})"
     path = Path(err.filename or str(err).split(":")[0])
     return f"not measured (no {path.name} in {repo_relative(path.parent).as_posix()})"
 
@@ -232,9 +234,9 @@ def intervals(comparisons, seeds: list[int], frame: str | None = None) -> dict[C
             if (method, c.dataset) not in cache:
                 cache[(method, c.dataset)] = _outcomes_by_seed(method, c.dataset, seeds, frame)
             sides.append(cache[(method, c.dataset)])
-        both = [k for k in seeds if not any(isinstance(side[k], FileNotFoundError) for side in sides)]
+        both = [k for k in seeds if not any(isinstance(side[k], Exception) for side in sides)]
         if not both:
-            first = next(side[k] for k in seeds for side in sides if isinstance(side[k], FileNotFoundError))
+            first = next(side[k] for k in seeds for side in sides if isinstance(side[k], Exception))
             out[c] = _missing(first)
             continue
         try:
@@ -273,7 +275,9 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
         "(reports/out/regime_0.4s/) has no per-window rows: its verdicts come from the means over 3 seeds, "
         "and its 'Backbone + Ours' was the shipped bounded, sparse-only DT, not Algorithm 1. Correlated "
         "windows are resampled together (reports/common/clusters.py): a CrowdNav episode's windows as one "
-        "unit, and the ETH-UCY scene in blocks of 20 steps, one window's span.",
+        "unit (about 1,400 episodes), and the ETH-UCY scene in blocks of 20 steps, one window's span. The "
+        "ETH scene gives only about 25 blocks, and windows at a block's edge share steps with the next, "
+        "so ETH-UCY's intervals may still be somewhat narrow.",
         "",
         "| claim | source | this regime | 0.4 s regime |",
         "|---|---|---|---|",

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planrl.lit.evaluation import windows_path
+from planrl.paths import windows_path
 
 
 def epsilon_file(out: Path, dataset: str) -> Path:

@@ -42,7 +42,7 @@ from reports.paper.walls import wall_summary
 
 DATASETS = ("crowdnav", "eth_ucy")
 #: What a fit record says of its wall (planrl.provenance.ChildClock.record).
-CLOCK_KEYS = ("cpu_s", "threads", "load_start", "load_end", "contended")
+CLOCK_KEYS = ("cpu_s", "threads", "load_start", "load_end", "contended", "cpu_clock")
 OUT = out_folder("paper")
 
 

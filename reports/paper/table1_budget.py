@@ -136,11 +136,12 @@ def render(provenance: dict, lanes: int, budget_s: float, slowdown: float) -> st
     lines += [
         f"| **all** | {len(walls)} | **{total:,.0f}** | 100% | {counts(list(walls))} |",
         "",
-        "- Every wall was clean (CPU time at least 0.8 x wall x threads): the projection stands on them."
+        "- Every wall was clean (its own CPU time 0.8-1.1 x wall x threads): the projection stands on them."
         if clean else
         f"- **Not a clean projection:** {counts(list(walls))} walls (clean / contended / unmeasured). A "
-        "contended wall was measured while other work shared the cores; an unmeasured one predates the "
-        "records' CPU time. Only a fresh `make table1` on a quiet machine measures the makespan.",
+        "contended wall was measured while other work shared the cores; an unmeasured one has no CPU time "
+        "of its own run alone (an older clock counted the other lane's runs too: planrl.provenance."
+        "wall_kind). Only a fresh `make table1` on a quiet machine measures the makespan.",
         f"- Summed wall: {total / 3600:.2f} h; on {lanes} lanes at least {total / lanes / 3600:.2f} h.",
         f"- Scheduled makespan on {lanes} lanes: **{makespan / 3600:.2f} h** ({makespan:,.0f} s).",
         f"- Longest dependent chain: {' -> '.join(critical)} ({sum(walls[n] for n in critical):,.0f} s).",
