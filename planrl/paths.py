@@ -59,7 +59,9 @@ def cache_root(data_root: Path | None = None) -> Path:
 RUN_DEFAULTS = {"root": "runs", "profile": "", "stage": "", "variant": "", "backbone": ""}
 #: ``out``, a run's folder, unless given. Read relative to the config's root (``.`` is its top level),
 #: since the CLI's parser nests a config under its subcommand.
-OUT_DEFAULT = "${run_dir:${.run.root},${.run.profile},${.run.stage},${.data.dataset},${.run.variant},${.seed_everything}}"
+OUT_DEFAULT = (
+    "${run_dir:${.run.root},${.run.profile},${.run.stage},${.data.dataset},${.run.variant},${.seed_everything}}"
+)  # fmt: skip
 
 
 def run_dir(*parts: object) -> str:
