@@ -42,7 +42,7 @@ model:
     timestep_fraction: 0.5   # a fresh random half of the steps per update: half the cost of an update
     timestep_chunk: 25
     # DDIM-20 (η = 1) rollouts and evaluation: ~5x cheaper than DDPM-100 per iteration, and no worse on
-    # validation (reports/out/studies/sampler_quality_pretrain_crowdnav_seed0.md).
+    # validation (reports/out/regime_0.4s/studies/sampler_quality_pretrain_crowdnav_seed0.md).
     rollout_sampler: {kind: ddim, steps: 20, eta: 1.0}
     sampler: {kind: ddim, steps: 20, eta: 1.0}
     # The paper gives no lr. One value on both datasets (conf/finetune/eth_ucy.yaml): the one validation

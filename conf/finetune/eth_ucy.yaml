@@ -33,7 +33,7 @@ model:
     timestep_fraction: 0.5
     timestep_chunk: 50
     # DDIM-20 (η = 1) rollouts and evaluation: no worse than DDPM-100 on validation
-    # (reports/out/studies/sampler_quality_pretrain_eth_ucy_seed0.md) at a fifth of the cost.
+    # (reports/out/regime_0.4s/studies/sampler_quality_pretrain_eth_ucy_seed0.md) at a fifth of the cost.
     rollout_sampler: {kind: ddim, steps: 20, eta: 1.0}
     sampler: {kind: ddim, steps: 20, eta: 1.0}
     lr: 0.00003                # CrowdNav's: one lr on both datasets (why there)

@@ -9,7 +9,7 @@ model:
     net: {init_args: {dropout: 0.1}}   # the network is conf/model/<dataset>.yaml's; this is how it trains
     lr: 0.001
     # Validate with DDIM-20 (η = 1), the sampler every Table 1 row is evaluated with; 5x cheaper than
-    # DDPM-100 per check (reports/out/studies/sampler_quality_pretrain_crowdnav_seed0.md).
+    # DDPM-100 per check (reports/out/regime_0.4s/studies/sampler_quality_pretrain_crowdnav_seed0.md).
     sampler: {kind: ddim, steps: 20, eta: 1.0}
 data:
   batch_size: 256
