@@ -99,9 +99,10 @@ def resolve_run_paths(config: dict) -> dict:
     return OmegaConf.to_container(OmegaConf.create(full), resolve=True)
 
 
-def windows_path(results: Path) -> Path:
-    """Where the per-window rows of ``results`` (a results json) are written: ``<stem>_windows.npz``."""
-    return results.with_name(f"{results.stem}_windows.npz")
+def windows_path(results: Path, rank: int | str | None = None) -> Path:
+    """Where the per-window rows of ``results`` (a results json) are written: ``<stem>_windows.npz`` by one
+    process, ``<stem>_windows.rank<r>.npz`` by rank r of several (``rank="*"``: a glob of every rank's)."""
+    return results.with_name(f"{results.stem}_windows{'' if rank is None else f'.rank{rank}'}.npz")
 
 
 def remove_results(results: Path) -> None:
@@ -109,5 +110,5 @@ def remove_results(results: Path) -> None:
     outlive the results they belong to."""
     results.unlink(missing_ok=True)
     windows_path(results).unlink(missing_ok=True)
-    for rank_rows in results.parent.glob(f"{results.stem}_windows.rank*.npz"):
+    for rank_rows in results.parent.glob(windows_path(results, "*").name):
         rank_rows.unlink()

@@ -254,12 +254,8 @@ class EvaluationLoop:
             log.info("wrote %s", path)
         # Each rank writes its own rows (one process: <results>_windows.npz, which the reports read).
         path = self._results_path()
-        rank = self.trainer.global_rank
-        windows = (
-            windows_path(path)
-            if self.trainer.world_size == 1
-            else path.with_name(f"{path.stem}_windows.rank{rank}.npz")
-        )
+        rank = None if self.trainer.world_size == 1 else self.trainer.global_rank
+        windows = windows_path(path, rank)
         write_windows(windows, self._test_windows)
         self._test_windows = []
 

@@ -64,7 +64,8 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
     info = json.loads(results.read_text())
     hp, data = info.get("model_config") or {}, info.get("data_config") or {}
     frame = frame or data.get("threshold_frame") or "metres"
-    rows = np.load(rows_path)
+    with np.load(rows_path) as npz:  # each key of an npz decompresses on every access: read them once
+        rows = dict(npz)
     scale = rows["scale"] if frame == "scaled_frame" else 1.0
     return {
         "collision_rate": (rows["clearance"] * scale < float(hp["collision_threshold"])).astype(float),
@@ -74,7 +75,7 @@ def outcomes(results: Path, frame: str | None = None) -> dict[str, np.ndarray]:
         "fde": rows["fde"],
         "jerk": rows["jerk"],
         "_target_final": rows["target_final"],
-        "_cluster": window_clusters(dict(rows), data, str(rows_path)),
+        "_cluster": window_clusters(rows, data, str(rows_path)),
     }
 
 
