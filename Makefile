@@ -18,7 +18,7 @@ TEST_JOBS ?= 2
 PROFILE ?= cpu
 export PLANRL_PROFILE := $(PROFILE)
 
-.PHONY: setup test lint table1 table1-budget table2 table3 ablation-dt figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
+.PHONY: setup test lint table1 table1-budget table2 table3 ablation-dt ablations figures reports closed-loop bench ddpo-diagnosis backbone-probe sweep clean-runs help
 
 help:
 	@echo "make setup   - create .venv (torch==2.13.0 first, the CPU build without a GPU; then pip install -e '.[all]')"
@@ -26,6 +26,7 @@ help:
 	@echo "make table1  - train what is missing and write reports/out/paper/table1.{csv,md}"
 	@echo "make table1-budget - project make table1's fresh-clone wall on JOBS lanes from its recorded walls -> reports/out/paper/table1_budget.md"
 	@echo "make table2 / table3 - the single-reward and (non-)differentiable-reward ablations -> reports/out/paper/table{2,3}.*"
+	@echo "make ablations  - Tables 2-4 and Fig. 5 in one schedule (both lanes busy) -> reports/out/paper/"
 	@echo "make ablation-dt - Table 4 (DT on/off) and Fig. 5 (fixed thresholds vs DT) -> reports/out/paper/table4.*, threshold_ablation.*"
 	@echo "make figures - Fig. 3 scenes (backbone vs Ours), Fig. 4 (a plan over fine-tuning), training curves -> reports/out/paper/fig*.png"
 	@echo "make reports - all of the tables and figures above"
@@ -61,7 +62,7 @@ table1: $(STAMP)
 table1-budget: $(STAMP)
 	$(BIN)/python -m reports.paper.table1_budget --lanes $(JOBS)
 
-table2 table3 ablation-dt: $(STAMP)
+table2 table3 ablation-dt ablations: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.paper.ablations $@
 
 figures: $(STAMP)

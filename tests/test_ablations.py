@@ -29,6 +29,8 @@ def test_every_row_names_overlays_that_exist_and_shares_runs_across_tables() -> 
     assert names["table2"] == names["table3"] == {"finetune/crowdnav_var_collision_only/seed1"}
     assert variant_run((), 2).name == "finetune/crowdnav_abl_timesteps/seed2"  # R: Table 1's Ours (tuned)
     assert "conf/finetune/ablation/crowdnav/tuned.yaml" in variant_run(("no_dt",), 0).extra_args
+    every = {r.name for t in ("table2", "table3", "table4", "fig5") for _, _, r in runs_for(t, [0])}
+    assert {r.name for _, _, r in runs_for("ablations", [0])} == every
     assert len(runs_for("ablation-dt", [0, 1])) == 2 * (len(TABLES["table4"].rows) + len(CURVES))
     with pytest.raises(FileNotFoundError, match="no overlay conf/finetune/variants/nope.yaml"):
         variant_run(("nope",), 0)

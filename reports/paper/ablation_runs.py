@@ -128,6 +128,7 @@ TARGETS = {
     "table4": ("table4",),
     "fig5": ("fig5",),
     "ablation-dt": ("table4", "fig5"),
+    "ablations": ("table2", "table3", "table4", "fig5"),  # one schedule for all: both lanes stay busy
 }
 
 
