@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 import planrl.experiments.runner as runner
+from reports.common.table1_rows import backbone, runs_of
 from reports.paper import ablation_curves
 from reports.paper.ablation_render import best_cells, render_latex, render_markdown, table_frame, write
 from reports.paper.ablation_runs import CURVES, TABLES, TARGETS, runs_for, variant_run
@@ -175,3 +176,10 @@ def test_the_backbone_note_gives_the_start_of_every_row(monkeypatch) -> None:
     assert note == ("Backbone (pretrained only, the start of every row; seeds 0 1): collision ↓ 0.1100 ± "
                     "0.0141, success ↑ 0.2000 ± 0.0000, discomfort ↓ 0.0300 ± 0.0141.")  # fmt: skip
     assert "no tested seed" in ablations.backbone_note(TABLES["table2"], [2])
+
+
+def test_the_ablations_test_the_backbone_as_table_1_does() -> None:
+    """One backbone test result serves both (a different test config re-tests it for each, in turn)."""
+    table1 = dict(runs_of("crowdnav", 0, goal_rows=False, baselines=False))["Backbone"]
+    assert backbone("crowdnav", 0) == table1
+    assert table1.test_args == ("-c", "conf/eval/ddim20.yaml")

@@ -60,6 +60,12 @@ def eval_sampler(dataset: str) -> dict | None:
 BASELINES = {"DTPP": "baselines/dtpp", "DIPP": "baselines/dipp", "GameTheoretic": "baselines/game_theoretic"}
 
 
+def backbone(dataset: str, seed: int) -> Run:
+    """Table 1's Backbone row: the pretraining run, tested with the evaluation sampler. Every table that
+    tests the backbone uses this run, so one test result serves them all."""
+    return Run("pretrain", dataset, seed, test_args=eval_args(dataset))
+
+
 def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = True) -> list[tuple[str, Run]]:
     """``(method label, run)`` for every Table 1 row of one seed, in the order they are made."""
     ev = eval_args(dataset)
@@ -71,7 +77,7 @@ def runs_of(dataset: str, seed: int, goal_rows: bool = True, baselines: bool = T
             for label, stage in BASELINES.items()
         ]
     rows += [
-        ("Backbone", Run("pretrain", dataset, seed, test_args=ev)),
+        ("Backbone", backbone(dataset, seed)),
         ("Backbone + Ours", OURS[dataset](seed) if dataset in OURS else Run("finetune", dataset, seed)),
         ("Backbone + guidance", Run("guidance", dataset, seed, test_args=ev)),
     ]

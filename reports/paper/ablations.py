@@ -26,6 +26,7 @@ from planrl.experiments.inputs import changed_inputs
 from planrl.experiments.runner import REPO, Run, log, repo_relative, test, train
 from planrl.provenance import git_commit, machine
 from reports.common.paths import out_folder
+from reports.common.table1_rows import backbone
 from reports.paper import ablation_curves, ablation_render
 from reports.paper.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
 
@@ -116,7 +117,7 @@ def current_result(run: Run) -> dict | None:
 
 def backbone_note(table: Table, seeds: list[int]) -> str:
     """The un-fine-tuned backbone's test metrics on the same seeds: what every row started from."""
-    found = [current_result(Run("pretrain", DATASET, seed)) for seed in seeds]
+    found = [current_result(backbone(DATASET, seed)) for seed in seeds]
     found = [r for r in found if r is not None]
     if not found:
         return "Backbone (pretrained only): no tested seed yet."
@@ -186,7 +187,7 @@ def main(argv: list[str] | None = None) -> None:
     failure = ""
     if not args.render_only:
         train(Run("forecaster", DATASET))
-        backbones = [Run("pretrain", DATASET, seed) for seed in seeds]
+        backbones = [backbone(DATASET, seed) for seed in seeds]
         try:
             walls = _train_all(backbones, unique, args.jobs, args.force, set(tested))
         except RunsFailed as err:  # render what did finish, then fail with the list
