@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 import planrl.experiments.runner as runner
+from reports.common.ablation_runs import CURVES, TABLES, TARGETS, runs_for, variant_run
 from reports.common.table1_rows import backbone, runs_of
 from reports.paper import ablation_curves
 from reports.paper.ablation_render import best_cells, render_latex, render_markdown, table_frame, write
-from reports.paper.ablation_runs import CURVES, TABLES, TARGETS, runs_for, variant_run
 from tests._support import REPO
 
 

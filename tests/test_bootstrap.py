@@ -101,7 +101,7 @@ def test_vs_paper_shows_the_intervals_and_eths_other_reading(tmp_path: Path) -> 
 def test_the_ablation_claims_follow_their_tables(tmp_path: Path) -> None:
     import pandas as pd
 
-    from reports.paper.claims import ablation_verdicts
+    from reports.paper.ablation_claims import ablation_verdicts
 
     def table(rows: dict[str, dict[str, float]]) -> pd.DataFrame:
         return pd.DataFrame(
@@ -225,3 +225,52 @@ def test_removing_results_removes_their_rows(tmp_path: Path) -> None:
         path.write_text("x")
     remove_results(results)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results_val_windows.npz"]
+
+
+def _write_run(folder: Path, clearance: np.ndarray) -> Path:
+    """A results json and its per-window rows: one CrowdNav episode per 4 windows."""
+    folder.mkdir(parents=True)
+    results = folder / "results_test.json"
+    config = {"collision_threshold": 0.2, "success_threshold": 0.5, "discomfort_threshold": 1.0}
+    results.write_text(json.dumps({"model_config": config, "data_config": {"dataset": "crowdnav"}}))
+    n = len(clearance)
+    np.savez(
+        windows_file(results), clearance=clearance, fde=np.full(n, 0.4), ade=np.full(n, 0.3),
+        jerk=np.full(n, 0.5), scale=np.ones(n), target_final=np.arange(2 * n, dtype=float).reshape(n, 2),
+        scene_id=np.arange(n) // 4, frame=np.arange(n) % 4,
+    )  # fmt: skip
+    return results
+
+
+def test_the_ablation_claims_get_an_interval_per_comparison(tmp_path: Path) -> None:
+    """DT on collision: a clear drop over 3 seeds is better; a run that is missing is named."""
+    import pandas as pd
+
+    from reports.paper.ablation_claims import ablation_claims
+    from reports.paper.comparisons import intervals, verdict
+
+    rng = np.random.default_rng(1)
+    n = 800
+    runs = {}
+    for seed in range(3):
+        runs[("Collision rate (w/o DT)", seed)] = _write_run(tmp_path / f"off{seed}", rng.uniform(0, 1.0, n))
+        runs[("Collision rate (w/ DT)", seed)] = _write_run(tmp_path / f"on{seed}", rng.uniform(0.15, 1.0, n))
+
+    def results_of(label: str, dataset: str, table: str, seed: int) -> Path:
+        if (label, seed) not in runs:
+            raise FileNotFoundError(2, "no test results", str(tmp_path / label / "results_test.json"))
+        return runs[(label, seed)]
+
+    pd.DataFrame([{"row": "Collision rate", "metric": "collision_rate", "mean": 0.1}]).to_csv(
+        tmp_path / "table2.csv", index=False
+    )
+    claims = ablation_claims(tmp_path)
+    assert [len(claims[k].comparisons) for k in ("T2.specialise", "T2.multi", "T3.nondiff", "T4.dt")] == [
+        6, 3, 9, 2,
+    ]  # fmt: skip
+    dt = claims["T4.dt"]
+    found = intervals(dt.comparisons, [0, 1, 2], results_of)
+    collision_rate = found[dt.comparisons[1]]  # about 0.2 → 0.06 over 200 episodes and 3 seeds
+    assert collision_rate.verdict == "better" and collision_rate.n_clusters == n // 4
+    assert "not measured (no results_test.json in" in found[dt.comparisons[0]]  # collision cost: no runs
+    assert verdict(dt, [found[c] for c in dt.comparisons], 3).startswith("not measured (1 of 2")

@@ -29,9 +29,11 @@ GROUPS: dict[str, dict[str, set[str]]] = {
             "walls",
             "references",
             "claims",
+            "comparisons",
+            "ablation_claims",
             "discomfort_reading",
         },
-        "ablations": {"ablations", "ablation_runs", "ablation_render", "ablation_curves"},
+        "ablations": {"ablations", "ablation_render", "ablation_curves"},
         "figures": {"figures", "figures_render"},
     },
     "studies": {

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reports.common.ablation_runs import CURVES, variant_run
 from reports.common.run_logs import read_run
-from reports.paper.ablation_runs import CURVES, variant_run
 
 KEY, EPS = "val/success_rate", "thresholds/success"
 

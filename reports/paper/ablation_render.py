@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reports.paper.ablation_runs import Table
+from reports.common.ablation_runs import Table
 
 NAMES = {"collision_rate": "collision", "success_rate": "success", "discomfort_rate": "discomfort",
          "ade": "ADE", "fde": "FDE", "jerk": "jerk"}  # fmt: skip

@@ -6,7 +6,7 @@ Trains what is missing (reusing every finished run: the forecaster, the backbone
 row's run shared between tables), tests the table rows on the test split, and renders from the saved
 ``results_test.json`` files into ``reports/out/paper/`` (each table as ``.csv``, ``.md`` and ``.tex``;
 Fig. 5 as ``threshold_ablation.{png,csv,md}``). ``FORCE=1`` retrains. Rows and curves are declared in
-``reports/paper/ablation_runs.py``. Settings were chosen on validation; the test split is only reported.
+``reports/common/ablation_runs.py``. Settings were chosen on validation; the test split is only reported.
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ import yaml
 from planrl.experiments.inputs import changed_inputs
 from planrl.experiments.runner import REPO, Run, log, repo_relative, test, train
 from planrl.provenance import git_commit, machine
+from reports.common.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
 from reports.common.paths import out_folder
 from reports.common.table1_rows import backbone
 from reports.paper import ablation_curves, ablation_render
-from reports.paper.ablation_runs import DATASET, TABLES, TARGETS, Table, runs_for
 
 OUT = out_folder("paper")
 _EVAL = yaml.safe_load((REPO / "conf" / "eval" / f"{DATASET}.yaml").read_text())["model"]["init_args"]
