@@ -31,7 +31,7 @@ class Comparison:
     table: str = "table1"
 
     def label(self) -> str:
-        where = self.dataset if self.table == "table1" else f"{self.table.capitalize()}"
+        where = self.dataset if self.table == "table1" else self.table.replace("table", "Table ")
         return f"{where}: {self.b} vs {self.a}, {self.metric}"
 
 
