@@ -64,6 +64,7 @@ table1-budget: $(STAMP)
 
 table2 table3 ablation-dt ablations: $(STAMP)
 	SEEDS="$(SEEDS)" FORCE=$(FORCE) JOBS=$(JOBS) $(BIN)/python -m reports.paper.ablations $@
+	SEEDS="$(SEEDS)" $(BIN)/python -m reports.paper.claims
 
 figures: $(STAMP)
 	$(BIN)/python -m reports.paper.figures

@@ -261,9 +261,10 @@ def test_the_ablation_claims_get_an_interval_per_comparison(tmp_path: Path) -> N
             raise FileNotFoundError(2, "no test results", str(tmp_path / label / "results_test.json"))
         return runs[(label, seed)]
 
-    pd.DataFrame([{"row": "Collision rate", "metric": "collision_rate", "mean": 0.1}]).to_csv(
-        tmp_path / "table2.csv", index=False
-    )
+    singles = ("Collision rate", "Success rate", "Discomfort rate")
+    metrics = ("collision_rate", "success_rate", "discomfort_rate")
+    t2 = [{"row": r, "metric": m, "mean": 0.1 + 0.01 * i} for i, r in enumerate(singles) for m in metrics]
+    pd.DataFrame(t2).to_csv(tmp_path / "table2.csv", index=False)
     claims = ablation_claims(tmp_path)
     assert [len(claims[k].comparisons) for k in ("T2.specialise", "T2.multi", "T3.nondiff", "T4.dt")] == [
         6, 3, 9, 2,
@@ -274,3 +275,23 @@ def test_the_ablation_claims_get_an_interval_per_comparison(tmp_path: Path) -> N
     assert collision_rate.verdict == "better" and collision_rate.n_clusters == n // 4
     assert "not measured (no results_test.json in" in found[dt.comparisons[0]]  # collision cost: no runs
     assert verdict(dt, [found[c] for c in dt.comparisons], 3).startswith("not measured (1 of 2")
+
+
+def test_the_ablation_comparisons_point_the_papers_way_and_fig5_needs_even_seeds(tmp_path: Path) -> None:
+    import pandas as pd
+
+    from reports.paper.ablation_claims import ablation_claims, fig5_verdict
+
+    claims = ablation_claims(tmp_path)  # no table2.csv: T2.multi has nothing to compare with
+    assert claims["T2.multi"].comparisons == ()
+    t3 = {(c.a, c.b, c.metric) for c in claims["T3.nondiff"].comparisons}
+    assert ("ADE", "Success rate", "success_rate") in t3 and ("Jerk", "Discomfort rate", "jerk") in t3
+    own = {(c.b, c.metric) for c in claims["T2.specialise"].comparisons}
+    assert own == {("Collision rate", "collision_rate"), ("Success rate", "success_rate"),
+                   ("Discomfort rate", "discomfort_rate")}  # fmt: skip
+    curves = [{"curve": f"fixed ε = {e:.2f} m", "seed": k, "iteration": 10, "val/success_rate": 0.3 - e}
+              for e in (0.05, 0.1) for k in ((0, 1, 2) if e == 0.05 else (0,))]  # fmt: skip
+    pd.DataFrame(curves).to_csv(tmp_path / "fig5.csv", index=False)
+    assert "different seeds" in fig5_verdict(tmp_path / "fig5.csv")
+    pd.DataFrame([{"curve": "fixed ε = 0.05 m", "iteration": 0}]).to_csv(tmp_path / "bare.csv", index=False)
+    assert fig5_verdict(tmp_path / "bare.csv").startswith("— (bare.csv has no val/success_rate")

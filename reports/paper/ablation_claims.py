@@ -70,6 +70,11 @@ def _worst_row(table: pd.DataFrame, rows: list[str], metric: str) -> str:
     return pick(rows, key=lambda r: mean_of(table, r, metric))
 
 
+def _gaps(table: pd.DataFrame, rows: list[str], metrics: list[str]) -> list[str]:
+    """``row/metric`` cells without a mean (a NaN mean would read as agreement, or as the worst row)."""
+    return [f"{r}/{m}" for r in rows for m in metrics if mean_of(table, r, m) != mean_of(table, r, m)]
+
+
 def ablation_claims(folder: Path) -> dict[str, Claim]:
     """Tables 2–4's claims as comparisons; T2.multi compares R with the worst single reward of
     ``folder``'s table2.csv by mean (none where that table is absent)."""
@@ -82,7 +87,7 @@ def ablation_claims(folder: Path) -> dict[str, Claim]:
     )
     t2 = folder / "table2.csv"
     multi: tuple[Comparison, ...] = ()
-    if t2.exists():
+    if t2.exists() and not _gaps(pd.read_csv(t2), list(SINGLES), list(SINGLES.values())):
         frame = pd.read_csv(t2)
         multi = tuple(
             cmp("table2", _worst_row(frame, list(SINGLES), m), "Multi-reward R", m) for m in SINGLES.values()
@@ -114,10 +119,8 @@ def ablation_verdicts(folder: Path) -> dict[str, str]:
     need = {"table2": (t2, [*SINGLES, "Multi-reward R"], list(SINGLES.values()))}
     need["table4"] = (t4, [r for pair in DT_PAIRS for r in pair], ["collision_rate"])
     for name, (table, rows_needed, metrics) in need.items():
-        gaps = [
-            f"{r}/{m}" for r in rows_needed for m in metrics if mean_of(table, r, m) != mean_of(table, r, m)
-        ]
-        if gaps:  # a NaN mean would read as agreement
+        gaps = _gaps(table, rows_needed, metrics)
+        if gaps:
             return {k: f"— ({name}.csv lacks {', '.join(gaps)})" for k, *_ in ABLATION_CLAIMS}
     out: dict[str, str] = {}
     # a tie with the best counts as the best (the paper's Table 2 bolds two rows at 0.0146)
@@ -152,14 +155,22 @@ def ablation_verdicts(folder: Path) -> dict[str, str]:
 
 
 def fig5_verdict(path: Path) -> str:
-    """F5.order from the fixed-threshold curves' last-iteration validation success (means over seeds)."""
+    """F5.order from the fixed-threshold curves' last-iteration validation success (means over seeds,
+    the same seeds for every curve)."""
     fig5 = pd.read_csv(path)
-    fixed = fig5[fig5.curve.str.startswith("fixed")]
-    last = fixed[fixed.iteration == fixed.iteration.max()].groupby("curve")["val/success_rate"].mean()
-    if fixed.groupby("curve").iteration.max().nunique() > 1 or len(last) < 2:
+    if not {"curve", "iteration", "val/success_rate"} <= set(fig5.columns):
+        return f"— ({path.name} has no val/success_rate curves)"
+    fixed = fig5[fig5.curve.str.startswith("fixed") & fig5["val/success_rate"].notna()]
+    last = fixed[fixed.iteration == fixed.iteration.max()]
+    if fixed.groupby("curve").iteration.max().nunique() > 1 or last.curve.nunique() < 2:
         return "— (the fixed-threshold curves are fewer than two or stop at different iterations)"
-    ordered = list(last.sort_index().values)  # ε ascending: the paper expects success descending
+    if "seed" in last and last.groupby("curve").seed.apply(frozenset).nunique() > 1:
+        seeds = ", ".join(f"{c}: {len(s)}" for c, s in last.groupby("curve").seed.apply(frozenset).items())
+        return f"— (the fixed-threshold curves have different seeds at their last iteration: {seeds})"
+    means = last.groupby("curve")["val/success_rate"].mean().sort_index()
+    ordered = list(means.values)  # ε ascending: the paper expects success descending
     steps = [b < a for a, b in zip(ordered, ordered[1:], strict=False)]
-    return f"{tally(steps)}: last-iteration val success " + ", ".join(
-        f"{k.removeprefix('fixed ')} {v:.4f}" for k, v in last.sort_index().items()
+    n = f", {last.seed.nunique()} seeds" if "seed" in last else ""
+    return f"{tally(steps)}: last-iteration val success{n} " + ", ".join(
+        f"{k.removeprefix('fixed ')} {v:.4f}" for k, v in means.items()
     )

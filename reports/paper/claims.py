@@ -120,7 +120,11 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
         "windows are resampled together (reports/common/clusters.py): a CrowdNav episode's windows as one "
         "unit (about 1,400 episodes), and the ETH-UCY scene in blocks of 20 steps, one window's span. The "
         "ETH scene gives only about 25 blocks, and windows at a block's edge share steps with the next, "
-        "so ETH-UCY's intervals may still be somewhat narrow.",
+        "so ETH-UCY's intervals may still be somewhat narrow. The ablations (Tables 2–4) are CrowdNav's, "
+        "compared row against row on the test split the same way; Table 2's specialisation asks each "
+        "single reward to be significantly better at its own metric than both others, and its 'comparable' "
+        "claim holds where R is significantly worse than the worst single reward on none of the metrics. "
+        "Fig. 5 is a validation curve with no test windows: its verdict comes from the means.",
         "",
         "| claim | source | this regime | 0.4 s regime |",
         "|---|---|---|---|",
@@ -142,10 +146,12 @@ def claims_lines(seeds: list[int], paper_out: Path | None = None) -> list[str]:
             now = verdict(ablations[key], got, len(seeds))
             details += detail_lines(ablations[key], got)
         elif key == "F5.order" and (folder / "threshold_ablation.csv").exists():
-            now = fig5_verdict(folder / "threshold_ablation.csv") + " (validation means: no test windows)"
+            now = fig5_verdict(folder / "threshold_ablation.csv")
+            now += "" if now.startswith("—") else " (validation means: no test windows)"
         else:
             now = "not measured in this regime yet (make ablations)"
-        lines.append(f"| {text} | {source} | {now} | {old_ablations.get(key, '—')} (means) |")
+        then = old_ablations.get(key, "—")
+        lines.append(f"| {text} | {source} | {now} | {then}{'' if then.startswith('—') else ' (means)'} |")
     comfort = discomfort_lines(table1_results(seeds), folder)
     return lines + other_reading_lines(claims, seeds) + comfort + details
 

@@ -50,7 +50,7 @@ def tally(hits: list[bool]) -> str:
 
 def missing(err: Exception) -> str:
     """Why a comparison has no interval, naming the file."""
-    if not isinstance(err, FileNotFoundError):
+    if not isinstance(err, FileNotFoundError) or not err.filename:
         return f"not measured ({str(err).splitlines()[0][:160]})"
     path = Path(err.filename or str(err).split(":")[0])
     return f"not measured (no {path.name} in {repo_relative(path.parent).as_posix()})"
@@ -95,6 +95,7 @@ def verdict(claim: Claim, got: list[Interval | str], n_seeds: int) -> str:
     worse = [g.verdict == "worse" for g in measured]
     if claim.rule == "not_worse":
         word = "holds" if not any(worse) else "fails" if all(worse) else "mixed"
+        word += " (none worse)" if word == "holds" else ""
     else:
         word = tally(better)
     text = f"**{word}**: {sum(better)} of {len(better)} better, {sum(worse)} worse"
