@@ -126,3 +126,30 @@ def test_records_from_before_the_data_key_count_as_made_on_the_defaults() -> Non
     assert crowdnav == data_identity({**backbone_data("crowdnav"), "dt": 0.4, "episode_end": None})
     for dataset in ("crowdnav", "eth_ucy"):
         assert recorded_data({"data": {"x": 1}}, dataset) == {"x": 1}
+
+
+def test_the_closed_loop_reuses_a_fit_whose_config_changed_shape_only(
+    repo_copy: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """A comment edited in a config file: the runner reuses the fit, and so must the closed loop (which
+    trains nothing, and once skipped such rows as 'trained with another config')."""
+    from reports.studies import closed_loop
+
+    def fake_cli(args: list[str], log_file: Path) -> dict:
+        ckpt = log_file.parent / "checkpoints" / "best.ckpt"
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        ckpt.write_text("weights")
+        return {"wall_s": 0.1}
+
+    monkeypatch.setattr(runner, "run_cli", fake_cli)
+    backbone = Run("pretrain", "crowdnav", 0)
+    runner.train(backbone)
+    assert closed_loop._stale(backbone) == ""
+    path = repo_copy / "conf" / "pretrain" / "crowdnav.yaml"
+    path.write_text(path.read_text() + "# a comment\n")
+    monkeypatch.setattr(runner, "same_as_saved", lambda *a: True)
+    assert closed_loop._stale(backbone) == ""
+    assert "resolved config did not; reusing trained run" in capsys.readouterr().out
+    monkeypatch.setattr(runner, "same_as_saved", lambda *a: False)
+    path.write_text(path.read_text() + "# another\n")
+    assert closed_loop._stale(backbone) == "config changed since it was trained"

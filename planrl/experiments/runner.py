@@ -214,30 +214,42 @@ def _wait_for_other_process(lock: Path, name: str) -> None:
         time.sleep(30)
 
 
+def finished_fit(run: Run) -> tuple[dict | None, str]:
+    """``(record, "")`` where ``run``'s finished fit is the one its config renders now, else
+    ``(None, why)``. A record whose config files changed shape but not meaning (the same resolved config)
+    takes the new digest, so the next caller reuses it without asking the CLI again."""
+    done = run.folder / "fit_done.json"
+    if not (done.exists() and run.checkpoint().exists()):
+        return None, ""
+    info, digest, inputs = json.loads(done.read_text()), config_digest(run), run.inputs()
+    changed = changed_inputs(info, inputs, done)
+    if changed:
+        return None, f"{', '.join(changed)} changed since it was trained"
+    if info.get("config_sha256") in (None, digest):
+        log(f"{run.name}: reusing trained run ({repo_relative(run.checkpoint())})")
+        if "inputs" not in info:  # a record from before inputs were kept: keep them from now on
+            info["inputs"] = inputs
+            done.write_text(json.dumps(info, indent=2) + "\n")
+        return info, ""
+    if same_as_saved("fit", run.cli_args(), saved_fit_config(run.folder)):
+        log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
+        info |= {"config_sha256": digest, "inputs": inputs}
+        done.write_text(json.dumps(info, indent=2) + "\n")
+        return info, ""
+    return None, "config changed since it was trained"
+
+
 def train(run: Run, force: bool = False) -> dict:
     """Fit ``run`` unless a finished run with the same config exists; returns timing info."""
     done, lock = run.folder / "fit_done.json", run.folder / "fit_running.json"
     _wait_for_other_process(lock, run.name)
-    digest = config_digest(run)
-    inputs = run.inputs()
-    if done.exists() and not force and run.checkpoint().exists():
-        info = json.loads(done.read_text())
-        changed = changed_inputs(info, inputs, done)
-        if changed:
-            log(f"{run.name}: {', '.join(changed)} changed since it was trained; retraining")
-        elif info.get("config_sha256") in (None, digest):
-            log(f"{run.name}: reusing trained run ({repo_relative(run.checkpoint())})")
-            if "inputs" not in info:  # a record from before inputs were kept: keep them from now on
-                info["inputs"] = inputs
-                done.write_text(json.dumps(info, indent=2) + "\n")
+    digest, inputs = config_digest(run), run.inputs()
+    if not force:
+        info, why = finished_fit(run)
+        if info is not None:
             return info | {"reused": True}
-        elif same_as_saved("fit", run.cli_args(), saved_fit_config(run.folder)):
-            log(f"{run.name}: config files changed, resolved config did not; reusing trained run")
-            info |= {"config_sha256": digest, "inputs": inputs}
-            done.write_text(json.dumps(info, indent=2) + "\n")
-            return info | {"reused": True}
-        else:
-            log(f"{run.name}: config changed since it was trained; retraining")
+        if why:
+            log(f"{run.name}: {why}; retraining")
     config = run.write_config()
     done.unlink(missing_ok=True)  # a fit that crashes must not leave the old record to be reused
     remove_results(run.results)

@@ -26,8 +26,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from planrl.experiments.inputs import changed_inputs, file_sha256
-from planrl.experiments.runner import REPO, RUNS, Run, config_digest, log, repo_relative, test_key
+from planrl.experiments.inputs import file_sha256
+from planrl.experiments.runner import REPO, RUNS, Run, finished_fit, log, repo_relative, test_key
 from planrl.provenance import git_commit, machine
 from reports.common.paths import out_folder
 from reports.common.table1_rows import runs_of, with_chosen_guidance_scale
@@ -52,15 +52,10 @@ SIM_VERSION = 1
 
 def _stale(run: Run) -> str:
     """Why a trained run's fit is not the one its config renders now ("" when it is)."""
-    done = run.folder / "fit_done.json"
-    if not done.exists():
+    if not (run.folder / "fit_done.json").exists():
         return "has not finished training"
-    info = json.loads(done.read_text())
-    if changed_inputs(info, run.inputs(), done):
-        return "was trained from other checkpoints than its config names now"
-    if info.get("config_sha256") not in (None, config_digest(run)):
-        return "was trained with another config"
-    return ""
+    info, why = finished_fit(run)
+    return "" if info is not None else why or "has no checkpoint"
 
 
 def _config_key(run: Run) -> dict:
