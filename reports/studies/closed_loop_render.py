@@ -144,7 +144,8 @@ def write_figures(results: list[tuple], out: Path) -> list[Path]:
     table = aggregate(results)
     fig, ax = plt.subplots(figsize=(9, 5))
     labels = list(dict.fromkeys(label for label, _ in table))
-    colours = {label: plt.get_cmap("tab10")(i % 10) for i, label in enumerate(labels)}
+    cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")  # one colour per row, never reused
+    colours = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
     for mode, marker in (("ignore", "o"), ("react", "^")):
         for (label, m), cell in table.items():
             if m == mode:
