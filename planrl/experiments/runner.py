@@ -243,13 +243,13 @@ def train(run: Run, force: bool = False) -> dict:
     """Fit ``run`` unless a finished run with the same config exists; returns timing info."""
     done, lock = run.folder / "fit_done.json", run.folder / "fit_running.json"
     _wait_for_other_process(lock, run.name)
-    digest, inputs = config_digest(run), run.inputs()
     if not force:
         info, why = finished_fit(run)
         if info is not None:
             return info | {"reused": True}
         if why:
             log(f"{run.name}: {why}; retraining")
+    digest, inputs = config_digest(run), run.inputs()  # after the reuse check, which hashes them itself
     config = run.write_config()
     done.unlink(missing_ok=True)  # a fit that crashes must not leave the old record to be reused
     remove_results(run.results)

@@ -86,9 +86,9 @@ def ablation_claims(folder: Path) -> dict[str, Claim]:
         cmp("table2", other, own, m) for own, m in SINGLES.items() for other in SINGLES if other != own
     )
     t2 = folder / "table2.csv"
+    frame = pd.read_csv(t2) if t2.exists() else None
     multi: tuple[Comparison, ...] = ()
-    if t2.exists() and not _gaps(pd.read_csv(t2), list(SINGLES), list(SINGLES.values())):
-        frame = pd.read_csv(t2)
+    if frame is not None and not _gaps(frame, list(SINGLES), list(SINGLES.values())):
         multi = tuple(
             cmp("table2", _worst_row(frame, list(SINGLES), m), "Multi-reward R", m) for m in SINGLES.values()
         )
