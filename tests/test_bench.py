@@ -24,6 +24,13 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _fit_record(runs / "pretrain" / "crowdnav" / "seed0", contended=False)
     _fit_record(runs / "pretrain" / "eth_ucy" / "seed0", contended=True)  # never a stage figure
+    _fit_record(runs / "pretrain" / "eth_ucy" / "val_ddim20" / "seed0", contended=False, wall=4.0)
+    # an earlier bench measured a baseline this machine has no record of: it is kept, and says so
+    earlier = {"git_commit": "abc1234", "written_at": "2026-12-21T10:00:00", "stages": {
+        "baselines/dipp/eth_ucy": {"stage_samples_per_s": 5.0, "stage_efficiency": 0.7,
+                                   "stage_runs": ["baselines/dipp/eth_ucy/goal/seed0"]},
+        "pretrain/crowdnav": {"stage_samples_per_s": 1.0, "stage_efficiency": 0.1, "stage_runs": ["x"]}}}
+    (tmp_path / "bench.json").write_text(json.dumps(earlier))
     bench.main(["--tiny", "--repeats", "1", "--out", str(tmp_path), "--runs", str(runs)])
     info = json.loads((tmp_path / "bench.json").read_text())
     for key in ("latency_ms_batch1", "throughput_plans_per_s_batch1024", "mid_paper_latency_ms_batch1"):
@@ -45,5 +52,12 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     assert clean["stage_samples_per_s"] == 8 * 1 / 10.0  # last logged step 1 x batch 8 over 10 s
     assert clean["stage_efficiency"] == clean["stage_samples_per_s"] / clean["step_samples_per_s"]
     assert stages["pretrain/eth_ucy"]["stage_efficiency"] is None  # its wall was contended
+    probe = stages["pretrain/eth_ucy"]["variants"]["val_ddim20"]  # a variant is its own row
+    assert probe["stage_samples_per_s"] == 8 * 1 / 4.0 and probe["stage_measured"] == "this run"
+    kept = stages["baselines/dipp/eth_ucy"]["variants"]["goal"]  # filed under the variant its runs name
+    assert kept["stage_efficiency"] == 0.7 and kept["stage_measured"]["git_commit"] == "abc1234"
+    assert stages["baselines/dipp/eth_ucy"]["stage_efficiency"] is None
+    assert clean["stage_measured"] == "this run"  # measured here: the earlier figure does not replace it
     text = (tmp_path / "bench.md").read_text()
     assert "overhead ratio" in text and "stage efficiency" in text
+    assert "| baselines/dipp/eth_ucy [goal] |" in text and "abc1234, 2026-12-21" in text

@@ -23,6 +23,7 @@ import yaml
 from lightning.pytorch.utilities.rank_zero import rank_zero_only
 
 from planrl.errors import ConfigError
+from planrl.provenance import ProcessClock
 from planrl.run_folder.records import (
     DONE,
     RUNNING,
@@ -179,6 +180,16 @@ def _resumable(folder: Path, options, config: dict) -> tuple[Path | None, str | 
     return last, None
 
 
+#: The clock of this process's fit, from :func:`start_fit` to :func:`finish_fit` (one fit per process).
+_clock: ProcessClock | None = None
+
+
+def _torch_threads() -> int:
+    import torch
+
+    return torch.get_num_threads()
+
+
 def start_fit(options, config: dict, argv: list[str]) -> None:
     """Before ``trainer.fit``: record that the fit runs, and, unless it resumes, what it starts from."""
     root = options["trainer"].get("default_root_dir")
@@ -191,6 +202,8 @@ def start_fit(options, config: dict, argv: list[str]) -> None:
         record = {"config_sha256": resolved_digest(config), "inputs": inputs_of(config)}
         write_record(folder / STARTED, {**record, "started": _now(), "command": ["planrl", *argv]})
     write_record(folder / RUNNING, {"pid": os.getpid()})
+    global _clock
+    _clock = ProcessClock(_torch_threads())
 
 
 def finish_fit(options, config: dict, argv: list[str], trainer) -> None:
@@ -206,6 +219,7 @@ def finish_fit(options, config: dict, argv: list[str], trainer) -> None:
         "config_sha256": resolved_digest(config), "inputs": inputs, "finished": _now(),
         "epochs": trainer.current_epoch, "global_step": trainer.global_step, "command": ["planrl", *argv],
         **({"resumed_from": str(options["ckpt_path"])} if options.get("ckpt_path") else {}),
+        **(_clock.record() if _clock is not None else {}),
     })  # fmt: skip
     started.unlink(missing_ok=True)
 

@@ -34,7 +34,7 @@ from planrl.models.planner import DiffusionPlanner
 from planrl.models.traced import CHUNK, TracedPlanner
 from planrl.provenance import git_commit, machine
 from reports.bench.bench_ddpo import ddpo_iteration
-from reports.bench.stages import fake_batch, gemm_gflops, stage_figures
+from reports.bench.stages import carry_stage_figures, fake_batch, gemm_gflops, stage_figures
 
 REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "reports" / "out" / "bench"
@@ -192,21 +192,31 @@ def _stage_lines(info: dict) -> list[str]:
     rows = [
         f"Training stages against a 2048² `mm` at {gemm:.1f} GFLOP/s (1 thread, this run). Step: the "
         "stage's own training step at its batch, inside a bare `Trainer.fit`; stage: samples trained per "
-        "second of a finished run's clean wall (runs/*/fit_done.json, `planrl.provenance.wall_kind`).",
+        "second of a finished run's clean wall (runs/*/fit_done.json, `planrl.provenance.wall_kind`), "
+        "one row per variant of its config (`[goal]`: runs/<stage>/<dataset>/goal/). A stage figure "
+        "that no run record here measured is kept from the bench that did, and says which.",
         "",
         "| stage | batch | MFLOP/sample | step samples/s | step GFLOP/s (share of mm) | stage samples/s "
-        "| stage efficiency |",
-        "|---|---|---|---|---|---|---|",
+        "| stage efficiency | stage measured |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, s in info["stages"].items():
         gflops = s["flops_per_sample"] * s["step_samples_per_s"] / 1e9
-        stage = "—" if s["stage_samples_per_s"] is None else f"{s['stage_samples_per_s']:.0f}"
-        eff = "—" if s["stage_efficiency"] is None else f"{s['stage_efficiency']:.2f}"
-        rows.append(
-            f"| {key} | {s['batch']} | {s['flops_per_sample'] / 1e6:.2f} | {s['step_samples_per_s']:.0f} "
-            f"| {gflops:.1f} ({gflops / gemm:.2f}) | {stage} | {eff} |"
-        )
+        step = (f"| {s['batch']} | {s['flops_per_sample'] / 1e6:.2f} | {s['step_samples_per_s']:.0f} "
+                f"| {gflops:.1f} ({gflops / gemm:.2f}) |")  # fmt: skip
+        rows.append(f"| {key} {step} {_stage_cells(s)}")
+        for name, v in s.get("variants", {}).items():
+            rows.append(f"| {key} [{name}] | | | | | {_stage_cells(v)}")
     return rows
+
+
+def _stage_cells(s: dict) -> str:
+    stage = "—" if s.get("stage_samples_per_s") is None else f"{s['stage_samples_per_s']:.0f}"
+    eff = "—" if s.get("stage_efficiency") is None else f"{s['stage_efficiency']:.2f}"
+    measured = s.get("stage_measured")
+    if isinstance(measured, dict):
+        measured = f"{str(measured.get('git_commit'))[:7]}, {str(measured.get('written_at'))[:10]}"
+    return f"{stage} | {eff} | {measured or '—'} |"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -221,6 +231,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     start = time.perf_counter()
     info = {"machine": machine(), "git_commit": git_commit(), **run(args.tiny, args.repeats, args.runs)}
+    previous = args.out / "bench.json"
+    if previous.exists():  # a stage with no clean record here keeps the figure an earlier bench measured
+        carry_stage_figures(info["stages"], json.loads(previous.read_text()))
     info["wall_s"] = round(time.perf_counter() - start, 1)
     info["written_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     args.out.mkdir(parents=True, exist_ok=True)

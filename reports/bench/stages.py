@@ -134,15 +134,21 @@ def run_records(runs: Path) -> dict[str, list[dict]]:
     for done in sorted(runs.rglob("fit_done.json")):
         info = json.loads(done.read_text())
         config = done.parent / "config.yaml"
-        if wall_kind(info) != "clean" or "resumed_after_epoch" in info or not config.exists():
+        resumed = {"resumed_after_epoch", "resumed_from"} & set(info)
+        if wall_kind(info) != "clean" or resumed or not config.exists():
             continue  # only whole fits whose wall was measured clean
         samples = _samples_trained(done.parent)
         if not samples:
             continue
         rel = done.parent.relative_to(runs).parts
-        key = "/".join(rel[:3] if rel[0] == "baselines" else rel[:2])
+        key = "/".join(rel[:-1])  # the stage, and its variant where it has one: pretrain/eth_ucy/goal
         found.setdefault(key, []).append({"run": "/".join(rel), "samples": samples, **info})
     return found
+
+
+def variant_of(key: str, run: str) -> str:
+    """A run folder's variant under stage ``key``: ``pretrain/eth_ucy/goal/seed0`` -> ``goal``, or ``""``."""
+    return "/".join(run.split("/")[len(key.split("/")) : -1])
 
 
 def _samples_trained(folder: Path) -> int:
@@ -170,13 +176,48 @@ def stage_figures(tiny: bool, repeats: int, runs: Path) -> dict:
     for stage, dataset in STAGES:
         key = f"{stage}/{dataset}"
         figures = step_figures(stage, dataset, small.get("batch_size"), repeats)
-        clean = records.get(key, [])
-        if clean:
-            rate = statistics.median(r["samples"] / r["wall_s"] for r in clean)
-            figures |= {"stage_samples_per_s": rate, "stage_efficiency": rate / figures["step_samples_per_s"],
-                        "stage_runs": [r["run"] for r in clean]}  # fmt: skip
-        else:
-            figures |= {"stage_samples_per_s": None, "stage_efficiency": None,
-                        "stage_not_measured": f"no clean fit record under {runs.name}/{key}"}  # fmt: skip
+        figures |= _stage_rate(records.get(key, []), figures["step_samples_per_s"], f"{runs.name}/{key}")
+        variants = {variant_of(key, r[0]["run"]): r for k, r in records.items() if k.startswith(key + "/")}
+        figures["variants"] = {
+            name: _stage_rate(clean, figures["step_samples_per_s"], f"{runs.name}/{key}/{name}")
+            for name, clean in sorted(variants.items())
+        }
         out[key] = figures
     return out
+
+
+def _stage_rate(clean: list[dict], step_rate: float, where: str) -> dict:
+    """The stage figures of one stage's (or one variant's) clean records, against its step rate."""
+    if not clean:
+        return {"stage_samples_per_s": None, "stage_efficiency": None,
+                "stage_not_measured": f"no clean fit record under {where}"}  # fmt: skip
+    rate = statistics.median(r["samples"] / r["wall_s"] for r in clean)
+    return {"stage_samples_per_s": rate, "stage_efficiency": rate / step_rate,
+            "stage_runs": [r["run"] for r in clean], "stage_measured": "this run"}  # fmt: skip
+
+
+def carry_stage_figures(stages: dict, previous: dict) -> None:
+    """Keep the stage figures of an earlier bench (``previous``, its bench.json) where this run found no
+    clean record, each marked with the commit and date that measured it: a fresh clone has no ``runs/``,
+    and its bench must not erase what an earlier one measured.
+
+    An earlier figure without a variant of its own is filed under the variant its runs name.
+    """
+    source = {"git_commit": previous.get("git_commit"), "written_at": previous.get("written_at")}
+    for key, old in previous.get("stages", {}).items():
+        if key not in stages:
+            continue
+        now = stages[key]
+        kept = {"": old} | dict(old.get("variants", {}))
+        for name, figures in kept.items():
+            if figures.get("stage_samples_per_s") is None:
+                continue
+            if name == "" and "stage_measured" not in figures and figures.get("stage_runs"):
+                name = variant_of(key, figures["stage_runs"][0])
+            target = now if name == "" else now.setdefault("variants", {}).setdefault(name, {})
+            if target.get("stage_samples_per_s") is not None:
+                continue
+            measured = figures.get("stage_measured")
+            target.pop("stage_not_measured", None)
+            target |= {k: figures[k] for k in ("stage_samples_per_s", "stage_efficiency", "stage_runs")}
+            target["stage_measured"] = source if measured in (None, "this run") else measured

@@ -24,6 +24,7 @@ trainer:
   max_epochs: 12             # CPU-sized: 200 batches of 128 windows per epoch
   limit_train_batches: 200
   limit_val_batches: 1.0
+  check_val_every_n_epoch: 4   # val feeds only the curves (the kept checkpoint is the last epoch's): epochs 4, 8, 12
   default_root_dir: ${out}
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger

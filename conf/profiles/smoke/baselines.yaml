@@ -6,3 +6,4 @@ trainer:
   max_epochs: 1
   limit_train_batches: 2
   limit_val_batches: 1
+  check_val_every_n_epoch: 1

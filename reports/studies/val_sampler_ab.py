@@ -1,0 +1,116 @@
+"""A/B of ETH-UCY pretraining's validation sampler: DDPM-100 (A) against DDIM-20 (B), per seed.
+
+    python -m reports.studies.val_sampler_ab [--seeds "0 1 2"] [--windows 0]
+
+Arm A is ``runs/pretrain/eth_ucy/seed<k>``, arm B the same fit with ``conf/variants/eth_val_ddim20.yaml``
+(``runs/pretrain/eth_ucy/val_ddim20/seed<k>``), run one after the other on one lane. Validation draws from
+its own generator and the loader shuffles with its own seed, so both arms train the same weights epoch by
+epoch (checked: their logged training losses must agree) and differ only in which epoch each keeps as
+``best.ckpt`` and in their walls. Each arm's kept checkpoint is then scored on the whole validation split
+with DDIM-20, the sampler Table 1 tests with. Writes ``reports/out/studies/eth_val_sampler_ab.{json,md}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+import torch
+
+from planrl.experiments.runner import REPO, log
+from planrl.provenance import git_commit, wall_kind
+from reports.common.paths import out_folder
+from reports.common.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
+from reports.common.run_logs import read_run
+
+OUT = out_folder("studies")
+ARMS = {
+    "A: DDPM-100 (default)": "pretrain/eth_ucy/seed{seed}",
+    "B: DDIM-20": "pretrain/eth_ucy/val_ddim20/seed{seed}",
+}
+METRICS = ("collision_rate", "success_rate", "ade")
+
+
+def arm_record(folder: Path, windows: int) -> dict:
+    """One arm of one seed: its fit's wall and clock, its kept epoch and that checkpoint on val."""
+    done = json.loads((folder / "fit_done.json").read_text())
+    logs = read_run(folder)
+    checks = logs.dropna(subset=["val/ade"])
+    best = int(checks.loc[checks["val/ade"].idxmin(), "epoch"])
+    ckpt = folder / "checkpoints" / "best.ckpt"
+    module = load_planner(ckpt)
+    data = batches(datamodule_of(folder), "val", windows or 10**9)
+    scored = score(module, data, plan_batches(module, data, SAMPLERS["ddim20"]))
+    return {
+        "run": str(folder.relative_to(REPO)),
+        "wall_s": done.get("wall_s"), "cpu_s": done.get("cpu_s"), "wall_kind": wall_kind(done),
+        "val_checks": len(checks), "best_epoch": best,
+        "train_loss": logs["train/loss"].dropna().tolist() if "train/loss" in logs else [],
+        "val_windows": sum(len(b["ego_hist"]) for b in data),
+        "val_ddim20": {k: scored[k] for k in METRICS},
+    }  # fmt: skip
+
+
+def render(seeds: dict[int, dict[str, dict]], command: str) -> str:
+    lines = [
+        "# ETH-UCY pretraining: validation with DDPM-100 (A, the default) or DDIM-20 (B)",
+        "",
+        "Each seed's two arms train the same weights epoch by epoch (same training losses, last column); "
+        "they differ in the sampler that scores the per-epoch check, so in the epoch kept as best.ckpt, "
+        "and in wall. The kept checkpoint of each arm is scored on the whole validation split with DDIM-20, "
+        "the sampler every Table 1 row is tested with.",
+        "",
+        "| seed | arm | fit wall s (clock) | kept epoch | val collision | val success | val ADE "
+        "| same training |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for seed, arms in seeds.items():
+        a, b = arms.values()
+        same = a["train_loss"] == b["train_loss"] and bool(a["train_loss"])
+        for name, r in arms.items():
+            v = r["val_ddim20"]
+            lines.append(
+                f"| {seed} | {name} | {r['wall_s']:.0f} ({r['wall_kind']}) | {r['best_epoch']} "
+                f"| {v['collision_rate']:.4f} | {v['success_rate']:.4f} | {v['ade']:.4f} "
+                f"| {'yes' if same else 'NO'} |"
+            )
+    walls = {name: [arms[name]["wall_s"] for arms in seeds.values()] for name in ARMS}
+    (na, wa), (nb, wb) = walls.items()
+    lines += [
+        "",
+        f"Fit wall, mean over seeds: {statistics.mean(wa):.0f} s ({na}) against {statistics.mean(wb):.0f} s "
+        f"({nb}), {statistics.mean(wb) / statistics.mean(wa) - 1:+.0%}.",
+        "",
+        f"Command: `{command}`; commit {git_commit()}.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seeds", default="0 1 2", help='seeds, e.g. "0 1 2"')
+    parser.add_argument("--windows", type=int, default=0, help="val windows to score (0: the whole split)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    seeds: dict[int, dict[str, dict]] = {}
+    for seed in (int(s) for s in args.seeds.split()):
+        seeds[seed] = {name: arm_record(REPO / "runs" / path.format(seed=seed), args.windows)
+                       for name, path in ARMS.items()}  # fmt: skip
+        log(
+            f"seed {seed}: "
+            + "; ".join(f"{n}: epoch {r['best_epoch']}, {r['wall_s']} s" for n, r in seeds[seed].items())
+        )
+    command = f'python -m reports.studies.val_sampler_ab --seeds "{args.seeds}" --windows {args.windows}'
+    OUT.mkdir(parents=True, exist_ok=True)
+    record = {"git_commit": git_commit(), "command": command, "seeds": seeds}
+    (OUT / "eth_val_sampler_ab.json").write_text(json.dumps(record, indent=2) + "\n")
+    (OUT / "eth_val_sampler_ab.md").write_text(render(seeds, command))
+    log(f"wrote {OUT / 'eth_val_sampler_ab.md'}")
+
+
+if __name__ == "__main__":
+    main()
