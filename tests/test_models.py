@@ -343,7 +343,11 @@ def test_forecaster_loads_without_the_lightning_layer_and_matches_it(tmp_path) -
         trainer.strategy.connect(module)
         path = tmp_path / f"{kind}.ckpt"
         trainer.save_checkpoint(path)
+        torch.manual_seed(0)
+        before = torch.get_rng_state()
         net = load_forecaster(path)
+        # a fit that computes the forecast cache must train as one that reads it: no draw leaks out
+        assert torch.equal(torch.get_rng_state(), before), kind
         assert not net.training and not any(p.requires_grad for p in net.parameters())
         for (name, a), (_, b) in zip(module.net.state_dict().items(), net.state_dict().items(), strict=True):
             assert torch.equal(a, b), name

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import torch
 from torch import nn
 
 from planrl.errors import ConfigError, MissingFileError
@@ -37,7 +38,10 @@ def load_forecaster(ckpt_path: str | Path) -> nn.Module:
     ckpt = read_checkpoint(ckpt_path, "data.forecast_ckpt", weights_only=False)
     require_forecaster(ckpt, ckpt_path, "data.forecast_ckpt")
     options = {k: v for k, v in (ckpt.get("hyper_parameters") or {}).items() if not k.startswith("_")}
-    net = build_forecaster(options.pop("kind", "gametheoretic"), **options)
+    # Building draws initial weights from the global RNG; they are overwritten below. Forked, so that a
+    # fit that computes the forecast cache trains exactly as one that reads it (the same seed, the same run).
+    with torch.random.fork_rng(devices=[]):
+        net = build_forecaster(options.pop("kind", "gametheoretic"), **options)
     state = {k.removeprefix("net."): v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
     net.load_state_dict(state)
     net.eval()
