@@ -7,14 +7,19 @@ Arm A is ``runs/pretrain/eth_ucy/seed<k>``, arm B the same fit with ``conf/varia
 its own generator and the loader shuffles with its own seed, so both arms train the same weights epoch by
 epoch (checked: their logged training losses must agree) and differ only in which epoch each keeps as
 ``best.ckpt`` and in their walls. Each arm's kept checkpoint is then scored on the whole validation split
-with DDIM-20, the sampler Table 1 tests with. Writes ``reports/out/studies/eth_val_sampler_ab.{json,md}``.
+with DDIM-20, the sampler Table 1 tests with. The choice rests on those val figures only; ``--test`` then
+tests each kept checkpoint as Table 1's Backbone row is tested, to check the committed cells against it.
+Writes ``reports/out/studies/eth_val_sampler_ab.{json,md}``.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import statistics
+import subprocess
+import sys
 from pathlib import Path
 
 import torch
@@ -24,6 +29,7 @@ from planrl.provenance import git_commit, wall_kind
 from reports.common.paths import out_folder
 from reports.common.planner_eval import SAMPLERS, batches, datamodule_of, load_planner, plan_batches, score
 from reports.common.run_logs import read_run
+from reports.common.table1_rows import eval_args
 
 OUT = out_folder("studies")
 ARMS = {
@@ -51,6 +57,48 @@ def arm_record(folder: Path, windows: int) -> dict:
         "val_windows": sum(len(b["ego_hist"]) for b in data),
         "val_ddim20": {k: scored[k] for k in METRICS},
     }  # fmt: skip
+
+
+def test_record(folder: Path) -> dict:
+    """The kept checkpoint on the test split, tested as Table 1's Backbone row is (its eval overlay)."""
+    out = folder / "ab_test_results.json"
+    configs = subprocess.run([sys.executable, "-m", "planrl.cli", "configs", "pretrain", "eth_ucy"],
+                             capture_output=True, text=True, check=True).stdout.split()  # fmt: skip
+    cmd = [sys.executable, "-m", "planrl.cli", "test", *configs, *eval_args("eth_ucy"),
+           "--ckpt_path", str(folder / "checkpoints" / "best.ckpt"), "--results_path", str(out),
+           "--trainer.logger", "false", "--trainer.enable_progress_bar", "false"]  # fmt: skip
+    subprocess.run(cmd, cwd=REPO, check=True, capture_output=True)
+    results = json.loads(out.read_text())
+    metrics = results.get("metrics", results)
+    return {k: float(metrics[f"test/{k}"]) for k in METRICS}
+
+
+def committed_backbone() -> dict[str, tuple[float, float]]:
+    """Table 1's committed ETH-UCY Backbone cells: metric -> (mean, std over seeds)."""
+    rows = csv.DictReader((REPO / "reports" / "out" / "paper" / "table1.csv").open())
+    ours = [r for r in rows if r["method"] == "Backbone" and r["dataset"] == "eth_ucy"]
+    return {r["metric"]: (float(r["mean"]), float(r["std"])) for r in ours if r["metric"] in METRICS}
+
+
+def test_lines(seeds: dict[int, dict[str, dict]]) -> list[str]:
+    """Each arm's test means over seeds against the committed Backbone cells (within 2 std?)."""
+    committed = committed_backbone()
+    lines = ["", "## Test, as Table 1's Backbone row (after the choice; never used to make it)", "",
+             "| arm | seeds | test collision | test success | test ADE |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for name in ARMS:
+        tested = [arms[name]["test"] for arms in seeds.values() if "test" in arms[name]]
+        if not tested:
+            continue
+        cells = []
+        for k in METRICS:
+            mean = statistics.mean(t[k] for t in tested)
+            ref, std = committed.get(k, (float("nan"), float("nan")))
+            cells.append(f"{mean:.4f} ({'within' if abs(mean - ref) <= 2 * std else 'outside'} 2 std)")
+        lines.append(f"| {name} | {len(tested)} | " + " | ".join(cells) + " |")
+    ref = " / ".join(f"{committed[k][0]:.4f} ± {committed[k][1]:.4f}" for k in METRICS if k in committed)
+    lines += ["", f"Committed Table 1 Backbone (collision / success / ADE, mean ± std over 3 seeds): {ref}."]
+    return lines
 
 
 def render(seeds: dict[int, dict[str, dict]], command: str) -> str:
@@ -82,6 +130,7 @@ def render(seeds: dict[int, dict[str, dict]], command: str) -> str:
         "",
         f"Fit wall, mean over seeds: {statistics.mean(wa):.0f} s ({na}) against {statistics.mean(wb):.0f} s "
         f"({nb}), {statistics.mean(wb) / statistics.mean(wa) - 1:+.0%}.",
+        *test_lines(seeds),
         "",
         f"Command: `{command}`; commit {git_commit()}.",
     ]
@@ -94,17 +143,26 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--seeds", default="0 1 2", help='seeds, e.g. "0 1 2"')
     parser.add_argument("--windows", type=int, default=0, help="val windows to score (0: the whole split)")
+    parser.add_argument("--test", action="store_true", help="also test each kept checkpoint (Table 1 check)")
+    parser.add_argument("--a-seed0", default=None,
+                        help="arm A's seed-0 folder under runs/, where it differs (a rerun)")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     seeds: dict[int, dict[str, dict]] = {}
     for seed in (int(s) for s in args.seeds.split()):
-        seeds[seed] = {name: arm_record(REPO / "runs" / path.format(seed=seed), args.windows)
-                       for name, path in ARMS.items()}  # fmt: skip
+        folders = {name: REPO / "runs" / path.format(seed=seed) for name, path in ARMS.items()}
+        if seed == 0 and args.a_seed0:
+            folders[next(iter(ARMS))] = REPO / "runs" / args.a_seed0
+        seeds[seed] = {name: arm_record(folder, args.windows) for name, folder in folders.items()}
+        if args.test:
+            for name, folder in folders.items():
+                seeds[seed][name]["test"] = test_record(folder)
         log(
             f"seed {seed}: "
             + "; ".join(f"{n}: epoch {r['best_epoch']}, {r['wall_s']} s" for n, r in seeds[seed].items())
         )
     command = f'python -m reports.studies.val_sampler_ab --seeds "{args.seeds}" --windows {args.windows}'
+    command += (" --test" if args.test else "") + (f" --a-seed0 {args.a_seed0}" if args.a_seed0 else "")
     OUT.mkdir(parents=True, exist_ok=True)
     record = {"git_commit": git_commit(), "command": command, "seeds": seeds}
     (OUT / "eth_val_sampler_ab.json").write_text(json.dumps(record, indent=2) + "\n")
