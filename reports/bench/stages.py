@@ -26,7 +26,7 @@ from torch.utils.data import DataLoader
 from torch.utils.flop_counter import FlopCounterMode
 
 from planrl.experiments.compose import composed
-from planrl.provenance import wall_kind
+from reports.common.run_records import run_records, variant_of
 
 REPO = Path(__file__).resolve().parents[2]
 #: (stage, dataset) of every stage that trains on data, and its neighbours per scene.
@@ -126,46 +126,6 @@ def step_figures(stage: str, dataset: str, batch_size: int | None, repeats: int,
         trainer.fit(module, train_dataloaders=_copies(batch, steps))
     return {"batch": b, "flops_per_sample": clock.flops / b,
             "step_samples_per_s": b / statistics.median(clock.walls[2:])}  # fmt: skip
-
-
-def run_records(runs: Path) -> dict[str, list[dict]]:
-    """Clean fit records per stage key (``pretrain/crowdnav``): samples trained, wall, CPU, load."""
-    found: dict[str, list[dict]] = {}
-    for done in sorted(runs.rglob("fit_done.json")):
-        info = json.loads(done.read_text())
-        config = done.parent / "config.yaml"
-        resumed = {"resumed_after_epoch", "resumed_from"} & set(info)
-        if wall_kind(info) != "clean" or resumed or not config.exists():
-            continue  # only whole fits whose wall was measured clean
-        samples = _samples_trained(done.parent)
-        if not samples:
-            continue
-        rel = done.parent.relative_to(runs).parts
-        key = "/".join(rel[:-1])  # the stage, and its variant where it has one: pretrain/eth_ucy/goal
-        found.setdefault(key, []).append({"run": "/".join(rel), "samples": samples, **info})
-    return found
-
-
-def variant_of(key: str, run: str) -> str:
-    """A run folder's variant under stage ``key``: ``pretrain/eth_ucy/goal/seed0`` -> ``goal``, or ``""``."""
-    return "/".join(run.split("/")[len(key.split("/")) : -1])
-
-
-def _samples_trained(folder: Path) -> int:
-    """Training samples a finished fit saw: its last logged global step (a validation at the end of the
-    last epoch logs it) x its batch size."""
-    import yaml
-
-    config = yaml.safe_load((folder / "config.yaml").read_text())
-    batch = int(config["data"]["batch_size"])
-    steps = 0
-    for metrics in folder.glob("logs/version_*/metrics.csv"):
-        header, *rows = metrics.read_text().splitlines()
-        names = header.split(",")
-        if "step" in names:
-            column = names.index("step")
-            steps = max([steps, *(int(float(r.split(",")[column])) for r in rows if r.split(",")[column])])
-    return steps * batch
 
 
 def stage_figures(tiny: bool, repeats: int, runs: Path) -> dict:

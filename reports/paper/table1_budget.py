@@ -1,6 +1,6 @@
 """How long ``make table1`` takes from a fresh clone, and what fitting it in a budget would cost.
 
-    python -m reports.paper.table1_budget [--lanes 2] [--budget-min 90] [--slowdown 1.0]
+    python -m reports.paper.table1_budget [--lanes 2] [--budget-min 90] [--slowdown 1.0] [--runs runs]
 
 Reads the recorded per-run fit walls and per-stage test walls of
 ``reports/out/paper/table1_provenance.json`` and schedules every run on ``--lanes`` lanes the way the
@@ -10,7 +10,9 @@ recorded walls to another machine (the ratio of its ``make bench`` eager DDPM-10
 recording machine's). The cost of cutting pretraining is read from
 ``reports/out/studies/backbone_probe_crowdnav_seed*.json`` (16 against 32 epochs, on val). Writes
 ``reports/out/paper/table1_budget.md``. A projection from measured walls, not a run: ``fresh_total_wall_s``
-in the provenance stays the only measured fresh total.
+in the provenance stays the only measured fresh total. Where ``--runs`` holds clean whole-fit records of a
+stage (``reports/common/run_records.py``: today's configs, measured on this machine), a second projection
+puts their median wall in place of that stage's recorded walls, and says which it replaced.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from planrl.provenance import wall_kind
 from reports.common.paths import out_folder
+from reports.common.run_records import run_records
 from reports.paper.walls import stage_of
 
 OUT = out_folder("paper")
@@ -39,11 +42,11 @@ def inputs_of(name: str, names: list[str]) -> list[str]:
     """The runs ``name`` needs trained first (the runner's order)."""
     stage = stage_of(name)
     dataset, seed = _dataset_seed(name)
-    forecaster = f"forecaster/{dataset.removesuffix('_goal')}/seed0"
+    forecaster = f"forecaster/{dataset.removesuffix('_goal')}"  # the provenance names it without a seed
     if stage in ("finetune", "guidance"):
         return [n for n in (f"pretrain/{dataset}/{seed}",) if n in names]
     if stage == "pretrain" or stage.startswith("baselines"):
-        return [n for n in (forecaster,) if n in names]
+        return [n for n in (forecaster, f"{forecaster}/seed0") if n in names]
     return []
 
 
@@ -90,6 +93,34 @@ def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
     }
 
 
+def record_key(name: str) -> str | None:
+    """The run-record key of a provenance run name (``pretrain/eth_ucy_goal/seed0`` ->
+    ``pretrain/eth_ucy/goal``), or None where its folder is not named after it (fine-tunes, guidance)."""
+    parts = name.split("/")
+    if parts[0] in ("finetune", "guidance"):
+        return None
+    parts = parts[:-1] if parts[-1].startswith("seed") else parts
+    return "/".join([*parts[:-1], parts[-1].replace("_goal", "/goal")])
+
+
+def todays_walls(provenance: dict, walls: dict[str, float], runs: Path) -> tuple[dict[str, float], list[str]]:
+    """``walls`` with each run whose stage has clean records under ``runs`` set to their median wall (plus
+    its stage's test wall), and one line per stage replaced."""
+    records = run_records(runs) if runs.exists() else {}
+    tests = {s: v["test_s"] / max(v["runs"], 1) for s, v in provenance["stage_walls_s"].items()}
+    out, lines = dict(walls), []
+    for key, clean in sorted(records.items()):
+        names = [n for n in walls if record_key(n) == key]
+        if not names:
+            continue
+        today = statistics.median(float(r["wall_s"]) for r in clean)
+        before = statistics.median(walls[n] for n in names)
+        for n in names:
+            out[n] = today + tests.get(stage_of(n), 0.0)
+        lines.append(f"| {key} | {len(names)} | {before:,.0f} | {today:,.0f} ({len(clean)} clean) |")
+    return out, lines
+
+
 def wall_status(provenance: dict, name: str) -> str:
     """``clean``, ``contended`` (its CPU time fell short of wall x threads) or ``unmeasured`` (no CPU time,
     or more than its threads could use: :func:`planrl.provenance.wall_kind`)."""
@@ -107,7 +138,7 @@ def probe_rows() -> list[tuple[int, dict, dict]]:
     return rows
 
 
-def render(provenance: dict, lanes: int, budget_s: float, slowdown: float) -> str:
+def render(provenance: dict, lanes: int, budget_s: float, slowdown: float, runs: Path | None = None) -> str:
     walls = run_walls(provenance, slowdown)
     makespan, critical = schedule(walls, lanes)
     total = sum(walls.values())
@@ -146,6 +177,7 @@ def render(provenance: dict, lanes: int, budget_s: float, slowdown: float) -> st
         f"- Scheduled makespan on {lanes} lanes: **{makespan / 3600:.2f} h** ({makespan:,.0f} s).",
         f"- Longest dependent chain: {' -> '.join(critical)} ({sum(walls[n] for n in critical):,.0f} s).",
         f"- A {budget_s / 60:.0f}-minute budget needs every schedule cut **{makespan / budget_s:.1f}x**.",
+        *(_todays_section(provenance, walls, runs, lanes) if runs is not None else []),
         "",
         "## What halving pretraining costs (CrowdNav val, 8,192 windows, `make backbone-probe`)",
         "",
@@ -164,6 +196,26 @@ def render(provenance: dict, lanes: int, budget_s: float, slowdown: float) -> st
     return "\n".join(lines) + "\n"
 
 
+def _todays_section(provenance: dict, walls: dict[str, float], runs: Path, lanes: int) -> list[str]:
+    today, replaced = todays_walls(provenance, walls, runs)
+    if not replaced:
+        return ["", f"No clean whole-fit record under `{runs.name}/` matches a Table 1 run, so no stage "
+                "is projected from today's walls."]  # fmt: skip
+    makespan, _ = schedule(today, lanes)
+    return [
+        "",
+        f"## With today's clean walls (`{runs.name}/`, this machine, today's configs)",
+        "",
+        "| stage | runs replaced | recorded median wall (s) | today's median wall (s) |",
+        "|---|---|---|---|",
+        *replaced,
+        "",
+        f"- Scheduled makespan on {lanes} lanes with these in place: **{makespan / 3600:.2f} h** "
+        f"({makespan:,.0f} s); {sum(today.values()) / 3600:.2f} h summed. The other stages keep their "
+        "recorded walls, clean or not.",
+    ]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -172,10 +224,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--budget-min", type=float, default=90.0, help="the wall-time budget in minutes")
     parser.add_argument("--slowdown", type=float, default=1.0, help="this machine / the recording one")
     parser.add_argument("--provenance", type=Path, default=OUT / "table1_provenance.json")
+    parser.add_argument("--runs", type=Path, default=Path(__file__).resolve().parents[2] / "runs",
+                        help="clean run records that replace a stage's recorded walls")  # fmt: skip
     args = parser.parse_args(argv)
     if not args.provenance.exists():
         raise SystemExit(f"table1_budget: {args.provenance} is missing; run `make table1` first")
-    text = render(json.loads(args.provenance.read_text()), args.lanes, 60 * args.budget_min, args.slowdown)
+    provenance = json.loads(args.provenance.read_text())
+    text = render(provenance, args.lanes, 60 * args.budget_min, args.slowdown, args.runs)
     (OUT / "table1_budget.md").write_text(text)
     print(text)
 
