@@ -11,6 +11,7 @@ import torch
 
 from planrl.data.forecast_cache import _write_atomically
 from planrl.errors import ConfigError
+from planrl.models import planner as planner_module
 from planrl.models import traced
 from planrl.models.ddim import make_scheduler
 from planrl.models.traced import TracedPlanner
@@ -39,6 +40,28 @@ def test_fast_plan_equals_the_eager_chain(kind: str, steps: int | None, eta: flo
     # the gates computed once per plan round differently from the training forward: float rounding only
     torch.testing.assert_close(fast, exact.plan, rtol=1e-5, atol=1e-5)
     assert not torch.allclose(fast, planner.plan(context, torch.Generator().manual_seed(5), scheduler=sched))
+
+
+@pytest.mark.parametrize("eta", [1.0, 0.0])
+def test_chunked_fast_plan_equals_the_eager_chain(monkeypatch, eta: float) -> None:
+    # chunks of 16, 16 and 1 from noise drawn for all 33 rows at once: every row the plan it gets whole
+    monkeypatch.setattr(planner_module, "PLAN_CHUNK", 16)
+    planner = small_planner().eval()
+    batch = make_batch(33)
+    sched = make_scheduler(planner.scheduler, "ddim", 4, eta)
+    context = planner.encode(batch, batch["nbr_fut"])
+    calls: list[int] = []
+    denoise = planner.denoise
+    monkeypatch.setattr(planner, "denoise", lambda c, *a, **k: calls.append(len(c)) or denoise(c, *a, **k))
+    chunked = planner.plan(context, torch.Generator().manual_seed(2), scheduler=sched)
+    assert calls == [16, 16, 1]
+    monkeypatch.undo()
+    x, noise = planner.plan_noise(context, torch.Generator().manual_seed(2), sched)
+    with torch.no_grad():
+        whole = planner.denoise(context, x, noise, sched)
+        exact = planner.sample(context, torch.Generator().manual_seed(2), scheduler=sched).plan
+    torch.testing.assert_close(chunked, whole, rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(chunked, exact, rtol=1e-5, atol=1e-5)
 
 
 def test_fast_plan_of_the_deterministic_chain_draws_no_step_noise() -> None:

@@ -23,6 +23,9 @@ from planrl.models.scheduler import DDPMScheduler
 
 #: Standard deviations below this are treated as this (a coordinate that never moves).
 _MIN_DISP_STD = 1e-4
+#: Rows :meth:`DiffusionPlanner.plan` denoises at once: at batch 1,024, chunks of 128 plan about a third
+#: faster on one thread than the whole batch (make bench), bit for bit the same plans.
+PLAN_CHUNK = 128
 
 
 def _displacements(positions: Tensor) -> Tensor:
@@ -291,12 +294,18 @@ class DiffusionPlanner(nn.Module):
 
         The fast path: the same chain and noise as :meth:`sample`, with every step's context gates
         computed once per plan and no log-probs. ``guidance(x_t, eps, t)``, when given, returns the
-        epsilon the step uses instead of the network's (``planrl/models/guidance.py``).
+        epsilon the step uses instead of the network's (``planrl/models/guidance.py``). Unguided, the
+        rows denoise :data:`PLAN_CHUNK` at a time from noise drawn for the whole batch first: the same
+        plans, with each step's activations small enough to stay in cache.
         """
         sched = self.scheduler if scheduler is None else scheduler
         with torch.no_grad():
             x, noise = self.plan_noise(context, generator, sched)
-            return self.denoise(context, x, noise, sched, guidance)
+            if guidance is not None or len(x) <= PLAN_CHUNK:  # guidance reads the whole batch's rows
+                return self.denoise(context, x, noise, sched, guidance)
+            rows = [slice(i, i + PLAN_CHUNK) for i in range(0, len(x), PLAN_CHUNK)]
+            return torch.cat([self.denoise(context[r], x[r], None if noise is None else noise[:, r], sched)
+                              for r in rows])  # fmt: skip
 
     def denoise(
         self,
