@@ -9,6 +9,7 @@ from pathlib import Path
 
 import lightning as L
 import numpy as np
+import torch
 from torch.utils.data import DataLoader
 
 from planrl.data.eth_ucy_parse import SPLITS as ETH_UCY_SPLITS
@@ -203,10 +204,14 @@ class PlanningDataModule(L.LightningDataModule):
     def _loader(self, phase: str, shuffle: bool, batch_size: int) -> DataLoader:
         dataset = self.datasets[phase]
         sampler = EpochShuffleSampler(len(dataset), seed=self.seed) if shuffle else None
+        # Every pass over a loader draws a worker seed from its generator; the global one would make the
+        # training depend on how often it validates (a val pass shifted the next DDPM noise draw).
+        own = None if shuffle else torch.Generator().manual_seed(self.seed)
         return DataLoader(
             dataset,
             batch_size=batch_size,
             sampler=sampler,
+            generator=own,
             num_workers=self.hparams.num_workers,
             drop_last=False,
             persistent_workers=self.hparams.num_workers > 0,
