@@ -24,7 +24,7 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _fit_record(runs / "pretrain" / "crowdnav" / "seed0", contended=False)
     _fit_record(runs / "pretrain" / "eth_ucy" / "seed0", contended=True)  # never a stage figure
-    _fit_record(runs / "pretrain" / "eth_ucy" / "val_ddim20" / "seed0", contended=False, wall=4.0)
+    _fit_record(runs / "pretrain" / "eth_ucy" / "val_ddpm100" / "seed0", contended=False, wall=4.0)
     # an earlier bench measured a baseline this machine has no record of: it is kept, and says so
     earlier = {"git_commit": "abc1234", "written_at": "2026-12-21T10:00:00", "stages": {
         "baselines/dipp/eth_ucy": {"stage_samples_per_s": 5.0, "stage_efficiency": 0.7,
@@ -52,7 +52,7 @@ def test_tiny_bench_writes_every_key_anyone_reads(tmp_path: Path) -> None:
     assert clean["stage_samples_per_s"] == 8 * 1 / 10.0  # last logged step 1 x batch 8 over 10 s
     assert clean["stage_efficiency"] == clean["stage_samples_per_s"] / clean["step_samples_per_s"]
     assert stages["pretrain/eth_ucy"]["stage_efficiency"] is None  # its wall was contended
-    probe = stages["pretrain/eth_ucy"]["variants"]["val_ddim20"]  # a variant is its own row
+    probe = stages["pretrain/eth_ucy"]["variants"]["val_ddpm100"]  # a variant is its own row
     assert probe["stage_samples_per_s"] == 8 * 1 / 4.0 and probe["stage_measured"] == "this run"
     kept = stages["baselines/dipp/eth_ucy"]["variants"]["goal"]  # filed under the variant its runs name
     assert kept["stage_efficiency"] == 0.7 and kept["stage_measured"]["git_commit"] == "abc1234"

@@ -8,6 +8,10 @@ model:
   init_args:
     net: {init_args: {dropout: 0.1}}   # the network is conf/model/<dataset>.yaml's; this is how it trains
     lr: 0.001
+    # Validate with DDIM-20 (η = 1), the sampler every Table 1 row is tested with, as CrowdNav's pretraining
+    # does. Against MID's DDPM-100 (conf/variants/eth_val_ddpm100.yaml) it halves the stage's wall, and the
+    # checkpoints it keeps are no worse on the whole val split (reports/out/studies/eth_val_sampler_ab.md).
+    sampler: {kind: ddim, steps: 20, eta: 1.0}
 data:
   batch_size: 256
   eval_batch_size: 1024

@@ -1,12 +1,12 @@
-"""A/B of ETH-UCY pretraining's validation sampler: DDPM-100 (A) against DDIM-20 (B), per seed.
+"""A/B of ETH-UCY pretraining's validation sampler: DDPM-100 (A, MID's) against DDIM-20 (B), per seed.
 
-    python -m reports.studies.val_sampler_ab [--seeds "0 1 2"] [--windows 0]
+    python -m reports.studies.val_sampler_ab [--seeds "0 1 2"] [--windows 0] [--test]
 
-Arm A is ``runs/pretrain/eth_ucy/seed<k>``, arm B the same fit with ``conf/variants/eth_val_ddim20.yaml``
-(``runs/pretrain/eth_ucy/val_ddim20/seed<k>``), run one after the other on one lane. Validation draws from
-its own generator and the loader shuffles with its own seed, so both arms train the same weights epoch by
-epoch (checked: their logged training losses must agree) and differ only in which epoch each keeps as
-``best.ckpt`` and in their walls. Each arm's kept checkpoint is then scored on the whole validation split
+Arm A is the fit with ``conf/variants/eth_val_ddpm100.yaml`` (``runs/pretrain/eth_ucy/val_ddpm100/seed<k>``),
+arm B the default (``runs/pretrain/eth_ucy/seed<k>``, DDIM-20 since this A/B), run one after the other on
+one lane. Validation draws from its own generator and the loader shuffles with its own seed, so both
+arms train the same weights epoch by epoch (checked: their logged training losses must agree) and differ
+only in which epoch each keeps as ``best.ckpt`` and in their walls. Each arm's kept checkpoint is then scored on the whole validation split
 with DDIM-20, the sampler Table 1 tests with. The choice rests on those val figures only; ``--test`` then
 tests each kept checkpoint as Table 1's Backbone row is tested, to check the committed cells against it.
 Writes ``reports/out/studies/eth_val_sampler_ab.{json,md}``.
@@ -33,8 +33,8 @@ from reports.common.table1_rows import eval_args
 
 OUT = out_folder("studies")
 ARMS = {
-    "A: DDPM-100 (default)": "pretrain/eth_ucy/seed{seed}",
-    "B: DDIM-20": "pretrain/eth_ucy/val_ddim20/seed{seed}",
+    "A: DDPM-100 (MID's)": "pretrain/eth_ucy/val_ddpm100/seed{seed}",
+    "B: DDIM-20 (the default)": "pretrain/eth_ucy/seed{seed}",
 }
 METRICS = ("collision_rate", "success_rate", "ade")
 
@@ -144,15 +144,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", default="0 1 2", help='seeds, e.g. "0 1 2"')
     parser.add_argument("--windows", type=int, default=0, help="val windows to score (0: the whole split)")
     parser.add_argument("--test", action="store_true", help="also test each kept checkpoint (Table 1 check)")
-    parser.add_argument("--a-seed0", default=None,
-                        help="arm A's seed-0 folder under runs/, where it differs (a rerun)")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     seeds: dict[int, dict[str, dict]] = {}
     for seed in (int(s) for s in args.seeds.split()):
         folders = {name: REPO / "runs" / path.format(seed=seed) for name, path in ARMS.items()}
-        if seed == 0 and args.a_seed0:
-            folders[next(iter(ARMS))] = REPO / "runs" / args.a_seed0
         seeds[seed] = {name: arm_record(folder, args.windows) for name, folder in folders.items()}
         if args.test:
             for name, folder in folders.items():
@@ -162,7 +158,7 @@ def main(argv: list[str] | None = None) -> None:
             + "; ".join(f"{n}: epoch {r['best_epoch']}, {r['wall_s']} s" for n, r in seeds[seed].items())
         )
     command = f'python -m reports.studies.val_sampler_ab --seeds "{args.seeds}" --windows {args.windows}'
-    command += (" --test" if args.test else "") + (f" --a-seed0 {args.a_seed0}" if args.a_seed0 else "")
+    command += " --test" if args.test else ""
     OUT.mkdir(parents=True, exist_ok=True)
     record = {"git_commit": git_commit(), "command": command, "seeds": seeds}
     (OUT / "eth_val_sampler_ab.json").write_text(json.dumps(record, indent=2) + "\n")
