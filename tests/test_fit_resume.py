@@ -109,6 +109,7 @@ def test_a_plain_fit_is_kept_resumed_only_unchanged_and_relocated_once_finished(
     assert done["config_sha256"].startswith("resolved:") and done["epochs"] == 1
     # a fit run by hand clocks itself, so its wall can be told clean or contended like the runner's
     assert done["cpu_clock"] == "self" and done["wall_s"] > 0 and done["threads"] >= 1
+    assert done["train_batches"] == done["global_step"] > 0  # one optimiser: one step per batch
     assert {"cpu_s", "load_start", "load_end", "contended"} <= set(done)
     assert sorted(p.name for p in FOLDER.glob("fit_*.json")) == ["fit_done.json"]
 

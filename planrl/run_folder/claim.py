@@ -217,7 +217,10 @@ def finish_fit(options, config: dict, argv: list[str], trainer) -> None:
     inputs = json.loads(started.read_text()).get("inputs") if started.exists() else inputs_of(config)
     write_record(folder / DONE, {
         "config_sha256": resolved_digest(config), "inputs": inputs, "finished": _now(),
-        "epochs": trainer.current_epoch, "global_step": trainer.global_step, "command": ["planrl", *argv],
+        "epochs": trainer.current_epoch, "global_step": trainer.global_step,
+        # batches trained: global_step counts optimiser steps, two per batch where a module steps two
+        "train_batches": trainer.fit_loop.epoch_loop.batch_progress.total.completed,
+        "command": ["planrl", *argv],
         **({"resumed_from": str(options["ckpt_path"])} if options.get("ckpt_path") else {}),
         **(_clock.record() if _clock is not None else {}),
     })  # fmt: skip

@@ -39,11 +39,12 @@ def variant_of(key: str, run: str) -> str:
 
 
 def _samples_trained(folder: Path, info: dict) -> int:
-    """Training samples a finished fit saw: its global step (the record's, else the last one its logs
-    reached) x its batch size."""
+    """Training samples a finished fit saw: the batches it trained (its record's ``train_batches``, else
+    its global step, else the last step its logs reached) x its batch size. A module that steps two
+    optimisers per batch (GameTheoretic's adversary) counts its batches right only with ``train_batches``."""
     config = yaml.safe_load((folder / "config.yaml").read_text())
     batch = int(config["data"]["batch_size"])
-    steps = int(info.get("global_step") or 0)
+    steps = int(info.get("train_batches") or info.get("global_step") or 0)
     for metrics in folder.glob("logs/version_*/metrics.csv"):
         header, *rows = metrics.read_text().splitlines()
         names = header.split(",")

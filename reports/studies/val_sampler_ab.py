@@ -2,13 +2,15 @@
 
     python -m reports.studies.val_sampler_ab [--seeds "0 1 2"] [--windows 0] [--test]
 
-Arm A is the fit with ``conf/variants/eth_val_ddpm100.yaml`` (``runs/pretrain/eth_ucy/val_ddpm100/seed<k>``),
-arm B the default (``runs/pretrain/eth_ucy/seed<k>``, DDIM-20 since this A/B), run one after the other on
-one lane. Validation draws from its own generator and the loader shuffles with its own seed, so both
-arms train the same weights epoch by epoch (checked: their logged training losses must agree) and differ
-only in which epoch each keeps as ``best.ckpt`` and in their walls. Each arm's kept checkpoint is then scored on the whole validation split
-with DDIM-20, the sampler Table 1 tests with. The choice rests on those val figures only; ``--test`` then
-tests each kept checkpoint as Table 1's Backbone row is tested, to check the committed cells against it.
+Arm A is the fit with ``conf/variants/eth_val_ddpm100.yaml`` (``runs/pretrain/eth_ucy/val_ddpm100/
+seed<k>``), arm B the default (``runs/pretrain/eth_ucy/seed<k>``, DDIM-20 since this A/B), run one after the
+other on one lane. Validation draws from its own generator and loader seed, so both arms train the same
+weights epoch by epoch (checked: their logged training losses must agree) and differ only in which epoch
+each keeps as ``best.ckpt`` and in their walls. Each arm's kept checkpoint is then scored on the whole
+validation split with DDIM-20, the sampler Table 1 tests with. The choice rests on those val figures only;
+``--test`` then tests each kept checkpoint as Table 1's Backbone row is tested, to check the committed
+cells against it. Seed 0's arm A is its rerun: the first fit computed the forecast cache, which then
+shifted its training RNG (fixed since).
 Writes ``reports/out/studies/eth_val_sampler_ab.{json,md}``.
 """
 
