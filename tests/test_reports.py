@@ -125,6 +125,9 @@ def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
             ckpt = log_file.parent / "checkpoints" / "best.ckpt"
             ckpt.parent.mkdir(parents=True, exist_ok=True)
             ckpt.write_text(f"weights #{len(calls)}")  # every fit makes different weights
+            # planrl fit's own record, which the runner replaces with its clock and keeps the counts of
+            record = {"epochs": 2, "global_step": 6, "train_batches": 4, "wall_s": 99.0}
+            (log_file.parent / "fit_done.json").write_text(json.dumps(record))
         else:
             Path(args[args.index("--results_path") + 1]).write_text(
                 json.dumps({"metrics": {"test/ade": 1.0}})
@@ -143,6 +146,8 @@ def test_a_retrained_forecaster_retrains_and_retests_what_stands_on_it(
     assert calls == ["fit runs/forecaster/crowdnav/seed0", "fit runs/pretrain/crowdnav/seed0",
                      "test runs/pretrain/crowdnav/seed0"]  # fmt: skip
     assert "reusing trained run" in capsys.readouterr().out
+    kept = json.loads((backbone.folder / "fit_done.json").read_text())
+    assert kept["train_batches"] == 4 and kept["global_step"] == 6 and kept["wall_s"] == 0.1
     runner.train(forecaster, force=True)  # new forecaster weights: the backbone trained on old F̂
     runner.train(backbone)
     runner.test(backbone)

@@ -66,7 +66,9 @@ def test_todays_clean_records_replace_their_stage_and_nothing_else(tmp_path) -> 
     assert record_key("pretrain/eth_ucy_goal/seed0") == "pretrain/eth_ucy/goal"
     assert record_key("baselines/dtpp/eth_ucy_goal/seed1") == "baselines/dtpp/eth_ucy/goal"
     assert record_key("forecaster/eth_ucy") == "forecaster/eth_ucy"
-    assert record_key("finetune/eth_ucy_abl_paper/seed0") is None
+    assert record_key("finetune/eth_ucy_abl_paper/seed0") == "finetune/eth_ucy/abl_paper"
+    assert record_key("finetune/eth_ucy_goal_abl_precision/seed0") == "finetune/eth_ucy/goal_abl_precision"
+    assert record_key("guidance/eth_ucy/seed0") is None
     for seed, wall, contended in ((0, 500.0, False), (1, 480.0, False), (2, 100.0, True)):
         folder = tmp_path / "runs" / "pretrain" / "eth_ucy" / f"seed{seed}"
         (folder / "logs" / "version_0").mkdir(parents=True)

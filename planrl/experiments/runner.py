@@ -276,7 +276,10 @@ def train(run: Run, force: bool = False) -> dict:
     finally:
         lock.unlink(missing_ok=True)
     wall = clock["wall_s"]
+    # what the fit counted of itself (its own record, replaced here): epochs, optimiser steps, batches
+    child = json.loads(done.read_text()) if done.exists() else {}
     info = {
+        **{k: child[k] for k in ("epochs", "global_step", "train_batches") if k in child},
         **clock,
         "config": repo_relative(config).as_posix(),
         "config_sha256": digest,

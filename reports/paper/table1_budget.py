@@ -95,11 +95,16 @@ def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
 
 def record_key(name: str) -> str | None:
     """The run-record key of a provenance run name (``pretrain/eth_ucy_goal/seed0`` ->
-    ``pretrain/eth_ucy/goal``), or None where its folder is not named after it (fine-tunes, guidance)."""
+    ``pretrain/eth_ucy/goal``, ``finetune/eth_ucy_goal_abl_precision/seed0`` ->
+    ``finetune/eth_ucy/goal_abl_precision``), or None for guidance, which trains nothing."""
     parts = name.split("/")
-    if parts[0] in ("finetune", "guidance"):
+    if parts[0] == "guidance":
         return None
     parts = parts[:-1] if parts[-1].startswith("seed") else parts
+    if parts[0] == "finetune" and "_abl_" in parts[1]:  # an ablation rung: finetune/<ds>/[goal_]abl_<rung>
+        dataset, rung = parts[1].split("_abl_", 1)
+        base = dataset.removesuffix("_goal")
+        return f"finetune/{base}/{'goal_' if base != dataset else ''}abl_{rung}"
     return "/".join([*parts[:-1], parts[-1].replace("_goal", "/goal")])
 
 
