@@ -105,7 +105,7 @@ def test_lines(seeds: dict[int, dict[str, dict]]) -> list[str]:
 
 def render(seeds: dict[int, dict[str, dict]], command: str) -> str:
     lines = [
-        "# ETH-UCY pretraining: validation with DDPM-100 (A, the default) or DDIM-20 (B)",
+        "# ETH-UCY pretraining: validation with DDPM-100 (A, MID's) or DDIM-20 (B, now the default)",
         "",
         "Each seed's two arms train the same weights epoch by epoch (same training losses, last column); "
         "they differ in the sampler that scores the per-epoch check, so in the epoch kept as best.ckpt, "
