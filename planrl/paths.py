@@ -70,6 +70,8 @@ def run_dir(*parts: object) -> str:
 
     >>> run_dir("runs", "", "pretrain", "crowdnav", "", 1)
     'runs/pretrain/crowdnav/seed1'
+    >>> run_dir("/scratch/runs/", "", "pretrain", "crowdnav", "", 1)  # an absolute root stays absolute
+    '/scratch/runs/pretrain/crowdnav/seed1'
     """
     *names, seed = parts
     if isinstance(seed, bool) or not isinstance(seed, int):
@@ -77,7 +79,9 @@ def run_dir(*parts: object) -> str:
             f"seed_everything: {seed!r} names no run folder (runs/.../seed<k>): give an integer seed, "
             "or --out DIR"
         )
-    return "/".join([*(str(p).strip("/") for p in names if p not in ("", None)), f"seed{seed}"])
+    kept = [str(p) for p in names if p not in ("", None)]
+    lead = "/" if kept and kept[0].startswith("/") else ""
+    return lead + "/".join([*(p.strip("/") for p in kept), f"seed{seed}"])
 
 
 def register_run_dir() -> None:
