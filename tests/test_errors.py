@@ -9,7 +9,7 @@ import pytest
 from planrl.cli import main
 from planrl.data.cli import data_main
 from planrl.errors import ConfigError, DataError, MissingFileError, PlanRLError, find_planrl_error
-from tests._support import TINY_CROWDNAV, TINY_DDIM, TINY_ETH, TINY_MODEL, stage
+from tests._support import TINY_CROWDNAV, TINY_DDIM, TINY_ETH, TINY_MODEL, TINY_PRETRAIN_SAMPLER, stage
 
 
 def _one_line_error(capsys: pytest.CaptureFixture, argv: list[str], prefix: str = "planrl: error: ") -> str:
@@ -23,7 +23,7 @@ def _one_line_error(capsys: pytest.CaptureFixture, argv: list[str], prefix: str 
 
 
 def _eth_pretrain(*extra: str) -> list[str]:
-    return ["fit", *stage("pretrain/eth_ucy.yaml"), *TINY_ETH, *TINY_MODEL, *extra]
+    return ["fit", *stage("pretrain/eth_ucy.yaml"), *TINY_ETH, *TINY_MODEL, *TINY_PRETRAIN_SAMPLER, *extra]
 
 
 def test_missing_data_root_is_one_line(capsys: pytest.CaptureFixture) -> None:

@@ -19,7 +19,7 @@ from tests._support import TINY_CROWDNAV, TINY_ETH, TINY_MODEL, TINY_PRETRAIN_SA
     ("config", "data"),
     [
         ("pretrain/crowdnav.yaml", [*TINY_CROWDNAV, *TINY_PRETRAIN_SAMPLER]),
-        ("pretrain/eth_ucy.yaml", TINY_ETH),
+        ("pretrain/eth_ucy.yaml", [*TINY_ETH, *TINY_PRETRAIN_SAMPLER]),
         ("forecaster/crowdnav.yaml", TINY_CROWDNAV),
         ("forecaster/eth_ucy.yaml", TINY_ETH),
     ],
