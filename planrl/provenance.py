@@ -101,6 +101,9 @@ class ChildClock:
         ['contended', 'cpu_s', 'load_end']
     """
 
+    #: The ``os.times`` fields its CPU time sums: the reaped children's.
+    CPU_FIELDS: tuple[str, ...] = ("children_user", "children_system")
+
     def __init__(self, threads: int | None = None) -> None:
         self.threads = threads or int(os.environ.get("OMP_NUM_THREADS") or 0) or (os.cpu_count() or 1)
         #: One child's own CPU seconds (:func:`run_clocked`); None: every child reaped while open.
@@ -117,9 +120,7 @@ class ChildClock:
 
         self.wall_s = time.perf_counter() - self._t0
         t1 = os.times()
-        self.cpu_s = (t1.children_user - self._times0.children_user) + (
-            t1.children_system - self._times0.children_system
-        )
+        self.cpu_s = sum(getattr(t1, k) - getattr(self._times0, k) for k in self.CPU_FIELDS)
         if self.child_cpu_s is not None:
             self.cpu_s = self.child_cpu_s
         self.load_end = load_average()
@@ -149,18 +150,14 @@ class ProcessClock(ChildClock):
         ('self', 1, True)
     """
 
+    CPU_FIELDS = ("user", "system", "children_user", "children_system")
+
     def __init__(self, threads: int | None = None) -> None:
         super().__init__(threads)
         self.__enter__()
 
     def record(self) -> dict:
-        import time
-
-        self.wall_s = time.perf_counter() - self._t0
-        t1 = os.times()
-        self.cpu_s = sum(getattr(t1, k) - getattr(self._times0, k)
-                         for k in ("user", "system", "children_user", "children_system"))  # fmt: skip
-        self.load_end = load_average()
+        self.__exit__()
         return super().record() | {"cpu_clock": "self"}
 
 

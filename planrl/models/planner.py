@@ -23,8 +23,8 @@ from planrl.models.scheduler import DDPMScheduler
 
 #: Standard deviations below this are treated as this (a coordinate that never moves).
 _MIN_DISP_STD = 1e-4
-#: Rows :meth:`DiffusionPlanner.plan` denoises at once: at batch 1,024, chunks of 128 plan about a third
-#: faster on one thread than the whole batch (make bench), bit for bit the same plans.
+#: Rows :meth:`DiffusionPlanner.plan` denoises at once: at batch 1,024 (DDIM-20, one thread), chunks of
+#: 128 plan about a fifth faster than the whole batch, bit for bit the same plans.
 PLAN_CHUNK = 128
 
 

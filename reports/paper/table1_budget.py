@@ -84,9 +84,14 @@ def schedule(walls: dict[str, float], lanes: int) -> tuple[float, list[str]]:
     return max(done_at.values()), critical
 
 
+def test_walls(provenance: dict) -> dict[str, float]:
+    """Each stage's mean test wall per run."""
+    return {s: v["test_s"] / max(v["runs"], 1) for s, v in provenance["stage_walls_s"].items()}
+
+
 def run_walls(provenance: dict, slowdown: float) -> dict[str, float]:
     """Fit wall plus its stage's mean test wall per run, scaled by ``slowdown``."""
-    tests = {s: v["test_s"] / max(v["runs"], 1) for s, v in provenance["stage_walls_s"].items()}
+    tests = test_walls(provenance)
     return {
         name: slowdown * (float(fit or 0.0) + tests.get(stage_of(name), 0.0))
         for name, fit in provenance["train_wall_s"].items()
@@ -112,7 +117,7 @@ def todays_walls(provenance: dict, walls: dict[str, float], runs: Path) -> tuple
     """``walls`` with each run whose stage has clean records under ``runs`` set to their median wall (plus
     its stage's test wall), and one line per stage replaced."""
     records = run_records(runs) if runs.exists() else {}
-    tests = {s: v["test_s"] / max(v["runs"], 1) for s, v in provenance["stage_walls_s"].items()}
+    tests = test_walls(provenance)
     out, lines = dict(walls), []
     for key, clean in sorted(records.items()):
         names = [n for n in walls if record_key(n) == key]

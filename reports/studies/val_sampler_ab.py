@@ -26,6 +26,7 @@ from pathlib import Path
 
 import torch
 
+from planrl.experiments.compose import config_args
 from planrl.experiments.runner import REPO, log
 from planrl.provenance import git_commit, wall_kind
 from reports.common.paths import out_folder
@@ -64,14 +65,12 @@ def arm_record(folder: Path, windows: int) -> dict:
 def test_record(folder: Path) -> dict:
     """The kept checkpoint on the test split, tested as Table 1's Backbone row is (its eval overlay)."""
     out = folder / "ab_test_results.json"
-    configs = subprocess.run([sys.executable, "-m", "planrl.cli", "configs", "pretrain", "eth_ucy"],
-                             capture_output=True, text=True, check=True).stdout.split()  # fmt: skip
-    cmd = [sys.executable, "-m", "planrl.cli", "test", *configs, *eval_args("eth_ucy"),
+    configs = [*config_args("pretrain", "eth_ucy"), *eval_args("eth_ucy")]
+    cmd = [sys.executable, "-m", "planrl.cli", "test", *configs,
            "--ckpt_path", str(folder / "checkpoints" / "best.ckpt"), "--results_path", str(out),
            "--trainer.logger", "false", "--trainer.enable_progress_bar", "false"]  # fmt: skip
     subprocess.run(cmd, cwd=REPO, check=True, capture_output=True)
-    results = json.loads(out.read_text())
-    metrics = results.get("metrics", results)
+    metrics = json.loads(out.read_text())["metrics"]
     return {k: float(metrics[f"test/{k}"]) for k in METRICS}
 
 
