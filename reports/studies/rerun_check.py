@@ -16,6 +16,7 @@ import argparse
 import io
 import json
 import subprocess
+from pathlib import Path
 
 import pandas as pd
 
@@ -35,6 +36,16 @@ def table_at(rev: str) -> pd.DataFrame:
         ["git", "show", f"{rev}:{TABLE}"], cwd=REPO, capture_output=True, text=True, check=True
     ).stdout
     return pd.read_csv(io.StringIO(text))
+
+
+def evaluated_at(table: Path) -> str:
+    """The commits the rerun's results were evaluated at (its provenance beside it), else the current one."""
+    provenance = table.with_name("table1_provenance.json")
+    if provenance.exists():
+        commits = json.loads(provenance.read_text()).get("git_commits_of_evaluations")
+        if commits:
+            return ", ".join(sorted(set(commits)))
+    return git_commit()
 
 
 def compare(before: pd.DataFrame, after: pd.DataFrame) -> pd.DataFrame:
@@ -89,7 +100,7 @@ def main(argv: list[str] | None = None) -> None:
     ).stdout.strip()
     rows = compare(table_at(rev), pd.read_csv(args.after))
     OUT.mkdir(parents=True, exist_ok=True)
-    after = git_commit()
+    after = evaluated_at(Path(args.after))
     (OUT / "table1_rerun_check.md").write_text(render(rows, rev, after))
     record = {"before": rev, "after": after, "cells": json.loads(rows.to_json(orient="records"))}
     (OUT / "table1_rerun_check.json").write_text(json.dumps(record, indent=2) + "\n")

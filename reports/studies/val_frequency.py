@@ -52,7 +52,7 @@ def study(seeds: list[int], frequencies: list[int]) -> list[dict]:
                 if rows.empty:
                     log(f"{run.name}: no validation logs; left out")
                     continue
-                record = {"dataset": dataset, "row": label, "seed": seed, "checks_every_25": len(rows)}
+                record = {"dataset": dataset, "row": label, "seed": seed, "checks": len(rows)}
                 for every in frequencies:
                     best = kept(rows, every)
                     if best is not None:
